@@ -1,0 +1,156 @@
+"""Static equilibrium of the stowed system, draft and metacentric height (MODEL.md §5.4, §7)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from .errors import InputError
+from .geometry import area_centroid, clip_below, transform, waterline_segments
+from .loads import BodyStates, Loads, LoadSwitches
+from .model import Model
+
+
+def body_poses(model: Model, base_pose, q=None):
+    """World frame origins ``(n, 2)`` and angles ``(n,)`` for base pose ``(x, y, θ)`` and joints ``q``."""
+    n = model.n
+    q = np.zeros(n) if q is None else q
+    origin = np.zeros((n, 2))
+    angle = np.zeros(n)
+    origin[0] = base_pose[0], base_pose[1]
+    angle[0] = base_pose[2]
+    for b in model.bodies[1:]:
+        p = b.parent
+        c, s = np.cos(angle[p]), np.sin(angle[p])
+        origin[b.index] = origin[p] + (c * b.hinge[0] - s * b.hinge[1], s * b.hinge[0] + c * b.hinge[1])
+        angle[b.index] = angle[p] + q[b.index]
+    return origin, angle
+
+
+def static_states(model: Model, base_pose, q=None) -> BodyStates:
+    """Body states at rest in the given pose."""
+    origin, angle = body_poses(model, base_pose, q)
+    com = np.array([transform(b.com[None, :], origin[b.index], angle[b.index])[0]
+                    for b in model.bodies])
+    z2 = np.zeros((model.n, 2))
+    return BodyStates(origin, angle, com, z2, np.zeros(model.n))
+
+
+def net_static_load(model: Model, base_pose, q=None):
+    """Net vertical force (N) and moment about the world origin (N·m) of gravity and buoyancy."""
+    loads = Loads(model, switches=LoadSwitches(damping=False, waves=False, wind=False))
+    s = static_states(model, base_pose, q)
+    f, tau = loads.evaluate(0.0, s)
+    moment = tau.sum() + float(np.sum(s.com[:, 0] * f[:, 1] - s.com[:, 1] * f[:, 0]))
+    return float(f[:, 1].sum()), moment, float(f[:, 0].sum())
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """The stowed static equilibrium.
+
+    y, theta : base frame origin height (m) and angle (rad), with x = 0
+    draft    : depth of the deepest hull point below the still-water line (m)
+    GM       : metacentric height ``(y_B − y_G) + I_wp / A_sub`` (m)
+    y_B, y_G : centroid of all submerged area, system COM height (m)
+    A_sub    : total submerged area (m²; hulls of unequal length weighted by
+               length / the longest length)
+    I_wp     : second moment of the waterline segments about their centroid (m³, same weighting)
+    residual_force, residual_moment : net load left at the solution (N, N·m)
+    """
+
+    y: float
+    theta: float
+    draft: float
+    GM: float
+    y_B: float
+    y_G: float
+    A_sub: float
+    I_wp: float
+    residual_force: float
+    residual_moment: float
+
+
+def solve_equilibrium(model: Model) -> Equilibrium:
+    """Find ``(y, θ)`` of the stowed system (q = 0) with zero net force and moment."""
+    weight = model.total_mass * model.environment.g
+    rho_g = model.environment.rho_water * model.environment.g
+    origin, angle = body_poses(model, (0.0, 0.0, 0.0))
+    hulls = [transform(b.hull, origin[b.index], angle[b.index])
+             for b in model.bodies if b.hull is not None]
+    lengths = [b.length for b in model.bodies if b.hull is not None]
+    max_buoy = rho_g * sum(L * area_centroid(h)[0] for h, L in zip(hulls, lengths))
+    if max_buoy < weight:
+        raise InputError(model.source, "body[*].mass",
+                         f"a system that can float: weight {weight:.6g} N exceeds the largest "
+                         f"buoyancy {max_buoy:.6g} N (all hulls submerged)")
+    allpts = np.vstack(hulls)
+    lo, hi = -allpts[:, 1].max() - 1.0, -allpts[:, 1].min() + 1.0
+    span = float(np.ptp(allpts[:, 0])) or 1.0
+
+    def fy(y):
+        return net_static_load(model, (0.0, y, 0.0))[0]
+
+    y0 = optimize.brentq(fy, lo, hi, xtol=1e-14, rtol=1e-15, maxiter=500)
+
+    def res(u):
+        f, m, _ = net_static_load(model, (0.0, u[0], u[1]))
+        return [f / weight, m / (weight * span)]
+
+    sol = optimize.root(res, [y0, 0.0], method="hybr", options={"xtol": 1e-15})
+    y, th = (float(v) for v in sol.x)
+    # Newton polish with a central-difference Jacobian
+    for _ in range(3):
+        r = np.array(res([y, th]))
+        if np.max(np.abs(r)) < 1e-14:
+            break
+        h = 1e-7
+        Jm = np.column_stack([(np.array(res([y + h * e[0], th + h * e[1]]))
+                               - np.array(res([y - h * e[0], th - h * e[1]]))) / (2 * h)
+                              for e in ((1, 0), (0, 1))])
+        dy, dth = np.linalg.solve(Jm, -r)
+        y, th = y + dy, th + dth
+    f, m, _ = net_static_load(model, (0.0, y, th))
+    if abs(f) > 1e-8 * weight or abs(th) > np.pi / 2:
+        raise InputError(model.source, "body[*]",
+                         "a stowed system with a static equilibrium (the solver did not converge: "
+                         f"net force {f:.3g} N at y = {y:.4g} m, roll = {np.degrees(th):.4g} deg)")
+    return _describe(model, y, th, f, m)
+
+
+def _describe(model: Model, y: float, th: float, f: float, m: float) -> Equilibrium:
+    s = static_states(model, (0.0, y, th))
+    mass = np.array([b.mass for b in model.bodies])
+    y_G = float(mass @ s.com[:, 1] / mass.sum())
+    # Areas and waterline segments are weighted by each hull's length, so hulls
+    # of unequal length count by volume; for equal lengths this is exactly
+    # MODEL.md's per-metre formula.
+    vol, my, deepest, L_ref = 0.0, 0.0, 0.0, 0.0
+    segs, seg_len = [], []
+    for b in model.bodies:
+        if b.hull is None:
+            continue
+        w = transform(b.hull, s.origin[b.index], s.angle[b.index])
+        deepest = min(deepest, float(w[:, 1].min()))
+        sub = clip_below(w, 0.0)
+        if len(sub):
+            a, c = area_centroid(sub)
+            if a > 0.0:
+                vol += b.length * a
+                my += b.length * a * c[1]
+                L_ref = max(L_ref, b.length)
+        for sg in waterline_segments(w, 0.0):
+            segs.append(sg)
+            seg_len.append(b.length)
+    y_B = my / vol
+    seg = np.array(segs)
+    Ls = np.array(seg_len)
+    widths = seg[:, 1] - seg[:, 0]
+    x_f = float(np.sum(Ls * widths * 0.5 * (seg[:, 0] + seg[:, 1])) / np.sum(Ls * widths))
+    # ∫ (x − x_f)² dx over each segment, exactly
+    I_len = float(np.sum(Ls * ((seg[:, 1] - x_f) ** 3 - (seg[:, 0] - x_f) ** 3) / 3.0))
+    GM = (y_B - y_G) + I_len / vol
+    a_sub, I_wp = vol / L_ref, I_len / L_ref
+    return Equilibrium(y=y, theta=th, draft=-deepest, GM=GM, y_B=y_B, y_G=y_G, A_sub=a_sub,
+                       I_wp=I_wp, residual_force=f, residual_moment=m)

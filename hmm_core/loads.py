@@ -1,0 +1,133 @@
+"""The common load interface (MODEL.md §5).
+
+Every engine computes the bodies' world states with its own kinematics,
+packs them into a :class:`BodyStates` and calls :meth:`Loads.evaluate`; the
+answer is a world force at each body's COM and a torque about it. The loads
+depend on ``t`` and these states only (plus data fixed at set-up: the wind
+series, GM), so all engines see the same forces.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from .geometry import area_centroid, clip_below, transform
+from .model import Model
+
+
+class BodyStates(NamedTuple):
+    """World states of all ``n`` bodies (frame 0: x right, y up, z towards the viewer).
+
+    origin  : (n, 2) m      body frame origin
+    angle   : (n,)   rad    body frame angle, counter-clockwise
+    com     : (n, 2) m      centre of mass
+    com_vel : (n, 2) m/s    velocity of the centre of mass
+    omega   : (n,)   rad/s  angular velocity
+    """
+
+    origin: np.ndarray
+    angle: np.ndarray
+    com: np.ndarray
+    com_vel: np.ndarray
+    omega: np.ndarray
+
+
+@dataclass(frozen=True)
+class LoadSwitches:
+    """Which loads are on. All on by default; tests switch some off."""
+
+    gravity: bool = True
+    hydrostatics: bool = True
+    damping: bool = True
+    waves: bool = True
+    wind: bool = True
+
+
+class Loads:
+    """Evaluate all loads of a model and scenario.
+
+    Parameters
+    ----------
+    model : Model
+    wind : callable ``t -> v`` (m/s) or None
+        Total wind speed, positive towards +x.
+    wave_amplitude : float
+        ``D g GM α0`` (N·m), the amplitude of the Eq. 25 torque on body 1; 0 for none.
+    wave_period : float
+        ``τ_b`` (s).
+    switches : LoadSwitches
+    """
+
+    def __init__(self, model: Model, wind=None, wave_amplitude: float = 0.0,
+                 wave_period: float = 1.0, switches: LoadSwitches = LoadSwitches()):
+        self.model = model
+        self.wind = wind
+        self.wave_amplitude = float(wave_amplitude)
+        self.wave_period = float(wave_period)
+        self.switches = switches
+        env = model.environment
+        self._weight = np.array([b.mass * env.g for b in model.bodies])
+        self._hulls = [(b.index, b.hull, b.length, b.hull_area, b.damping)
+                       for b in model.bodies if b.hull is not None]
+        self._rho_g = env.rho_water * env.g
+        self._q_air = 0.625 * env.rho_air
+
+    def with_switches(self, **kw) -> "Loads":
+        """A copy with some loads switched (e.g. ``gravity=False``)."""
+        new = Loads.__new__(Loads)
+        new.__dict__.update(self.__dict__)
+        new.switches = replace(self.switches, **kw)
+        return new
+
+    def wind_speed(self, t: float) -> float:
+        """Total wind speed at ``t`` (m/s); 0 with the wind off or absent."""
+        if self.wind is None or not self.switches.wind:
+            return 0.0
+        return float(self.wind(t))
+
+    def wave_torque(self, t: float) -> float:
+        """Eq. 25 torque on body 1 at ``t`` (N·m)."""
+        if self.wave_amplitude == 0.0 or not self.switches.waves:
+            return 0.0
+        return self.wave_amplitude * np.cos(2.0 * np.pi * t / self.wave_period)
+
+    def evaluate(self, t: float, s: BodyStates):
+        """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m."""
+        n = self.model.n
+        sw = self.switches
+        force = np.zeros((n, 2))
+        torque = np.zeros(n)
+        if sw.gravity:
+            force[:, 1] -= self._weight
+        v = self.wind_speed(t)
+        pressure = self._q_air * v * abs(v)
+        do_water = sw.hydrostatics or sw.damping
+        for i, hull, length, a_hull, damping in self._hulls:
+            world = transform(hull, s.origin[i], s.angle[i])
+            com = s.com[i]
+            if do_water:
+                sub = clip_below(world, 0.0)
+                a, c = area_centroid(sub) if len(sub) else (0.0, None)
+                if a > 0.0:
+                    if sw.hydrostatics:
+                        fb = self._rho_g * length * a
+                        force[i, 1] += fb
+                        torque[i] += (c[0] - com[0]) * fb
+                    if sw.damping:
+                        f = a / a_hull
+                        force[i, 0] -= f * damping[0] * s.com_vel[i, 0]
+                        force[i, 1] -= f * damping[1] * s.com_vel[i, 1]
+                        torque[i] -= f * damping[2] * s.omega[i]
+            if pressure != 0.0:
+                # the part above y = 0 of a connected polygon spans [max(ymin, 0), ymax]
+                ymax = world[:, 1].max()
+                if ymax > 0.0:
+                    y_lo = max(world[:, 1].min(), 0.0)
+                    fx = pressure * length * (ymax - y_lo)
+                    force[i, 0] += fx
+                    torque[i] -= (0.5 * (y_lo + ymax) - com[1]) * fx
+        if self.wave_amplitude != 0.0 and sw.waves:
+            torque[0] += self.wave_torque(t)
+        return force, torque

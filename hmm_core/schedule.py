@@ -1,0 +1,79 @@
+"""Prescribed joint motion (MODEL.md §4).
+
+A stage moves one joint by ``delta`` (rad) from ``start`` to ``end`` (s) with
+a normalised profile ``s(τ)``; a joint's angle is the sum of its stages.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PROFILES = ("quintic", "cycloidal")
+FORMS = ("sequential", "synchronous", "custom")
+
+# (paper joint number, fraction of T at start, at end, delta in degrees)
+_NAMED = {
+    "sequential": [(3, 0.0, 0.25, -90.0), (4, 0.25, 0.5, -90.0), (2, 0.5, 1.0, 180.0)],
+    "synchronous": [(3, 0.0, 0.5, -90.0), (4, 0.5, 1.0, -90.0), (2, 0.5, 1.0, 180.0)],
+}
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One motion of one joint: ``joint`` is the child body's 0-based index."""
+
+    joint: int
+    start: float
+    end: float
+    delta: float  # rad
+
+
+def named_stages(form: str, duration: float) -> list[Stage]:
+    """The paper's sequential or synchronous stages (joints 2, 3, 4 = indices 1, 2, 3)."""
+    return [Stage(j - 1, a * duration, b * duration, np.radians(d)) for j, a, b, d in _NAMED[form]]
+
+
+class Schedule:
+    """``q(t), q̇(t), q̈(t)`` for all ``n`` bodies (entry 0, the base, stays 0)."""
+
+    def __init__(self, n: int, stages: list[Stage], profile: str = "quintic"):
+        if profile not in PROFILES:
+            raise ValueError(f"unknown profile {profile!r}")
+        self.n = n
+        self.stages = list(stages)
+        self.profile = profile
+        self._j = np.array([s.joint for s in stages], dtype=int)
+        self._t0 = np.array([s.start for s in stages], dtype=float)
+        self._dur = np.array([s.end - s.start for s in stages], dtype=float)
+        self._d = np.array([s.delta for s in stages], dtype=float)
+
+    @property
+    def end_time(self) -> float:
+        """Time at which the last stage ends (0 without stages)."""
+        return float(max((s.end for s in self.stages), default=0.0))
+
+    def __call__(self, t: float):
+        """Return ``(q, qd, qdd)``, each shape ``(n,)`` in rad, rad/s, rad/s²."""
+        q = np.zeros(self.n)
+        qd = np.zeros(self.n)
+        qdd = np.zeros(self.n)
+        if not self.stages:
+            return q, qd, qdd
+        tau = np.clip((t - self._t0) / self._dur, 0.0, 1.0)
+        active = (t > self._t0) & (t < self._t0 + self._dur)
+        if self.profile == "quintic":
+            s = tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+            ds = 30.0 * tau ** 2 * (1.0 - tau) ** 2
+            dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+        else:
+            w = 2.0 * np.pi
+            s = tau - np.sin(w * tau) / w
+            ds = 1.0 - np.cos(w * tau)
+            dds = w * np.sin(w * tau)
+        ds = np.where(active, ds, 0.0)
+        dds = np.where(active, dds, 0.0)
+        np.add.at(q, self._j, self._d * s)
+        np.add.at(qd, self._j, self._d * ds / self._dur)
+        np.add.at(qdd, self._j, self._d * dds / self._dur ** 2)
+        return q, qd, qdd
