@@ -1,0 +1,94 @@
+"""Engines: one question, several solvers.
+
+The engine contract. An engine is an object built from a
+:class:`hmm_core.System` that provides:
+
+1. ``name`` — the registry name (``"hmm"``, ``"pinocchio"``, …).
+2. ``accelerations(t, base_state) -> (base_acc, joint_torques)``:
+   ``base_state = [x, y, θ, ẋ, ẏ, θ̇]`` of body 1's frame origin in the world
+   (m, rad, m/s, rad/s); ``base_acc = [ẍ, ÿ, θ̈]`` of that origin (m/s², rad/s²),
+   shape (3,); ``joint_torques`` shape (n−1,), ``τ_2 … τ_n`` in N·m, the
+   torque the parent applies to the child, counter-clockwise positive.
+3. The joint motion comes from ``system.scenario.schedule``; the loads from
+   ``system.loads.evaluate(t, BodyStates)``, with body states computed by the
+   engine's *own* kinematics.
+4. Optionally ``simulate(progress=None) -> hmm_core.Result`` when the engine
+   steps itself (``mujoco-native``); otherwise the common RK4 integrates it.
+5. No state between calls that changes the answer: the same inputs give the
+   same outputs.
+
+Engines are resolved by name through one registry (:data:`ENGINES`), imported
+lazily so that a missing optional backend is a clear error only when asked for.
+"""
+from __future__ import annotations
+
+import importlib
+
+from hmm_core import simulate as _rk4_simulate
+from hmm_core.errors import InputError
+
+#: name -> "module:class"
+ENGINES = {
+    "hmm": "engines.hmm:HMMEngine",
+    "pinocchio": "engines.pinocchio:PinocchioEngine",
+    "mujoco": "engines.mujoco:MuJoCoEngine",
+    "mujoco-native": "engines.mujoco:MuJoCoNativeEngine",
+}
+
+
+class EngineUnavailable(InputError):
+    """The named engine exists but its backend cannot be imported."""
+
+
+def engine_class(name):
+    """The class registered under ``name`` (a class is returned as it is)."""
+    if isinstance(name, type):
+        return name
+    if name not in ENGINES:
+        raise InputError("--engines", str(name), "one of " + ", ".join(ENGINES), name)
+    module, cls = ENGINES[name].split(":")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise EngineUnavailable("--engines", name,
+                                f"an importable backend ({exc}; install it with "
+                                "'pip install -e .')") from None
+    return getattr(mod, cls)
+
+
+def get_engine(name, system):
+    """Build the engine ``name`` (or class) for ``system``."""
+    return engine_class(name)(system)
+
+
+def available_engines() -> list[str]:
+    """Names of the engines whose backends import on this machine."""
+    out = []
+    for n in ENGINES:
+        try:
+            engine_class(n)
+            out.append(n)
+        except InputError:
+            pass
+    return out
+
+
+def run(system, name, progress=None, initial_state=None):
+    """Simulate with engine ``name``; returns an :class:`hmm_core.Result`."""
+    eng = get_engine(name, system)
+    own = getattr(eng, "simulate", None)
+    if own is not None:
+        if initial_state is not None:
+            return own(progress=progress, initial_state=initial_state)
+        return own(progress=progress)
+    return _rk4_simulate(system, eng, initial_state=initial_state, progress=progress,
+                         name=eng.name)
+
+
+def simulate(system, name="hmm", progress=None, initial_state=None):
+    """Simulate with engine ``name``; returns the MODEL.md §8 table as a DataFrame."""
+    return run(system, name, progress=progress, initial_state=initial_state).to_frame()
+
+
+__all__ = ["ENGINES", "get_engine", "engine_class", "available_engines", "run", "simulate",
+           "EngineUnavailable"]
