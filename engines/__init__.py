@@ -48,12 +48,11 @@ def engine_class(name):
         raise InputError("--engines", str(name), "one of " + ", ".join(ENGINES), name)
     module, cls = ENGINES[name].split(":")
     try:
-        mod = importlib.import_module(module)
-    except ImportError as exc:
+        return getattr(importlib.import_module(module), cls)
+    except (ImportError, AttributeError) as exc:
         raise EngineUnavailable("--engines", name,
                                 f"an importable backend ({exc}; install it with "
                                 "'pip install -e .')") from None
-    return getattr(mod, cls)
 
 
 def get_engine(name, system):

@@ -134,3 +134,23 @@ def moment_about(S, point) -> float:
     """z-moment about ``point`` (world) of the wrench held in skew matrix ``S`` (about the origin)."""
     cz, fx, fy = action_components(S)
     return float(cz - (point[0] * fy - point[1] * fx))
+
+
+def base_velocity_matrix(state):
+    """``W_0_1 = Ṁ M⁻¹`` for a base state ``[x, y, θ, ẋ, ẏ, θ̇]``: ``v₀ = ṫ − ω × t``."""
+    x, y, _, xd, yd, w = state
+    return velocity_matrix(w, (xd + w * y, yd - w * x))
+
+
+def base_velocity_rate(state, acc):
+    """``Ẇ_0_1`` for a base state and its accelerations ``[ẍ, ÿ, θ̈]``.
+
+    Differentiating ``W = [[ω̃, ṫ − ω̃ t]]`` gives ``[[α̃, ẗ − α̃ t − ω̃ ṫ]]``.
+    """
+    x, y, _, xd, yd, w = state
+    ax, ay, al = acc
+    Wd = np.zeros((4, 4))
+    Wd[0, 1], Wd[1, 0] = -al, al
+    Wd[0, 3] = ax + al * y + w * yd
+    Wd[1, 3] = ay - al * x - w * xd
+    return Wd

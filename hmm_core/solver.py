@@ -87,8 +87,7 @@ class HMMSolver:
         W = np.empty((n, 4, 4))
         Hs = np.empty((n, 4, 4))
         M[0] = hm.pose(x, y, th)
-        # W_0_1 = Ṁ M⁻¹: v0 = ṫ − ω × t
-        W[0] = hm.velocity_matrix(thd, (xd + thd * y, yd - thd * x))
+        W[0] = hm.base_velocity_matrix((x, y, th, xd, yd, thd))   # W_0_1 = Ṁ M⁻¹
         Hs[0] = W[0] @ W[0]                       # H*_0_1 = W_0_1²
         angle = np.empty(n)
         angle[0] = th

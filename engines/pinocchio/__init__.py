@@ -1,0 +1,234 @@
+"""Engine ``pinocchio``: the same problem solved with Pinocchio's RNEA and CRBA.
+
+The model (``hmm_core.model.Model``) becomes a ``pinocchio.Model``:
+
+========================  ============================================================
+base (body 1)             joint 1 = composite ``PX · PY · RZ`` on the universe,
+                          ``q = v = [x, y, θ]`` of body 1's frame origin, world axes
+body ``k`` (index ≥ 1)    joint ``k + 1`` = revolute ``RZ`` placed at ``hinge`` in the
+                          parent joint's frame (axes parallel at ``q = 0``),
+                          configuration index = velocity index = ``k + 2``
+inertia                   ``Inertia(mass, [cx, cy, 0], diag(I/2, I/2, I))`` about the
+                          COM; the out-of-plane split does not enter planar motion
+                          (the same split as ``hmm_core.homogeneous.pseudo_inertia``).
+                          Massless bodies get a zero inertia (fine for RNEA/CRBA;
+                          ABA needs every joint to carry some articulated inertia)
+gravity                   ``model.gravity = 0``: gravity is one of the common loads
+                          (``system.loads``) and reaches Pinocchio through ``fext``
+                          like every other load, so it is never counted twice
+velocities                ``data.v[j]`` (joint frame, LOCAL), rotated to world axes
+                          with ``data.oMi[j]`` for the body states
+``fext[j]``               the body's load wrench expressed in joint ``j``'s LOCAL
+                          frame, moment about the joint origin — numerically
+                          ``data.oMi[j].actInv(world wrench about the world origin)``
+========================  ============================================================
+
+One call (``accelerations``):
+
+1. ``q_j, q̇_j, q̈_j`` from ``system.scenario.schedule(t)``;
+   ``q = [x, y, θ, q_2 … q_n]``, ``v = [ẋ, ẏ, θ̇, q̇_2 … q̇_n]``.
+2. ``forwardKinematics(q, v)``; body states (frame origin, angle, COM, COM
+   velocity, angular velocity, all world) from ``data.oMi`` and ``data.v``;
+   ``system.loads.evaluate(t, states)`` → world force at each COM, torque about it.
+3. Hybrid dynamics with Pinocchio's sign convention
+   ``rnea(q, v, a, fext) = M a + b − Σ_j J_jᵀ fext_j``:
+   ``M = crba(q)``, ``r0 = rnea(q, v, [0, 0, 0, q̈_2 … q̈_n], fext)``; the base
+   is unactuated, so ``0 = r0_b + M_bb a_b`` gives ``a_b = −M_bb⁻¹ r0_b``, and
+   the joint torques are ``τ_j = r0_j + M_jb a_b``.
+4. ``a_b = [ẍ, ÿ, θ̈]`` is directly the acceleration of body 1's frame origin
+   (the PX·PY·RZ coordinates are world coordinates of that origin), and
+   ``τ_j`` is the torque the parent applies to the child about ``+z``
+   (N·m, counter-clockwise positive), as in ``HMMSolver.accelerations``.
+
+:meth:`PinocchioEngine.solve` returns everything of one call (for tests and the
+ABA round trip); :meth:`PinocchioEngine.body_states` only the states.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from hmm_core.loads import BodyStates
+
+_TWO_PI = 2.0 * np.pi
+
+
+class Solution(NamedTuple):
+    """Everything one :meth:`PinocchioEngine.solve` computes.
+
+    q, v, a       : (n+2,) Pinocchio configuration, velocity, acceleration
+                    (``a`` holds the solved base accelerations and the prescribed ``q̈``)
+    tau           : (n+2,) generalized forces: 0 on the base, then ``τ_2 … τ_n`` (N·m)
+    fext          : (n+1, 6) ``[f, n]`` per joint (row 0 = universe, zero), joint LOCAL frame
+    states        : BodyStates handed to the loads
+    force, torque : the loads (world force at COM (n, 2) N, torque about COM (n,) N·m)
+    base_acc      : (3,) ``[ẍ, ÿ, θ̈]`` of body 1's frame origin (m/s², rad/s²)
+    joint_torques : (n−1,) ``τ_2 … τ_n`` (N·m)
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    fext: np.ndarray
+    states: BodyStates
+    force: np.ndarray
+    torque: np.ndarray
+    base_acc: np.ndarray
+    joint_torques: np.ndarray
+
+
+def build_model(model) -> pin.Model:
+    """A ``pinocchio.Model`` of a ``hmm_core.model.Model`` (see the module docstring).
+
+    Body ``k`` (0-based) is carried by joint ``k + 1``; zero gravity.
+    """
+    pm = pin.Model()
+    pm.name = model.name
+    joint_of = {}
+    for b in model.bodies:
+        if b.parent < 0:
+            jm = pin.JointModelComposite(pin.JointModelPX())
+            jm.addJoint(pin.JointModelPY())
+            jm.addJoint(pin.JointModelRZ())
+            parent_joint, placement = 0, pin.SE3.Identity()
+        else:
+            jm = pin.JointModelRZ()
+            parent_joint = joint_of[b.parent]
+            placement = pin.SE3(np.eye(3), np.array([b.hinge[0], b.hinge[1], 0.0]))
+        jid = pm.addJoint(parent_joint, jm, placement, b.name)
+        joint_of[b.index] = jid
+        I = float(b.inertia)
+        inertia = pin.Inertia(float(b.mass), np.array([b.com[0], b.com[1], 0.0]),
+                              np.diag([0.5 * I, 0.5 * I, I]))
+        pm.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
+    pm.gravity = pin.Motion.Zero()
+    return pm
+
+
+class PinocchioEngine:
+    """Engine ``pinocchio``: RNEA/CRBA hybrid dynamics on the system's schedule and loads.
+
+    Parameters
+    ----------
+    system : hmm_core.System
+    """
+
+    name = "pinocchio"
+
+    def __init__(self, system):
+        self.system = system
+        self.schedule = system.scenario.schedule
+        self.loads = system.loads
+        model = system.model
+        n = model.n
+        self.n = n
+        self.pmodel = build_model(model)
+        self.pdata = self.pmodel.createData()
+        pm = self.pmodel
+        assert pm.nq == pm.nv == n + 2 and pm.njoints == n + 1
+        # joint ids of the bodies, and their body-frame COMs (n, 2, 1)
+        self._joints = list(range(1, n + 1))
+        self._com_body = np.array([b.com for b in model.bodies], dtype=float).reshape(n, 2, 1)
+        self._perp = np.array([-1.0, 1.0])        # ẑ × (x, y) = (−y, x) = (y, x) * (−1, 1)
+        # path matrix: (self._path @ q)[k] = θ + Σ q_i over the joints from the base to body k
+        P = np.zeros((n, pm.nq))
+        for b in model.bodies:
+            k = b.index
+            while k >= 0:
+                P[b.index, 2 if k == 0 else k + 2] = 1.0
+                k = model.bodies[k].parent
+        self._path = P
+        self._a0 = np.zeros(3)
+        # fext: one Force per joint (universe included), updated in place each call
+        self._fext = pin.StdVec_Force()
+        for _ in range(pm.njoints):
+            self._fext.append(pin.Force.Zero())
+        self._fext_np = [self._fext[j].np for j in self._joints]   # writable views
+        # pin 3 filled only the upper triangle of crba's M, pin 4.1 fills both: check once
+        M = pin.crba(pm, self.pdata, np.linspace(0.1, 0.9, pm.nq))
+        self._crba_symmetric = bool(np.array_equal(M, M.T))
+
+    # -- kinematics -------------------------------------------------------------------------
+    def _configuration(self, t, base_state):
+        """Pinocchio ``q, v`` and ``a`` (base part 0, joints prescribed) at ``t``."""
+        qs, qds, qdds = self.schedule(t)
+        bs = np.asarray(base_state, dtype=float)
+        q = np.concatenate((bs[:3], qs[1:]))
+        v = np.concatenate((bs[3:6], qds[1:]))
+        a = np.concatenate((self._a0, qdds[1:]))
+        return q, v, a
+
+    def _states(self, q, v):
+        """Body states from Pinocchio's forward kinematics at ``(q, v)``.
+
+        Returns ``(states, R)`` with ``R`` (n, 2, 2) the in-plane rotation of every joint frame.
+        """
+        d = self.pdata
+        pin.forwardKinematics(self.pmodel, d, q, v)
+        oMi, vel = d.oMi, d.v
+        T = np.array([oMi[j].homogeneous for j in self._joints])     # (n, 4, 4) world pose
+        V = np.array([vel[j].vector for j in self._joints])          # (n, 6) LOCAL [v, ω]
+        R = T[:, :2, :2]
+        origin = T[:, :2, 3]
+        omega = V[:, 5]
+        # the rotation fixes the angle modulo 2π, the configuration its revolution count
+        wrapped = np.arctan2(T[:, 1, 0], T[:, 0, 0])
+        turns = np.round((self._path @ q - wrapped) * (1.0 / _TWO_PI))
+        angle = wrapped + _TWO_PI * turns
+        rc = np.matmul(R, self._com_body)[..., 0]                    # (n, 2) COM − origin, world
+        vo = np.matmul(R, V[:, :2, None])[..., 0]                    # (n, 2) origin velocity, world
+        com_vel = vo + omega[:, None] * rc[:, ::-1] * self._perp     # v_o + ω ẑ × r
+        states = BodyStates(origin=origin, angle=angle, com=origin + rc, com_vel=com_vel,
+                            omega=omega)
+        return states, R
+
+    def body_states(self, t: float, base_state) -> BodyStates:
+        """The BodyStates this engine hands to the loads at ``(t, base_state)``."""
+        q, v, _ = self._configuration(t, base_state)
+        return self._states(q, v)[0]
+
+    # -- loads -> fext ----------------------------------------------------------------------
+    def _set_fext(self, states: BodyStates, R, force, torque):
+        """Write each body's wrench into ``fext``; return the rows ``(n, 6)`` ``[f, n]``.
+
+        Joint LOCAL frame, moment about the joint origin ``o``: the force is ``Rᵀ F``
+        and, in the plane, the z-moment ``τ + (c − o) × F`` is the same in any axes;
+        together this equals ``oMi[j].actInv(Force([F, 0], [0, 0, τ + c × F]))``,
+        the world wrench about the world origin brought into the joint frame.
+        """
+        rows = np.zeros((self.n, 6))
+        rows[:, :2] = np.matmul(force[:, None, :], R)[:, 0]          # (Rᵀ F)ᵀ = Fᵀ R
+        r = states.com - states.origin
+        rows[:, 5] = torque + r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]
+        for dst, row in zip(self._fext_np, rows):
+            dst[:] = row
+        return rows
+
+    # -- dynamics ---------------------------------------------------------------------------
+    def solve(self, t: float, base_state) -> Solution:
+        """One full evaluation at ``(t, base_state)``; see :class:`Solution`."""
+        q, v, a = self._configuration(t, base_state)
+        states, R = self._states(q, v)
+        force, torque = self.loads.evaluate(t, states)
+        rows = self._set_fext(states, R, force, torque)
+        pm, d = self.pmodel, self.pdata
+        M = pin.crba(pm, d, q)                 # (n+2, n+2); its upper triangle is always valid
+        M_bb = M[:3, :3].copy()
+        if not self._crba_symmetric:
+            M_bb = np.triu(M_bb) + np.triu(M_bb, 1).T
+        M_bj = M[:3, 3:].copy()                # M_jb = M_bjᵀ
+        r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
+        a_b = np.linalg.solve(M_bb, -r0[:3])        # the base is unactuated: τ_b = 0
+        tau_j = r0[3:] + M_bj.T @ a_b
+        a[:3] = a_b
+        return Solution(q=q, v=v, a=a, tau=np.concatenate((self._a0, tau_j)),
+                        fext=np.vstack((np.zeros(6), rows)), states=states, force=force,
+                        torque=torque, base_acc=a_b, joint_torques=tau_j)
+
+    def accelerations(self, t: float, base_state):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
+        s = self.solve(t, base_state)
+        return s.base_acc, s.joint_torques

@@ -1,0 +1,105 @@
+"""Every bad-input kind of MODEL.md §3 gives a one-line error naming the file, the key and what was expected."""
+import subprocess
+import sys
+
+import pytest
+
+from conftest import PAPER, ROOT
+from hmm_core.errors import InputError
+from hmm_core.model import load_model
+from hmm_core.scenario import load_scenario
+
+BASE_SCEN = '[spreading]\nform = "sequential"\nduration = 15.0\n'
+
+
+def _model_with(tmp_path, old, new):
+    text = PAPER.read_text()
+    assert old in text
+    p = tmp_path / "bad_model.toml"
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+MODEL_CASES = [
+    # (kind, old text, new text, key in message, words in message)
+    ("unknown key", 'inertia = 26210.0', 'inertia = 26210.0\nmas = 3.0', "body[0].mas", "known key"),
+    ("missing key", 'mass = 27000.0                  # kg\n', '', "body[0].mass", "required"),
+    ("wrong type", 'mass = 27000.0', 'mass = "heavy"', "body[0].mass", "number"),
+    ("negative mass", 'mass = 6500.0', 'mass = -6500.0', "body[1].mass", ">= 0"),
+    ("negative inertia", 'inertia = 9180.0', 'inertia = -1.0', "body[1].inertia", ">= 0"),
+    ("non-positive length", 'length = 13.0                   # m', 'length = 0.0  # m', "body[0].length", "> 0"),
+    ("parent later", 'parent = "link3"', 'parent = "deck5"', "body[3].parent", "earlier"),
+    ("clockwise hull", 'hull = [[-1.65, 0.0], [1.65, 0.0], [1.65, 1.64], [-1.65, 1.64]]',
+     'hull = [[-1.65, 0.0], [-1.65, 1.64], [1.65, 1.64], [1.65, 0.0]]', "body[0].hull", "counter-clockwise"),
+    ("self-intersecting hull", 'hull = [[-1.65, 0.0], [1.65, 0.0], [1.65, 1.64], [-1.65, 1.64]]',
+     'hull = [[-1.65, 0.0], [1.65, 1.64], [1.65, 0.0], [-1.65, 1.64]]', "body[0].hull", "simple polygon"),
+    ("length without hull", 'inertia = 0.0', 'inertia = 0.0\nlength = 2.0', "body[2].length", "hull"),
+    ("damping without hull", 'inertia = 0.0', 'inertia = 0.0\ndamping = [0.0, 1.0, 1.0]', "body[2].damping", "hull"),
+    ("missing hinge", 'hinge = [1.21, 1.64]\n', '', "body[2].hinge", "required"),
+    ("bad vector", 'com = [1.65, 0.53]', 'com = [1.65]', "body[1].com", "2 finite numbers"),
+    ("duplicate name", 'name = "deck4"', 'name = "deck2"', "body[3].name", "not used"),
+    ("bad environment", 'g = 9.81            # m/s^2', 'g = -9.81', "environment.g", "> 0"),
+]
+
+
+@pytest.mark.parametrize("kind,old,new,key,words", MODEL_CASES, ids=[c[0] for c in MODEL_CASES])
+def test_bad_model(tmp_path, kind, old, new, key, words):
+    p = _model_with(tmp_path, old, new)
+    with pytest.raises(InputError) as ei:
+        load_model(p)
+    msg = str(ei.value)
+    assert "\n" not in msg
+    assert msg.startswith(str(p) + ": ")
+    assert key in msg and words in msg, msg
+
+
+SCEN_CASES = [
+    ("unknown key", BASE_SCEN + 'foo = 1\n', "spreading.foo", "known key"),
+    ("unknown top key", 'tend = 3.0\n' + BASE_SCEN, "tend", "known key"),
+    ("missing key", '[spreading]\nform = "sequential"\n', "spreading.duration", "required"),
+    ("wrong type", BASE_SCEN.replace('15.0', '"fast"'), "spreading.duration", "number"),
+    ("non-positive duration", BASE_SCEN.replace('15.0', '0.0'), "spreading.duration", "> 0"),
+    ("non-positive step", 'dt = -0.01\n' + BASE_SCEN, "dt", "> 0"),
+    ("non-positive period", BASE_SCEN + '[waves]\nheight = 0.5\nperiod = 0.0\n', "waves.period", "> 0"),
+    ("non-positive AR step", BASE_SCEN + '[wind]\n[wind.fluctuating]\ndt = 0\n', "wind.fluctuating.dt", "> 0"),
+    ("bad form", BASE_SCEN.replace('sequential', 'zigzag'), "spreading.form", "one of"),
+    ("bad profile", BASE_SCEN + 'profile = "linear"\n', "spreading.profile", "one of"),
+    ("unknown joint", '[spreading]\nform = "custom"\n[[spreading.stage]]\njoint = "deck9"\n'
+     'start = 0.0\nend = 2.0\ndelta_deg = 10.0\n', "spreading.stage[0].joint", "joint"),
+    ("stage ends before start", '[spreading]\nform = "custom"\n[[spreading.stage]]\njoint = "deck4"\n'
+     'start = 3.0\nend = 2.0\ndelta_deg = 10.0\n', "spreading.stage[0].end", "> start"),
+    ("beaufort out of range", BASE_SCEN + '[wind]\nbeaufort = 13\n', "wind.beaufort", "<= 11"),
+    ("beaufort and speed", BASE_SCEN + '[wind]\nbeaufort = 3\nmean_speed = 2.0\n', "wind.mean_speed", "not both"),
+    ("output_dt not multiple", 'output_dt = 0.0123\n' + BASE_SCEN, "output_dt", "multiple"),
+    ("bad toml", 'name = \n', "<syntax>", "valid TOML"),
+]
+
+
+@pytest.mark.parametrize("kind,text,key,words", SCEN_CASES, ids=[c[0] for c in SCEN_CASES])
+def test_bad_scenario(tmp_path, kind, text, key, words):
+    model = load_model(PAPER)
+    p = tmp_path / "bad_scenario.toml"
+    p.write_text(text)
+    with pytest.raises(InputError) as ei:
+        load_scenario(p, model)
+    msg = str(ei.value)
+    assert "\n" not in msg
+    assert msg.startswith(str(p) + ": ")
+    assert key in msg and words in msg, msg
+
+
+def test_missing_file_is_input_error(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        load_model(tmp_path / "nope.toml")
+
+
+def test_cli_prints_one_line_and_no_traceback(tmp_path):
+    p = _model_with(tmp_path, 'mass = 6500.0', 'mass = -6500.0')
+    r = subprocess.run([sys.executable, str(ROOT / "validation" / "compare.py"), "--model", str(p),
+                        "--scenario", "static-seq-15", "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr
+    assert str(p) in lines[0] and "body[1].mass" in lines[0]
+    assert not (tmp_path / "out").exists()
