@@ -121,10 +121,9 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
     for r in range(rows):
         t = r * k * dt
         a, tq = acc(t, y)
-        bad = _check(y, y0, a, tq)
+        bad = check_state(y, y0, a, tq)
         if bad:
-            raise SimulationError(f"simulation stopped at t = {t:.4f} s: {bad}", t,
-                                  bad.split()[0], partial=res)
+            raise stopped(t, *bad, res)
         q = sc.schedule(t)[0]
         res.append(t, y, system.base_com(y), tq, q, system.loads.wind_speed(t))
         if progress is not None:
@@ -135,24 +134,33 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
             y = rk4_step(f, step * dt, y, dt)
             step += 1
             if not np.all(np.isfinite(y)):
-                raise SimulationError(
-                    f"simulation stopped at t = {step * dt:.4f} s: base state is non-finite",
-                    step * dt, "base state", partial=res)
+                raise stopped(step * dt, "base state", "base state is non-finite", res)
     return res
 
 
-def _check(y, y0, a, tq) -> str:
+def check_state(y, y0, a, tq):
+    """``(quantity, description)`` of the first non-finite or runaway value, or ``None``.
+
+    ``y``, ``y0``: base state now and at t = 0; ``a``, ``tq``: its accelerations
+    and joint torques. Shared by every engine that steps itself.
+    """
     if not np.all(np.isfinite(y)):
-        return "base state is non-finite"
+        return "base state", "base state is non-finite"
     if not np.all(np.isfinite(a)):
-        return "base acceleration is non-finite"
+        return "base acceleration", "base acceleration is non-finite"
     if not np.all(np.isfinite(tq)):
-        return "joint torque is non-finite"
+        return "joint torque", "joint torque is non-finite"
     d = y - y0
     if abs(d[2]) > RUNAWAY["roll"]:
-        return f"roll runs away ({math.degrees(d[2]):.1f} deg, capsized beyond ±90 deg)"
+        return "roll", f"roll runs away ({math.degrees(d[2]):.1f} deg, capsized beyond ±90 deg)"
     if abs(d[1]) > RUNAWAY["heave"]:
-        return f"heave runs away ({d[1]:.4g} m)"
+        return "heave", f"heave runs away ({d[1]:.4g} m)"
     if abs(d[0]) > RUNAWAY["sway"]:
-        return f"sway runs away ({d[0]:.4g} m)"
-    return ""
+        return "sway", f"sway runs away ({d[0]:.4g} m)"
+    return None
+
+
+def stopped(t: float, quantity: str, description: str, partial) -> SimulationError:
+    """The SimulationError of a run stopped at ``t`` (keeps the rows in ``partial``)."""
+    return SimulationError(f"simulation stopped at t = {t:.4f} s: {description}", t, quantity,
+                           partial=partial)

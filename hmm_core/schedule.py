@@ -73,7 +73,9 @@ class Schedule:
             dds = w * np.sin(w * tau)
         ds = np.where(active, ds, 0.0)
         dds = np.where(active, dds, 0.0)
-        np.add.at(q, self._j, self._d * s)
-        np.add.at(qd, self._j, self._d * ds / self._dur)
-        np.add.at(qdd, self._j, self._d * dds / self._dur ** 2)
+        v, vd, vdd = self._d * s, self._d * ds / self._dur, self._d * dds / self._dur ** 2
+        for k, j in enumerate(self._j):   # a joint may have several stages: they add up
+            q[j] += v[k]
+            qd[j] += vd[k]
+            qdd[j] += vdd[k]
         return q, qd, qdd

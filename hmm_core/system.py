@@ -62,13 +62,14 @@ class System:
         return new
 
     def with_scenario(self, **changes) -> "System":
-        """A shallow copy with scenario fields replaced (``dt=…``, ``t_end=…``)."""
+        """A new System with scenario fields replaced (``dt=…``, ``t_end=…``).
+
+        Everything derived from the scenario (wind series, wave torque) is
+        rebuilt; the load switches are kept.
+        """
         from dataclasses import replace
 
-        new = System.__new__(System)
-        new.__dict__.update(self.__dict__)
-        new.scenario = replace(self.scenario, **changes)
-        return new
+        return System(self.model, replace(self.scenario, **changes), self.loads.switches)
 
     def base_com(self, base_state):
         """World position of the base COM for a base state (m)."""

@@ -1,0 +1,546 @@
+"""Engines ``mujoco`` and ``mujoco-native``: the planar model as MJCF, loads through ``xfrc_applied``.
+
+``mujoco`` (:class:`MuJoCoEngine`) answers the engine question (``accelerations``)
+with MuJoCo's kinematics, mass matrix and bias forces; the common RK4
+integrates it. ``mujoco-native`` (:class:`MuJoCoNativeEngine`) lets MuJoCo step
+itself (``mj_step``, RK4), the loads and the prescription torques being set in
+a control callback at every RK4 stage.
+
+Conventions (the MJCF is documented in :mod:`engines.mujoco.mjcf`):
+
+=====================  =======================================================================
+coordinates            MuJoCo axes = MODEL.md axes (x right, y up, z towards the viewer),
+                       every hinge about +z, counter-clockwise positive
+qpos / qvel / qacc     ``[x, y, θ]`` of body 1's frame origin (slides x, y, hinge z at the
+                       base frame origin), then one hinge dof per MuJoCo joint in MJCF
+                       depth-first order (:attr:`MuJoCoEngine.dof_joint` names the model
+                       joint of each dof); ``qacc[0:3]`` is the engine's ``base_acc``
+xfrc_applied           ``[Fx, Fy, 0, 0, 0, τz]`` per MuJoCo body, world axes, force at the COM
+                       (``xipos``), torque about the COM: exactly the common loads' output
+gravity                0 in MuJoCo; gravity is a common load (``(0, −m g)`` in ``xfrc_applied``)
+massless bodies        no MuJoCo body; their hinge is copied into each nearest massive
+                       descendant (one dof per copy, all prescribed alike, joint torque = sum
+                       of the copies' generalized forces); loads on them (a hull) enter as
+                       generalized forces on the dofs of their chain; a massless subtree
+                       without mass is dropped and its torque is the moment of its own loads
+point masses           ``Izz = 1e-6 · mass`` in MuJoCo, subtracted exactly (the rotational
+                       Jacobian is constant in planar motion) from M and compensated in native
+                       stepping through ``qfrc_applied``
+hybrid solve           ``s = qfrc_smooth`` (= −bias + Jᵀ·xfrc, qfrc_applied = 0),
+                       ``a_b = M_bb⁻¹ (s_b − M_bj q̈)``, ``τ = M_jb a_b + M_jj q̈ − s_j``
+=====================  =======================================================================
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+
+import mujoco
+import numpy as np
+
+from hmm_core.errors import SimulationError
+from hmm_core.integrate import Result, check_state, stopped
+from hmm_core.loads import BodyStates
+
+__all__ = ["MuJoCoEngine", "MuJoCoNativeEngine", "MJCFError", "mjcf_from_model"]
+
+
+def __getattr__(name):
+    # engines.mujoco.mjcf is imported lazily, so that ``python -m engines.mujoco.mjcf`` runs
+    # the module once (as __main__) without a stale copy in sys.modules
+    if name in ("MJCFError", "mjcf_from_model", "layout"):
+        from . import mjcf
+        return getattr(mjcf, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+_TWO_PI = 2.0 * math.pi
+_NONFINITE = object()     # marker: a stage produced non-finite forces
+_BAD_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
+                                       mujoco.mjtWarning.mjWARN_BADQVEL,
+                                       mujoco.mjtWarning.mjWARN_BADQACC))
+
+
+@contextlib.contextmanager
+def _no_control_callback():
+    """Suspend the process-wide ``mjcb_control`` (restored on exit, also on errors)."""
+    prev = mujoco.get_mjcb_control()
+    if prev is None:
+        yield
+        return
+    mujoco.set_mjcb_control(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(prev)
+
+
+def _compile(xml: str):
+    """``MjModel.from_xml_string`` with the global control callback suspended.
+
+    (mujoco 4.0: while a Python ``mjcb_control`` is installed, compiling any model
+    fails with "engine error: Python exception raised".)
+    """
+    with _no_control_callback():
+        return mujoco.MjModel.from_xml_string(xml)
+
+
+def _solve3(A, b):
+    """Solve the symmetric positive definite 3×3 system ``A x = b`` (Cholesky, Python floats)."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+    l00 = math.sqrt(a00)
+    l10 = a01 / l00
+    l20 = a02 / l00
+    l11 = math.sqrt(a11 - l10 * l10)
+    l21 = (a12 - l20 * l10) / l11
+    l22 = math.sqrt(a22 - l20 * l20 - l21 * l21)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x2 = y2 / l22
+    x1 = (y1 - l21 * x2) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2) / l00
+    return x0, x1, x2
+
+
+class MuJoCoEngine:
+    """Engine ``mujoco``: MuJoCo kinematics and dynamics, the hybrid (prescribed-joint) solve.
+
+    Parameters
+    ----------
+    system : hmm_core.System
+
+    Attributes
+    ----------
+    xml : str            the MJCF the engine compiled (``mjcf_from_model(system.model)``)
+    mj_model : mujoco.MjModel
+    mj_data : mujoco.MjData   reused by every per-call evaluation
+    dof_joint : (nv − 3,) int  model body index whose joint each hinge dof (3 …) realises
+    """
+
+    name = "mujoco"
+
+    def __init__(self, system):
+        from .mjcf import MJCFError, layout, mjcf_from_model
+
+        self.system = system
+        self.model = system.model
+        self.schedule = system.scenario.schedule
+        self.loads = system.loads
+        model = self.model
+        n = model.n
+        self.layout = lay = layout(model)
+        self.xml = mjcf_from_model(model, timestep=system.scenario.dt)
+        m = self.mj_model = _compile(self.xml)
+        m.opt.timestep = system.scenario.dt
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        self.mj_data = d = mujoco.MjData(m)
+        nv = m.nv
+        if m.nq != nv:
+            raise MJCFError("internal: expected one qpos per dof")
+        self.nv = nv
+
+        # --- MuJoCo bodies <-> model bodies
+        self._bid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mb.name)
+                              for mb in lay.bodies], dtype=int)
+        self._mi = np.array([mb.model_index for mb in lay.bodies], dtype=int)
+        # --- dofs <-> model joints
+        names = lay.base_joint_names()
+        for i, nm in enumerate(names):
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, nm)
+            assert m.jnt_dofadr[j] == i and m.jnt_qposadr[j] == i
+        src = np.zeros(nv - 3, dtype=int)
+        self._first_dof = {}                      # model joint -> its first dof
+        self._mj_joint_of = {}                    # model joint -> MuJoCo joint id of that dof
+        for mb in lay.bodies:
+            for jt in mb.joints:
+                j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jt.name)
+                dof = int(m.jnt_dofadr[j])
+                assert m.jnt_qposadr[j] == dof and dof >= 3
+                src[dof - 3] = jt.model_joint
+                if jt.model_joint not in self._first_dof:
+                    self._first_dof[jt.model_joint] = dof
+                    self._mj_joint_of[jt.model_joint] = j
+        self.dof_joint = src
+        # torque of model joint k = sum of the generalized forces of its dofs
+        S = np.zeros((n - 1, nv - 3))
+        S[src - 1, np.arange(nv - 3)] = 1.0
+        self._S = S
+        # unwrapping reference for the body angles: θ + Σ hinge qpos along the chain
+        A = np.zeros((len(lay.bodies), nv))
+        row = {}
+        for r, mb in enumerate(lay.bodies):
+            if mb.model_index == 0:
+                A[r, 2] = 1.0
+            else:
+                A[r] = A[row[mb.parent]]
+                for jt in mb.joints:
+                    A[r, m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jt.name)]] = 1.0
+            row[mb.model_index] = r
+        self._root = int(m.body_rootid[self._bid[0]])
+        # --- point masses: constant rotational inertia to remove from M
+        C = np.zeros((nv, nv))
+        if any(mb.izz_extra for mb in lay.bodies):
+            mujoco.mj_fwdPosition(m, d)          # (mj_forward would run a global callback)
+            jacr = np.zeros((3, nv))
+            for mb, b in zip(lay.bodies, self._bid):
+                if mb.izz_extra:
+                    mujoco.mj_jacBody(m, d, None, jacr, int(b))
+                    u = np.round(jacr[2])
+                    C += mb.izz_extra * np.outer(u, u)
+        self._C = C if C.any() else None
+        # --- bodies without a MuJoCo body (massless): merged ones and dropped ones
+        bodies = model.bodies
+        self._aux = sorted(lay.merged + lay.dropped)
+        self._dropped = list(lay.dropped)
+        self._chain_dofs = {}      # aux body -> [(model joint a, dof)] of its chain (a ≥ 1)
+        for k in self._aux:
+            chain = []
+            a = k
+            while a > 0:
+                if a in self._first_dof:
+                    chain.append((a, self._first_dof[a]))
+                a = bodies[a].parent
+            self._chain_dofs[k] = chain
+        self._subtree = {k: model.subtree(k) for k in self._dropped}
+        self._hinge = [(float(b.hinge[0]), float(b.hinge[1])) for b in bodies]
+        self._com_local = [(float(b.com[0]), float(b.com[1])) for b in bodies]
+        self._parent = [b.parent for b in bodies]
+        # --- buffers
+        self._M = np.zeros((nv, nv))
+        self._acc = np.zeros(nv)
+        self._mi_list = self._mi.tolist()
+        self._chain_qpos = [np.flatnonzero(row).tolist() for row in A]
+        assert np.array_equal(self._bid, np.arange(1, len(lay.bodies) + 1))
+
+    # ------------------------------------------------------------------ state setting
+    def _set_state(self, d, base_state, q, qd):
+        src = self.dof_joint
+        d.qpos[:3] = base_state[:3]
+        d.qpos[3:] = q[src]
+        d.qvel[:3] = base_state[3:6]
+        d.qvel[3:] = qd[src]
+
+    def _forward_pv(self, d):
+        """Position and velocity stages (kinematics, COM, mass matrix, cvel, bias forces)."""
+        d.qfrc_applied[:] = 0.0
+        mujoco.mj_fwdPosition(self.mj_model, d)
+        mujoco.mj_fwdVelocity(self.mj_model, d)
+
+    # ------------------------------------------------------------------ body states
+    def _states(self, d, q, qd) -> BodyStates:
+        """Body states from MuJoCo's kinematics (``xpos``, ``xmat``, ``xipos``, ``cvel``).
+
+        Angles come from ``xmat`` (``atan2``), unwrapped to the branch of
+        ``θ + Σ q`` along the chain so that they equal the model's angles, not
+        their value modulo 2π. (Plain Python floats: for a handful of bodies
+        this is several times faster than numpy.)
+        """
+        n = self.model.n
+        xm = d.xmat[1:, 0:4:3].tolist()           # [cos, sin] of each MuJoCo body 1 …
+        xp = d.xpos[1:, :2].tolist()
+        xi = d.xipos[1:, :2].tolist()
+        cv = d.cvel[1:, 2:5].tolist()             # [ω_z, v_x, v_y] at subtree_com
+        rx, ry = d.subtree_com[self._root, :2].tolist()
+        qp = d.qpos.tolist()
+        origin = [None] * n
+        angle = [0.0] * n
+        com = [None] * n
+        com_vel = [None] * n
+        omega = [0.0] * n
+        atan2, rnd = math.atan2, round
+        for r, k in enumerate(self._mi_list):
+            ref = 0.0
+            for j in self._chain_qpos[r]:
+                ref += qp[j]
+            dl = atan2(xm[r][1], xm[r][0]) - ref
+            angle[k] = ref + (dl - _TWO_PI * rnd(dl / _TWO_PI))
+            origin[k] = xp[r]
+            cx, cy = c = xi[r]
+            com[k] = c
+            w, vx, vy = cv[r]
+            omega[k] = w
+            # COM velocity = velocity of the body point at subtree_com + ω ẑ × (c − r)
+            com_vel[k] = [vx - w * (cy - ry), vy + w * (cx - rx)]
+        if self._aux:
+            self._aux_states(d, q, qd, origin, angle, com, com_vel, omega)
+        return BodyStates(origin=np.array(origin), angle=np.array(angle), com=np.array(com),
+                          com_vel=np.array(com_vel), omega=np.array(omega))
+
+    def _aux_states(self, d, q, qd, origin, angle, com, com_vel, omega):
+        """States of the massless bodies (no MuJoCo body), parents first."""
+        for k in self._aux:
+            p = self._parent[k]
+            ap = angle[p]
+            if k in self._first_dof:              # merged: its hinge is a MuJoCo joint
+                ox, oy = d.xanchor[self._mj_joint_of[k], :2].tolist()
+                dof = self._first_dof[k]
+                qk, qdk = float(d.qpos[dof]), float(d.qvel[dof])
+            else:                                 # dropped: placed by the schedule
+                hx, hy = self._hinge[k]
+                cp, sp = math.cos(ap), math.sin(ap)
+                ox = origin[p][0] + cp * hx - sp * hy
+                oy = origin[p][1] + sp * hx + cp * hy
+                qk, qdk = float(q[k]), float(qd[k])
+            ak = ap + qk
+            wp = omega[p]
+            wk = wp + qdk
+            cpx, cpy = com[p]
+            vpx, vpy = com_vel[p]
+            vox = vpx - wp * (oy - cpy)           # the parent's point at the hinge
+            voy = vpy + wp * (ox - cpx)
+            lx, ly = self._com_local[k]
+            ck, sk = math.cos(ak), math.sin(ak)
+            cx = ox + ck * lx - sk * ly
+            cy = oy + sk * lx + ck * ly
+            origin[k] = [ox, oy]
+            angle[k] = ak
+            omega[k] = wk
+            com[k] = [cx, cy]
+            com_vel[k] = [vox - wk * (cy - oy), voy + wk * (cx - ox)]
+
+    # ------------------------------------------------------------------ the hybrid solve
+    def _solve(self, t, d, q, qd, qdd):
+        """Hybrid dynamics on ``d`` (position and velocity stages done, qfrc_applied = 0).
+
+        Returns ``(acc (nv,), tau_mj (nv − 3,), extra (nv,) or None, joint_torques (n − 1,),
+        states)``; leaves ``xfrc_applied`` set to the loads.
+        """
+        m = self.mj_model
+        states = self._states(d, q, qd)
+        force, torque = self.loads.evaluate(t, states)
+        mi = self._mi
+        xf = d.xfrc_applied
+        xf[1:, 0:2] = force[mi]
+        xf[1:, 5] = torque[mi]
+        mujoco.mj_fwdAcceleration(m, d)           # qfrc_smooth = −bias + Jᵀ xfrc (+ 0 applied)
+        s = d.qfrc_smooth.copy()
+        extra = None
+        tq_drop = None
+        if self._aux:
+            extra, tq_drop = self._aux_forces(states, force, torque)
+            if extra is not None:
+                s += extra
+        M = self._M
+        mujoco.mj_fullM(m, d, M)
+        if self._C is not None:
+            M -= self._C
+        acc = self._acc
+        acc[3:] = qdd[self.dof_joint]
+        rhs = s[:3] - M[:3, 3:] @ acc[3:]
+        acc[:3] = _solve3(M[:3, :3].tolist(), rhs.tolist())
+        tau_mj = M[3:] @ acc - s[3:]
+        tau = self._S @ tau_mj
+        if tq_drop is not None:
+            tau += tq_drop
+        return acc.copy(), tau_mj, extra, tau, states
+
+    def _aux_forces(self, states, force, torque):
+        """Generalized forces of the loads on massless bodies, torques of dropped bodies."""
+        extra = None
+        org = states.origin
+        com = states.com
+        for k in self._aux:
+            fx, fy = force[k]
+            tz = torque[k]
+            if fx == 0.0 and fy == 0.0 and tz == 0.0:
+                continue
+            if extra is None:
+                extra = np.zeros(self.nv)
+            c = com[k]
+            extra[0] += fx
+            extra[1] += fy
+            extra[2] += tz + (c[0] - org[0, 0]) * fy - (c[1] - org[0, 1]) * fx
+            for a, dof in self._chain_dofs[k]:
+                extra[dof] += tz + (c[0] - org[a, 0]) * fy - (c[1] - org[a, 1]) * fx
+        tq = None
+        if self._dropped:
+            tq = np.zeros(self.model.n - 1)
+            for k in self._dropped:
+                o = org[k]
+                sub = self._subtree[k]
+                f = force[sub]
+                tq[k - 1] = -float(np.sum(torque[sub] + (com[sub, 0] - o[0]) * f[:, 1]
+                                          - (com[sub, 1] - o[1]) * f[:, 0]))
+        return extra, tq
+
+    # ------------------------------------------------------------------ public API
+    def accelerations(self, t: float, base_state):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract)."""
+        q, qd, qdd = self.schedule(t)
+        d = self.mj_data
+        self._set_state(d, base_state, q, qd)
+        self._forward_pv(d)
+        acc, _, _, tau, _ = self._solve(t, d, q, qd, qdd)
+        return acc[:3], tau
+
+    def body_states(self, t: float, base_state) -> BodyStates:
+        """The :class:`BodyStates` this engine hands to the loads at ``(t, base_state)``."""
+        q, qd, _ = self.schedule(t)
+        d = self.mj_data
+        self._set_state(d, base_state, q, qd)
+        self._forward_pv(d)
+        return self._states(d, q, qd)
+
+    def generalized_forces(self, t: float, base_state):
+        """``(acc (nv,), qfrc_applied (nv,))``: the accelerations of the hybrid solve and the
+        ``qfrc_applied`` (joint torques per dof, plus the massless and point-mass terms) with
+        which MuJoCo's forward dynamics, given the loads in ``xfrc_applied``, must reproduce them."""
+        q, qd, qdd = self.schedule(t)
+        d = self.mj_data
+        self._set_state(d, base_state, q, qd)
+        self._forward_pv(d)
+        acc, tau_mj, extra, _, _ = self._solve(t, d, q, qd, qdd)
+        return acc, self._applied(acc, tau_mj, extra)
+
+    def _applied(self, acc, tau_mj, extra):
+        f = np.zeros(self.nv) if extra is None else extra.copy()
+        if self._C is not None:
+            f += self._C @ acc
+        f[3:] += tau_mj
+        return f
+
+    def roundtrip(self, t: float, base_state):
+        """Forward check: ``mj_forward`` with ``qfrc_applied`` from the hybrid solve and the
+        loads in ``xfrc_applied``. Returns ``(qacc of mj_forward, [a_b; q̈] of the solve)``, (nv,)."""
+        acc, f = self.generalized_forces(t, base_state)
+        d = self.mj_data
+        d.qfrc_applied[:] = f
+        with _no_control_callback():         # someone else's callback must not alter the check
+            mujoco.mj_forward(self.mj_model, d)
+        qacc = d.qacc.copy()
+        d.qfrc_applied[:] = 0.0
+        return qacc, acc
+
+
+class MuJoCoNativeEngine(MuJoCoEngine):
+    """Engine ``mujoco-native``: MuJoCo steps itself (``mj_step``, RK4 at the scenario's ``dt``).
+
+    At every RK4 stage the control callback (``mujoco.set_mjcb_control``; the
+    callback is global to the process, it is installed for the run only and the
+    previous one restored, also on errors) takes ``d.time`` (in mujoco 4.0 it is
+    the stage time: ``t``, ``t + h/2``, ``t + h/2``, ``t + h``), the stage's
+    ``qpos``/``qvel``, sets the loads in ``xfrc_applied`` and the torques that
+    give the prescribed ``q̈(d.time)`` in ``qfrc_applied``. MuJoCo integrates the
+    joints too; with ``reset_joints=True`` (default) their ``qpos``/``qvel`` are
+    set back to the exact schedule after every step, and ``d.time`` to
+    ``step · dt``, so the joints cannot drift (without the reset they drift only
+    by RK4's error on ``∫∫ q̈``). Rows are evaluated at the stepped state.
+
+    ``accelerations`` is inherited from :class:`MuJoCoEngine`.
+    """
+
+    name = "mujoco-native"
+
+    def __init__(self, system, reset_joints: bool = True):
+        super().__init__(system)
+        self.reset_joints = bool(reset_joints)
+        self.step_data = mujoco.MjData(self.mj_model)
+
+    def _stage(self, d):
+        t = d.time
+        q, qd, qdd = self.schedule(t)
+        d.qfrc_applied[:] = 0.0
+        acc, tau_mj, extra, _, _ = self._solve(t, d, q, qd, qdd)
+        d.qfrc_applied[:] = self._applied(acc, tau_mj, extra)
+
+    def _row(self, t, d):
+        """Torques at the stepped state (MuJoCo's qpos/qvel, on the per-call MjData)."""
+        e = self.mj_data
+        e.qpos[:] = d.qpos
+        e.qvel[:] = d.qvel
+        q, qd, qdd = self.schedule(t)
+        self._forward_pv(e)
+        acc, _, _, tau, _ = self._solve(t, e, q, qd, qdd)
+        return acc[:3], tau
+
+    def simulate(self, progress=None, initial_state=None) -> Result:
+        """Step the scenario with ``mj_step``; the same :class:`hmm_core.Result` as the common RK4.
+
+        Raises
+        ------
+        SimulationError
+            Non-finite or runaway base state (``hmm_core.integrate.RUNAWAY``), or a
+            MuJoCo bad-state warning; ``partial`` holds the rows so far.
+        Any exception of the loads is re-raised as it is.
+        """
+        system = self.system
+        sc = system.scenario
+        m, d = self.mj_model, self.step_data
+        dt = sc.dt
+        k = sc.steps_per_output
+        rows = sc.n_rows
+        sched = self.schedule
+        src = self.dof_joint
+        y0 = np.array(system.initial_base_state if initial_state is None else initial_state, float)
+        mujoco.mj_resetData(m, d)
+        q0, qd0, _ = sched(0.0)
+        self._set_state(d, y0, q0, qd0)
+        d.time = 0.0
+        res = Result(names=system.model.names, engine=self.name, scenario=sc.name)
+        failure = []        # an exception of the loads, or _NONFINITE
+
+        prev = mujoco.get_mjcb_control()
+
+        def control(mm, dd):
+            if dd is not d:                      # someone else's model: not ours to drive
+                if prev is not None:
+                    prev(mm, dd)
+                return
+            if failure:
+                dd.qfrc_applied[:] = 0.0
+                dd.xfrc_applied[:] = 0.0
+                return
+            try:
+                self._stage(dd)
+            except BaseException as exc:         # re-raised after mj_step returns
+                failure.append(exc)
+            else:
+                # keep non-finite forces away from MuJoCo: it would warn, write
+                # MUJOCO_LOG.TXT and silently reset the state
+                if not (np.isfinite(dd.qfrc_applied).all() and np.isfinite(dd.xfrc_applied).all()):
+                    failure.append(_NONFINITE)
+            if failure:
+                dd.qfrc_applied[:] = 0.0
+                dd.xfrc_applied[:] = 0.0
+
+        warn0 = [d.warning[w].number for w in _BAD_WARNINGS]
+        mujoco.set_mjcb_control(control)
+        try:
+            step = 0
+            for r in range(rows):
+                t = r * k * dt
+                y = np.concatenate((d.qpos[:3], d.qvel[:3]))
+                a, tq = self._row(t, d)
+                bad = check_state(y, y0, a, tq)
+                if bad:
+                    raise stopped(t, *bad, res)
+                res.append(t, y, system.base_com(y), tq, sched(t)[0], system.loads.wind_speed(t))
+                if progress is not None:
+                    progress((r + 1) / rows)
+                if r == rows - 1:
+                    break
+                for _ in range(k):
+                    mujoco.mj_step(m, d)
+                    step += 1
+                    ts = step * dt
+                    if failure:
+                        if failure[0] is _NONFINITE:
+                            raise SimulationError(f"simulation stopped at t = {ts:.4f} s: base "
+                                                  "state is non-finite", ts, "base state",
+                                                  partial=res)
+                        raise failure[0]
+                    d.time = ts
+                    if self.reset_joints:
+                        q, qd, _ = sched(ts)
+                        d.qpos[3:] = q[src]
+                        d.qvel[3:] = qd[src]
+                    warned = [d.warning[w].number for w in _BAD_WARNINGS] != warn0
+                    if warned or not (np.all(np.isfinite(d.qpos[:3]))
+                                      and np.all(np.isfinite(d.qvel[:3]))):
+                        raise SimulationError(
+                            f"simulation stopped at t = {ts:.4f} s: base state is non-finite"
+                            + (" (MuJoCo reported a bad qpos/qvel/qacc)" if warned else ""),
+                            ts, "base state", partial=res)
+        finally:
+            mujoco.set_mjcb_control(prev)
+        return res
