@@ -75,3 +75,26 @@ def test_unknown_engine_and_scenario_are_one_line_errors(capsys):
     assert compare.main(["--scenario", "no-such-case"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "warp" in err[0] and "no-such-case" in err[1]
+
+
+def test_compare_frames_measures_known_difference():
+    from validation.agreement import compare_frames, tier
+    t = np.linspace(0, 1, 11)
+    a = pd.DataFrame({"t": t, "sway": t * 2.0, "heave": np.zeros(11), "roll": np.sin(t), "M2": t})
+    b = a.copy()
+    b.loc[5, "sway"] += 1e-3
+    r = compare_frames(a, b)
+    assert r["sway"]["max_abs"] == pytest.approx(1e-3, rel=1e-9)
+    assert r["sway"]["rel_range"] == pytest.approx(1e-3 / 2.0, rel=1e-9)
+    assert r["sway"]["rms"] == pytest.approx(1e-3 / np.sqrt(11), rel=1e-9)
+    assert r["heave"]["rel_range"] == 0.0 and r["M2"]["max_abs"] == 0.0
+    assert tier("hmm", "mujoco-native") == "native" and tier("hmm", "pinocchio") == "exact"
+
+
+def test_compare_prints_agreement_between_engines(tmp_path, capsys):
+    rc = compare.main(["--scenario", str(DATA / "traj-static.toml"), "--engines", "hmm,pinocchio",
+                       "--out", str(tmp_path)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "pinocchio vs hmm" in out and "pass" in out
+    assert (tmp_path / "traj-static" / "pinocchio.csv").is_file()

@@ -7,9 +7,10 @@ from hmm_core import System
 from hmm_core.hydrostatics import solve_equilibrium
 
 from conftest import DATA, PAPER
+from validation.agreement import TOLERANCE, tier
 
-#: tolerance tiers, as a fraction of each signal's range
-TOL = {"pinocchio": 1e-8, "mujoco": 1e-8, "mujoco-native": 1e-6}
+#: tolerance of each engine against hmm, as a fraction of each signal's range
+TOL = {e: TOLERANCE[tier("hmm", e)] for e in ("pinocchio", "mujoco", "mujoco-native")}
 CASES = ["traj-static", "traj-waves", "traj-wind", "traj-fluct"]
 
 

@@ -31,6 +31,7 @@ from hmm_core.errors import InputError, SimulationError  # noqa: E402
 from hmm_core.model import load_model  # noqa: E402
 from hmm_core.scenario import load_scenario  # noqa: E402
 from validation import DEFAULT_SET, PAPER_MODEL, resolve_scenario  # noqa: E402
+from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
 
 
 def write_csv_atomic(frame, path: Path) -> None:
@@ -101,13 +102,13 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.out)
     failures = 0
-    summary = []
     for k, sc in enumerate(scenarios, 1):
         try:
             system = System(model, sc)
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        frames = {}
         for name in names:
             label = f"[{k}/{len(scenarios)}] {sc.name} {name}"
             progress, bar = _progress_bar(label, sc.n_rows)
@@ -133,7 +134,19 @@ def main(argv=None) -> int:
             if status != "ok":
                 line += f"\n    {status} ({len(frame)} rows kept in {path})"
             print(line, flush=True)
-            summary.append(line)
+            frames[name] = frame
+        if len(frames) > 1:
+            ref_name = names[0]
+            for other in names[1:]:
+                if ref_name not in frames or other not in frames:
+                    continue
+                agr = compare_frames(frames[ref_name], frames[other])
+                worst = max(agr, key=lambda q: agr[q]["rel_range"])
+                tol = TOLERANCE[tier(ref_name, other)]
+                ok = all(v["rel_range"] <= tol for v in agr.values())
+                print(f"    {other} vs {ref_name}: worst {worst} {agr[worst]['rel_range']:.2e} "
+                      f"of range (max |Δ| {agr[worst]['max_abs']:.3g}); tolerance {tol:g}: "
+                      + ("pass" if ok else "FAIL"), flush=True)
     print(f"wrote {out}/<scenario>/<engine>.csv for {len(scenarios)} scenario(s) x "
           f"{len(names)} engine(s)" + (f"; {failures} run(s) stopped early" if failures else ""))
     return 1 if failures else 0
