@@ -14,7 +14,8 @@ COLUMNS = ["t", "sway", "heave", "roll", "M2", "M3", "M4", "q2", "q3", "q4", "wi
 
 
 def test_compare_writes_section8_table(tmp_path, capsys):
-    rc = compare.main(["--scenario", str(DATA / "short-seq.toml"), "--out", str(tmp_path)])
+    rc = compare.main(["--scenario", str(DATA / "short-seq.toml"), "--engines", "hmm",
+                       "--out", str(tmp_path)])
     assert rc == 0
     f = pd.read_csv(tmp_path / "short-seq" / "hmm.csv")
     assert list(f.columns) == COLUMNS
@@ -46,7 +47,8 @@ def test_runaway_stops_with_clear_error_and_keeps_rows(tmp_path, capsys):
     err = ei.value
     assert err.quantity == "roll" and 0.0 < err.time < 10.0
     assert len(err.partial) > 5 and err.partial.t[-1] <= err.time
-    rc = compare.main(["--scenario", str(DATA / "capsize.toml"), "--out", str(tmp_path)])
+    rc = compare.main(["--scenario", str(DATA / "capsize.toml"), "--engines", "hmm",
+                       "--out", str(tmp_path)])
     assert rc == 1
     out = capsys.readouterr().out
     assert "STOPPED" in out and "roll" in out and "t = " in out

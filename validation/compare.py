@@ -80,8 +80,9 @@ def parse_args(argv=None):
     ap.add_argument("--model", default=str(PAPER_MODEL), help="model TOML (default: the paper's)")
     ap.add_argument("--scenario", action="append", metavar="PATH_OR_NAME",
                     help="scenario file or shipped name (repeatable; default: the default set)")
-    ap.add_argument("--engines", default="hmm",
-                    help="comma-separated engines: " + ",".join(engines.ENGINES) + " (default hmm)")
+    ap.add_argument("--engines", default=",".join(engines.ENGINES),
+                    help="comma-separated engines, the first is the reference of the agreement "
+                         "lines (default: all of " + ",".join(engines.ENGINES) + ")")
     ap.add_argument("--out", default="results", help="output folder (default results/)")
     return ap.parse_args(argv)
 
