@@ -20,12 +20,13 @@ def _system_com_and_momentum(solver, t, state):
     return G, p, L, float(np.sum(m * np.linalg.norm(s.com_vel, axis=1)))
 
 
-def test_momentum_and_com_conserved_without_external_loads(paper_seq15):
+@pytest.mark.parametrize("engine", ["hmm", "pinocchio", "mujoco", "mujoco-native"])
+def test_momentum_and_com_conserved_without_external_loads(paper_seq15, engine):
     """Gravity, water and wind off: internal joint torques cannot move G or create momentum."""
     sysf = paper_seq15.with_loads(gravity=False, hydrostatics=False, damping=False,
                                   waves=False, wind=False).with_scenario(t_end=16.0)
     sol = HMMSolver(sysf.model, sysf.scenario.schedule, sysf.loads)
-    res = simulate(sysf, sol)
+    res = engines.run(sysf, engine)
     G0, _, _, _ = _system_com_and_momentum(sol, 0.0, res.base[0])
     scale = 0.0
     worst_G = worst_p = worst_L = 0.0
