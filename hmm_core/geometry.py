@@ -29,12 +29,6 @@ def area_centroid(poly):
     return a, np.array([cx, cy])
 
 
-def first_moment_y(poly):
-    """``∫ y dA`` over a counter-clockwise polygon (m³ per m of length)."""
-    a, c = area_centroid(poly)
-    return 0.0 if a == 0.0 else a * c[1]
-
-
 def clip_below(poly, level=0.0):
     """Sutherland–Hodgman clip of a polygon to the half-plane ``y <= level``.
 

@@ -68,9 +68,7 @@ class HMMSolver:
         self.L_local = [hm.rotation_generator(b.hinge) for b in model.bodies]
         self.J_body = [hm.pseudo_inertia(b.mass, b.com, b.inertia) for b in model.bodies]
         self.com_h = [np.array([b.com[0], b.com[1], 0.0, 1.0]) for b in model.bodies]
-        # subtree membership: sub[i][k] is True when k is in the subtree of i
-        n = model.n
-        self.subtree = [model.subtree(i) for i in range(n)]
+        self.subtree = [model.subtree(i) for i in range(model.n)]   # body indices below joint i
         # Eq. 23 right-hand side is linear in Ẇ_0_1 = α E_α + a_x E_x + a_y E_y
         E = np.zeros((3, 4, 4))
         E[0, 0, 1], E[0, 1, 0] = -1.0, 1.0
