@@ -14,9 +14,7 @@ Bad input gives one line on stderr and status 2.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,20 +30,8 @@ from hmm_core.model import load_model  # noqa: E402
 from hmm_core.scenario import load_scenario  # noqa: E402
 from validation import DEFAULT_SET, PAPER_MODEL, resolve_scenario  # noqa: E402
 from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
-
-
-def write_csv_atomic(frame, path: Path) -> None:
-    """Write a DataFrame to ``path`` via a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            frame.to_csv(fh, index=False, float_format="%.10g")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+from validation.files import write_csv_atomic  # noqa: E402
+from validation.report import ScenarioRuns, write_report  # noqa: E402
 
 
 def peaks(frame) -> dict:
@@ -84,6 +70,7 @@ def parse_args(argv=None):
                     help="comma-separated engines, the first is the reference of the agreement "
                          "lines (default: all of " + ",".join(engines.ENGINES) + ")")
     ap.add_argument("--out", default="results", help="output folder (default results/)")
+    ap.add_argument("--no-plots", action="store_true", help="write the report without figures")
     return ap.parse_args(argv)
 
 
@@ -103,6 +90,7 @@ def main(argv=None) -> int:
         return 2
     out = Path(args.out)
     failures = 0
+    runs = []
     for k, sc in enumerate(scenarios, 1):
         try:
             system = System(model, sc)
@@ -110,6 +98,8 @@ def main(argv=None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         frames = {}
+        run = ScenarioRuns(sc.name, sc.duration)
+        runs.append(run)
         for name in names:
             label = f"[{k}/{len(scenarios)}] {sc.name} {name}"
             progress, bar = _progress_bar(label, sc.n_rows)
@@ -136,6 +126,8 @@ def main(argv=None) -> int:
                 line += f"\n    {status} ({len(frame)} rows kept in {path})"
             print(line, flush=True)
             frames[name] = frame
+            run.frames[name] = frame
+            run.status[name] = status
         if len(frames) > 1:
             ref_name = names[0]
             for other in names[1:]:
@@ -148,7 +140,10 @@ def main(argv=None) -> int:
                 print(f"    {other} vs {ref_name}: worst {worst} {agr[worst]['rel_range']:.2e} "
                       f"of range (max |Δ| {agr[worst]['max_abs']:.3g}); tolerance {tol:g}: "
                       + ("pass" if ok else "FAIL"), flush=True)
-    print(f"wrote {out}/<scenario>/<engine>.csv for {len(scenarios)} scenario(s) x "
+    data = write_report(out, runs, plots=not args.no_plots)
+    print(data["verdict"])
+    print(f"wrote {out}/report.md, report.html, agreement.json and "
+          f"{out}/<scenario>/<engine>.csv for {len(scenarios)} scenario(s) x "
           f"{len(names)} engine(s)" + (f"; {failures} run(s) stopped early" if failures else ""))
     return 1 if failures else 0
 
