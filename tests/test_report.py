@@ -62,3 +62,23 @@ def test_stopped_engine_fails_the_verdict(runs):
     r = runs[0]
     bad = ScenarioRuns(r.name, r.duration, dict(r.frames), {"hmm": "ok", "pinocchio": "STOPPED: x"})
     assert "stopped early: traj-static/pinocchio" in analyse([bad])["verdict"]
+
+
+def test_animation_poses_and_files(tmp_path):
+    from PIL import Image
+    from hmm_core.hydrostatics import body_poses
+    from validation.animate import animate, poses
+
+    s = System.from_files(PAPER, DATA / "traj-static.toml")
+    f = engines.simulate(s, "pinocchio")
+    o, a = poses(s, f)
+    y = s.initial_base_state
+    o0, a0 = body_poses(s.model, y[:3])
+    assert np.allclose(o[0], o0, atol=1e-9) and np.allclose(a[0], a0, atol=1e-12)
+    # spread at the end: deck2 turned +180°, deck4 −180° relative to the base
+    assert np.degrees(a[-1, 1] - a[-1, 0]) == pytest.approx(180.0, abs=1e-6)
+    assert np.degrees(a[-1, 3] - a[-1, 0]) == pytest.approx(-180.0, abs=1e-6)
+    animate(s, f, tmp_path / "a.gif", tmp_path / "s.png", every=0.5)
+    with Image.open(tmp_path / "a.gif") as im:
+        assert im.n_frames == len(f.iloc[::10])
+    assert (tmp_path / "s.png").stat().st_size > 10_000

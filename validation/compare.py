@@ -14,6 +14,7 @@ Bad input gives one line on stderr and status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -30,7 +31,8 @@ from hmm_core.model import load_model  # noqa: E402
 from hmm_core.scenario import load_scenario  # noqa: E402
 from validation import DEFAULT_SET, PAPER_MODEL, resolve_scenario  # noqa: E402
 from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
-from validation.files import write_csv_atomic  # noqa: E402
+from validation import paper  # noqa: E402
+from validation.files import write_csv_atomic, write_text_atomic  # noqa: E402
 from validation.report import ScenarioRuns, write_report  # noqa: E402
 
 
@@ -59,6 +61,14 @@ def _progress_bar(label: str, total_rows: int):
     return progress, bar
 
 
+def _task_bar(total: int):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None
+    return tqdm(total=total, desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(
         prog="validation/compare.py",
@@ -71,7 +81,66 @@ def parse_args(argv=None):
                          "lines (default: all of " + ",".join(engines.ENGINES) + ")")
     ap.add_argument("--out", default="results", help="output folder (default results/)")
     ap.add_argument("--no-plots", action="store_true", help="write the report without figures")
-    return ap.parse_args(argv)
+    ap.add_argument("--animate", action="store_true",
+                    help="also write <scenario>/animation.gif and frames.png (a strip of frames)")
+    ap.add_argument("--suite", choices=["paper"],
+                    help="run a named suite: 'paper' = every case of the paper, in parallel, "
+                         "plus the paper-reproduction table")
+    ap.add_argument("--update-reference", action="store_true",
+                    help="with --suite paper: also write the table to "
+                         "validation/reference/paper_reproduction.csv (the regression test's "
+                         "reference; change it only on purpose)")
+    ap.add_argument("--jobs", type=int, default=None,
+                    help="worker processes (default: 1, or every core with --suite)")
+    args = ap.parse_args(argv)
+    if args.jobs is None:
+        args.jobs = (os.cpu_count() or 1) if args.suite else 1
+    return args
+
+
+def run_case(model_path: str, scenario_path: str, engine: str, progress=None):
+    """Run one scenario on one engine: ``(name, engine, frame, status, wall seconds)``.
+
+    Top-level so that worker processes can run it; a stopped run returns its
+    rows so far and the reason as ``status``.
+    """
+    model = load_model(model_path)
+    sc = load_scenario(scenario_path, model)
+    system = System(model, sc)
+    t0 = time.perf_counter()
+    status = "ok"
+    try:
+        res = engines.run(system, engine, progress=progress)
+    except SimulationError as exc:
+        res = exc.partial
+        status = f"STOPPED: {exc}"
+    return sc.name, engine, res.to_frame(), status, time.perf_counter() - t0
+
+
+def _summary_line(name, engine, frame, status, wall, path) -> str:
+    p = peaks(frame)
+    torques = "  ".join(f"{c} {v:8.1f}" for c, v in p.items() if c.startswith("M"))
+    line = (f"{name:24s} {engine:13s} sway {p['sway']:+8.3f} m  heave {p['heave']:+7.3f} m  "
+            f"roll {p['roll']:+7.2f} deg  {torques} kN·m  ({wall:.1f} s)")
+    if status != "ok":
+        line += f"\n    {status} ({len(frame)} rows kept in {path})"
+    return line
+
+
+def _agreement_lines(run, names) -> list[str]:
+    out = []
+    ref = names[0]
+    for other in names[1:]:
+        if ref not in run.frames or other not in run.frames:
+            continue
+        agr = compare_frames(run.frames[ref], run.frames[other])
+        worst = max(agr, key=lambda q: agr[q]["rel_range"])
+        tol = TOLERANCE[tier(ref, other)]
+        ok = all(v["rel_range"] <= tol for v in agr.values())
+        out.append(f"    {run.name}: {other} vs {ref}: worst {worst} {agr[worst]['rel_range']:.2e} "
+                   f"of range (max |Δ| {agr[worst]['max_abs']:.3g}); tolerance {tol:g}: "
+                   + ("pass" if ok else "FAIL"))
+    return out
 
 
 def main(argv=None) -> int:
@@ -83,64 +152,89 @@ def main(argv=None) -> int:
         for n in names:
             engines.engine_class(n)
         model = load_model(args.model)
-        scen_paths = [resolve_scenario(s) for s in (args.scenario or DEFAULT_SET)]
+        if args.suite == "paper":
+            wanted = list(args.scenario or []) + paper.required_scenarios()
+        else:
+            wanted = args.scenario or DEFAULT_SET
+        scen_paths = list(dict.fromkeys(resolve_scenario(s) for s in wanted))
         scenarios = [load_scenario(p, model) for p in scen_paths]
+        systems = {sc.name: System(model, sc) for sc in scenarios}   # input errors now, not later
+        if args.update_reference and args.suite != "paper":
+            raise InputError("--update-reference", "--update-reference", "--suite paper with it")
+        if args.jobs < 1:
+            raise InputError("--jobs", "--jobs", "an integer >= 1", args.jobs)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
+    runs = {sc.name: ScenarioRuns(sc.name, sc.duration) for sc in scenarios}
+    tasks = [(str(args.model), str(p), sc.name, e) for p, sc in zip(scen_paths, scenarios)
+             for e in names]
     failures = 0
-    runs = []
-    for k, sc in enumerate(scenarios, 1):
-        try:
-            system = System(model, sc)
-        except InputError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        frames = {}
-        run = ScenarioRuns(sc.name, sc.duration)
-        runs.append(run)
-        for name in names:
-            label = f"[{k}/{len(scenarios)}] {sc.name} {name}"
-            progress, bar = _progress_bar(label, sc.n_rows)
-            t0 = time.perf_counter()
-            status = "ok"
+
+    def record(name, engine, frame, status, wall):
+        nonlocal failures
+        path = out / name / f"{engine}.csv"
+        write_csv_atomic(frame, path)
+        runs[name].frames[engine] = frame
+        runs[name].status[engine] = status
+        failures += status != "ok"
+        return _summary_line(name, engine, frame, status, wall, path)
+
+    jobs = min(args.jobs, len(tasks))
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        bar = _task_bar(len(tasks))
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futs = [pool.submit(run_case, m, p, e) for m, p, _, e in tasks]
+            for fut in as_completed(futs):
+                line = record(*fut.result())
+                (bar.write if bar is not None else print)(line)
+                if bar is not None:
+                    bar.update(1)
+        if bar is not None:
+            bar.close()
+    else:
+        for k, (m, p, name, e) in enumerate(tasks, 1):
+            progress, bar = _progress_bar(f"[{k}/{len(tasks)}] {name} {e}",
+                                          next(sc.n_rows for sc in scenarios if sc.name == name))
             try:
-                res = engines.run(system, name, progress=progress)
-            except SimulationError as exc:
-                res = exc.partial
-                status = f"STOPPED: {exc}"
-                failures += 1
+                result = run_case(m, p, e, progress)
             finally:
                 if bar is not None:
                     bar.close()
-            wall = time.perf_counter() - t0
-            frame = res.to_frame()
-            path = out / sc.name / f"{name}.csv"
-            write_csv_atomic(frame, path)
-            p = peaks(frame)
-            torques = "  ".join(f"{c} {v:8.1f}" for c, v in p.items() if c.startswith("M"))
-            line = (f"{sc.name:24s} {name:13s} sway {p['sway']:+8.3f} m  heave {p['heave']:+7.3f} m  "
-                    f"roll {p['roll']:+7.2f} deg  {torques} kN·m  ({wall:.1f} s)")
-            if status != "ok":
-                line += f"\n    {status} ({len(frame)} rows kept in {path})"
-            print(line, flush=True)
-            frames[name] = frame
-            run.frames[name] = frame
-            run.status[name] = status
-        if len(frames) > 1:
-            ref_name = names[0]
-            for other in names[1:]:
-                if ref_name not in frames or other not in frames:
-                    continue
-                agr = compare_frames(frames[ref_name], frames[other])
-                worst = max(agr, key=lambda q: agr[q]["rel_range"])
-                tol = TOLERANCE[tier(ref_name, other)]
-                ok = all(v["rel_range"] <= tol for v in agr.values())
-                print(f"    {other} vs {ref_name}: worst {worst} {agr[worst]['rel_range']:.2e} "
-                      f"of range (max |Δ| {agr[worst]['max_abs']:.3g}); tolerance {tol:g}: "
-                      + ("pass" if ok else "FAIL"), flush=True)
-    data = write_report(out, runs, plots=not args.no_plots)
+            print(record(*result), flush=True)
+    # runs in scenario order, engines in the order asked for
+    ordered = []
+    for sc in scenarios:
+        r = runs[sc.name]
+        r.frames = {e: r.frames[e] for e in names if e in r.frames}
+        r.status = {e: r.status[e] for e in names if e in r.status}
+        ordered.append(r)
+        for line in _agreement_lines(r, names):
+            print(line)
+    data = write_report(out, ordered, plots=not args.no_plots)
+    if args.animate:
+        from validation.animate import animate
+        for r in ordered:
+            if r.frames:
+                f = next(iter(r.frames.values()))
+                animate(systems[r.name], f, out / r.name / "animation.gif",
+                        out / r.name / "frames.png")
+        print(f"wrote {out}/<scenario>/animation.gif and frames.png")
+    if args.suite == "paper":
+        ref = "hmm" if "hmm" in names else names[0]
+        rows = paper.reproduction({r.name: r.frames[ref] for r in ordered})
+        import pandas as pd
+        write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), out / "paper_reproduction.csv")
+        write_text_atomic(out / "paper_reproduction.md", paper.to_markdown(rows))
+        if args.update_reference:
+            ref_path = Path(__file__).resolve().parent / "reference" / "paper_reproduction.csv"
+            write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), ref_path)
+            print(f"updated the regression reference {ref_path}")
+        held = sum(r["held"] == "held" for r in rows)
+        print(f"paper reproduction ({ref}): {held} of {len(rows)} items held; "
+              f"wrote {out}/paper_reproduction.csv and .md")
     print(data["verdict"])
     print(f"wrote {out}/report.md, report.html, agreement.json and "
           f"{out}/<scenario>/<engine>.csv for {len(scenarios)} scenario(s) x "

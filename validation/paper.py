@@ -1,0 +1,207 @@
+"""The paper-reproduction table: our numbers beside every number the paper gives,
+and each of its qualitative conclusions tested on our results (MODEL.md §9).
+
+Numbers are compared as magnitudes (the paper's sway sign follows its own
+figure orientation). Because our geometry is a reconstruction, a number is
+``held`` when ours is within ±50 % of the paper's (and, for the Table 3 zeros,
+within 0.05 m); a conclusion is ``held`` when the stated test is true.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+STATIC_T = (15, 30, 60, 90)
+WAVE_T, WAVE_TAU, WAVE_H = (15, 60), (3, 4, 5), ("0.2", "0.4", "0.6", "0.8", "1.0")
+WIND_T, WIND_BF = (15, 30, 60), (0, 2, 4, 6)
+FLUCT_T = (15, 30, 60)
+
+#: Table 3: sway (m) at the end of spreading, [T][beaufort]
+TABLE3 = {15: {0: 0.0, 2: 0.1, 4: 0.6, 6: 1.9}, 30: {0: 0.0, 2: 0.5, 4: 2.5, 6: 7.6},
+          60: {0: 0.0, 2: 1.8, 4: 10.1, 6: 30.7}}
+#: Table 4: torque extremes (kN·m) under the pulse wind, [T][(torque, max|min)]
+TABLE4 = {15: {("M3", "max"): 134.4, ("M3", "min"): -74.8, ("M4", "max"): 79.1, ("M4", "min"): -75.4},
+          30: {("M3", "max"): 135.9, ("M3", "min"): -74.8, ("M4", "max"): 75.6, ("M4", "min"): -74.8},
+          60: {("M3", "max"): 123.1, ("M3", "min"): -284.3, ("M4", "max"): 70.7, ("M4", "min"): -181.2}}
+#: §4: static water peaks
+STATIC = {"seq": {"sway": 0.54, "roll": -30.0,
+                  "heave": {15: (0.228, -0.085), 90: (0.164, -0.022)}},
+          "sync": {"sway": 0.53, "roll": -30.0,
+                   "heave": {15: (0.210, -0.074), 90: (0.137, -0.017)}}}
+
+HELD_REL = 0.5
+COLUMNS = ["item", "paper", "ours", "unit", "held"]
+
+
+def required_scenarios() -> list[str]:
+    """Names of every scenario the table needs (all the paper's cases)."""
+    out = [f"static-{f}-{T}" for f in ("seq", "sync") for T in STATIC_T]
+    out += [f"waves-T{T}-tau{tau}-H{H}" for T in WAVE_T for tau in WAVE_TAU for H in WAVE_H]
+    out += [f"wind-T{T}-bf{b}" for T in WIND_T for b in WIND_BF]
+    out += [f"fluct-T{T}" for T in FLUCT_T]
+    return out
+
+
+def _peak(f, col):
+    v = f[col].to_numpy()
+    return float(v[np.argmax(np.abs(v))])
+
+
+def _num(rows, item, paper, ours, unit, abs_tol=0.0):
+    held = abs(abs(ours) - abs(paper)) <= max(HELD_REL * abs(paper), abs_tol)
+    rows.append({"item": item, "paper": paper, "ours": float(ours), "unit": unit,
+                 "held": "held" if held else "not held"})
+
+
+def _claim(rows, item, paper, ours, held, unit=""):
+    rows.append({"item": item, "paper": paper, "ours": ours, "unit": unit,
+                 "held": "held" if held else "not held"})
+
+
+def _exponent(x, y):
+    """Least-squares slope of log y against log x."""
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+class _Frames(dict):
+    """Scenario frames; a missing scenario raises ``_Missing`` so its items are left out."""
+
+    def __missing__(self, key):
+        raise _Missing(key)
+
+
+class _Missing(KeyError):
+    pass
+
+
+def reproduction(frames: dict) -> list[dict]:
+    """The table's rows from ``frames[scenario name] -> DataFrame`` (MODEL.md §8 columns).
+
+    Items whose scenarios are not in ``frames`` are left out (a partial suite
+    gives a partial table).
+    """
+    F = _Frames(frames)
+    rows: list[dict] = []
+    for group in (_static, _tables, _conclusions):
+        group(F, rows)
+    return rows
+
+
+def _guard(fn):
+    """Run one item's code; a missing scenario skips the item."""
+    try:
+        fn()
+    except _Missing:
+        pass
+
+
+def _static(F, rows):
+    for form, label in (("seq", "sequential"), ("sync", "synchronous")):
+        p = STATIC[form]
+        for T in STATIC_T:
+            _guard(lambda: _num(rows, f"static {label} T={T}s: sway peak", p["sway"],
+                                _peak(F[f"static-{form}-{T}"], "sway"), "m"))
+        for T, (hp, hm) in p["heave"].items():
+            _guard(lambda: _num(rows, f"static {label} T={T}s: heave max", hp,
+                                F[f"static-{form}-{T}"]["heave"].max(), "m"))
+            _guard(lambda: _num(rows, f"static {label} T={T}s: heave min", hm,
+                                F[f"static-{form}-{T}"]["heave"].min(), "m", abs_tol=0.05))
+        for T in STATIC_T:
+            _guard(lambda: _num(rows, f"static {label} T={T}s: roll peak", p["roll"],
+                                _peak(F[f"static-{form}-{T}"], "roll"), "deg"))
+
+
+def _tables(F, rows):
+    try:
+        _tables_all(F, rows)
+    except _Missing:
+        pass
+
+
+def _tables_all(F, rows):
+    # --- Table 3 ---
+    for T, byb in TABLE3.items():
+        for b, v in byb.items():
+            f = F[f"wind-T{T}-bf{b}"]
+            _num(rows, f"Table 3: sway at end of spreading, T={T}s, Beaufort {b}", v,
+                 float(f["sway"].iloc[-1]), "m", abs_tol=0.05)
+    # --- Table 4 ---
+    for T, byk in TABLE4.items():
+        f = F[f"fluct-T{T}"]
+        for (m, k), v in byk.items():
+            ours = f[m].max() if k == "max" else f[m].min()
+            _num(rows, f"Table 4: {m} {k}, pulse wind, T={T}s", v, ours, "kN·m")
+    # --- §6.1 figures quoted in the text ---
+    f = F["wind-T60-bf6"]
+    _num(rows, "mean wind T=60s Beaufort 6: heave peak", 0.35, f["heave"].max(), "m")
+    _num(rows, "mean wind T=60s Beaufort 6: roll peak", -30.9, _peak(f, "roll"), "deg")
+
+
+def _conclusions(F, rows):
+    try:
+        _conclusions_all(F, rows)
+    except _Missing:
+        pass
+
+
+def _conclusions_all(F, rows):
+    for form, label in (("seq", "sequential"), ("sync", "synchronous")):
+        s = np.array([abs(_peak(F[f"static-{form}-{T}"], "sway")) for T in STATIC_T])
+        spread = float(np.ptp(s) / s.mean())
+        _claim(rows, f"static {label}: sway peak nearly independent of T (spread over T <= 20 %)",
+               "held", f"spread {100 * spread:.1f} %", spread <= 0.2)
+        h = [F[f"static-{form}-{T}"]["heave"].max() for T in STATIC_T]
+        _claim(rows, f"static {label}: heave peaks fall as T grows (15, 30, 60, 90 s)", "held",
+               "max heave " + ", ".join(f"{v:.3f}" for v in h) + " m",
+               all(a > b for a, b in zip(h, h[1:])))
+        r = np.array([abs(_peak(F[f"static-{form}-{T}"], "roll")) for T in STATIC_T])
+        _claim(rows, f"static {label}: roll peak does not decrease as T grows", "held",
+               "|roll| " + ", ".join(f"{v:.1f}" for v in r) + " deg", bool(r[-1] >= 0.95 * r[0]))
+    for T in (60, 90):
+        a = F[f"static-sync-{T}"]["heave"].max()
+        b = F[f"static-seq-{T}"]["heave"].max()
+        _claim(rows, f"static T={T}s: synchronous heave below sequential", "held",
+               f"{a:.3f} vs {b:.3f} m", a < b)
+    end = {(T, b): abs(float(F[f"wind-T{T}-bf{b}"]["sway"].iloc[-1])) for T in WIND_T for b in WIND_BF}
+    for b in (2, 4, 6):
+        e = _exponent(WIND_T, [end[(T, b)] for T in WIND_T])
+        _claim(rows, f"mean wind Beaufort {b}: end sway grows like T^2 (exponent 2 ± 0.5)", "held",
+               f"exponent {e:.2f}", abs(e - 2.0) <= 0.5)
+    from hmm_core.scenario import BEAUFORT
+    for T in WIND_T:
+        e = _exponent([BEAUFORT[b] for b in (2, 4, 6)], [end[(T, b)] for b in (2, 4, 6)])
+        _claim(rows, f"mean wind T={T}s: end sway grows like v^2 (exponent 2 ± 0.5)", "held",
+               f"exponent {e:.2f}", abs(e - 2.0) <= 0.5)
+    rp = {(T, tau, H): abs(_peak(F[f"waves-T{T}-tau{tau}-H{H}"], "roll"))
+          for T in WAVE_T for tau in WAVE_TAU for H in WAVE_H}
+    for T in WAVE_T:
+        for tau in WAVE_TAU:
+            seq = [rp[(T, tau, H)] for H in WAVE_H]
+            _claim(rows, f"waves T={T}s tau={tau}s: roll peak grows with wave height", "held",
+                   "|roll| " + ", ".join(f"{v:.1f}" for v in seq) + " deg",
+                   all(a <= b for a, b in zip(seq, seq[1:])))
+    n = sum(rp[(T, 5, H)] < rp[(T, 3, H)] for T in WAVE_T for H in WAVE_H)
+    _claim(rows, "waves: roll peak under tau=5s below tau=3s (same T, H)", "held",
+           f"{n} of {len(WAVE_T) * len(WAVE_H)} cases", n == len(WAVE_T) * len(WAVE_H))
+    n = sum(rp[(60, tau, H)] > rp[(15, tau, H)] for tau in WAVE_TAU for H in WAVE_H)
+    _claim(rows, "waves: slow spreading (60 s) rolls more than fast (15 s)", "held",
+           f"{n} of {len(WAVE_TAU) * len(WAVE_H)} cases", n == len(WAVE_TAU) * len(WAVE_H))
+    for m in ("M3", "M4"):
+        a = F["fluct-T60"][m].abs().max()
+        b = F["static-seq-60"][m].abs().max()
+        _claim(rows, f"pulse wind T=60s: {m} peak about twice the windless one (ratio >= 1.5)",
+               "held", f"ratio {a / b:.2f}", a / b >= 1.5)
+    return rows
+
+
+def to_markdown(rows) -> str:
+    L = ["# Paper reproduction", "",
+         f"Numbers: held = within ±{int(HELD_REL * 100)} % of the paper's magnitude "
+         "(our geometry is a reconstruction; compare trends and magnitudes). "
+         "Conclusions: held = the stated test is true on our results.", "",
+         "| item | paper | ours | unit | held |", "|---|---|---|---|---|"]
+    for r in rows:
+        ours = f"{r['ours']:.4g}" if isinstance(r["ours"], float) else r["ours"]
+        L.append(f"| {r['item']} | {r['paper']} | {ours} | {r['unit']} | {r['held']} |")
+    n = sum(r["held"] == "held" for r in rows)
+    L += ["", f"{n} of {len(rows)} items held.", ""]
+    return "\n".join(L)
