@@ -1,4 +1,6 @@
 """All engines against the homogeneous-matrix solver: trajectories, equilibrium, conservation."""
+import itertools
+
 import numpy as np
 import pytest
 
@@ -7,36 +9,34 @@ from hmm_core import System
 from hmm_core.hydrostatics import solve_equilibrium
 
 from conftest import DATA, PAPER
-from validation.agreement import TOLERANCE, tier
+from validation.agreement import TOLERANCE, compare_frames, tier
 
-#: tolerance of each engine against hmm, as a fraction of each signal's range
-TOL = {e: TOLERANCE[tier("hmm", e)] for e in ("pinocchio", "mujoco", "mujoco-native")}
+ENGINES = ["hmm", "pinocchio", "mujoco", "mujoco-native"]
+PAIRS = list(itertools.combinations(ENGINES, 2))
 CASES = ["traj-static", "traj-waves", "traj-wind", "traj-fluct"]
 
 
 @pytest.fixture(scope="module")
-def reference():
+def tables():
     out = {}
     for c in CASES:
         s = System.from_files(PAPER, DATA / f"{c}.toml")
-        out[c] = (s, engines.simulate(s, "hmm"))
+        out[c] = {e: engines.simulate(s, e) for e in ENGINES}
     return out
 
 
-@pytest.mark.parametrize("engine", list(TOL))
+@pytest.mark.parametrize("pair", PAIRS, ids=["~".join(p) for p in PAIRS])
 @pytest.mark.parametrize("case", CASES)
-def test_trajectories_agree_with_hmm(reference, case, engine):
-    s, ref = reference[case]
-    got = engines.simulate(s, engine)
-    assert list(got.columns) == list(ref.columns) and len(got) == len(ref)
-    for col in ref.columns:
-        r = ref[col].to_numpy()
-        span = np.ptp(r)
-        d = np.max(np.abs(got[col].to_numpy() - r))
-        if span == 0.0:
-            assert d <= 1e-12, col
-        else:
-            assert d <= TOL[engine] * span, (col, d / span)
+def test_trajectories_agree(tables, case, pair):
+    """Every engine pair, every quantity, within its tier's tolerance (the report's rule)."""
+    a, b = (tables[case][e] for e in pair)
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    tol = TOLERANCE[tier(*pair)]
+    for q, m in compare_frames(a, b).items():
+        assert m["rel_range"] <= tol, (q, m)
+    # the columns the report does not rate are identical: time, prescribed angles, wind
+    for col in ["t", "q2", "q3", "q4", "wind_speed"]:
+        assert np.max(np.abs(a[col] - b[col])) <= 1e-12, col
 
 
 @pytest.mark.parametrize("engine", ["hmm", "pinocchio", "mujoco"])
