@@ -201,7 +201,8 @@ def to_markdown(rows) -> str:
          "| item | paper | ours | unit | held |", "|---|---|---|---|---|"]
     for r in rows:
         ours = f"{r['ours']:.4g}" if isinstance(r["ours"], float) else r["ours"]
-        L.append(f"| {r['item']} | {r['paper']} | {ours} | {r['unit']} | {r['held']} |")
+        cells = [str(c).replace("|", "\\|") for c in (r["item"], r["paper"], ours, r["unit"], r["held"])]
+        L.append("| " + " | ".join(cells) + " |")
     n = sum(r["held"] == "held" for r in rows)
     L += ["", f"{n} of {len(rows)} items held.", ""]
     return "\n".join(L)

@@ -1,0 +1,99 @@
+"""The paper-reproduction table: its rules on synthetic results, and regression against the reference."""
+import numpy as np
+import pandas as pd
+import pytest
+
+import engines
+from hmm_core import System
+from hmm_core.scenario import BEAUFORT
+from validation import ROOT, paper
+
+from conftest import PAPER, SCEN
+
+REFERENCE = ROOT / "validation" / "reference" / "paper_reproduction.csv"
+
+
+def _frame(sway, heave, roll, m3=(100.0, -50.0), m4=(60.0, -40.0)):
+    t = np.linspace(0.0, 1.0, 5)
+    return pd.DataFrame({"t": t, "sway": sway, "heave": heave, "roll": roll,
+                         "M2": np.zeros(5), "M3": [0, m3[0], m3[1], 0, 0], "M4": [0, m4[0], m4[1], 0, 0]})
+
+
+def _synthetic(sway_power=2.0):
+    F = {}
+    for form in ("seq", "sync"):
+        for T in paper.STATIC_T:
+            h = 0.3 * (15 / T) ** 0.5 * (0.9 if form == "sync" else 1.0)
+            F[f"static-{form}-{T}"] = _frame([0, -0.55, -0.2, 0, 0], [0, h, -0.05, 0, 0],
+                                             [0, -30, 5, 0, 0])
+    for T in paper.WAVE_T:
+        for tau in paper.WAVE_TAU:
+            for H in paper.WAVE_H:
+                r = float(H) * 10 / tau + T / 10
+                F[f"waves-T{T}-tau{tau}-H{H}"] = _frame(np.zeros(5), np.zeros(5), [0, -r, 0, 0, 0])
+    for T in paper.WIND_T:
+        for b in paper.WIND_BF:
+            end = 1e-3 * T ** sway_power * BEAUFORT[b] ** 2
+            F[f"wind-T{T}-bf{b}"] = _frame([0, 0, 0, 0, end], [0, 0.3, 0, 0, 0], [0, -30, 0, 0, 0])
+    for T in paper.FLUCT_T:
+        F[f"fluct-T{T}"] = _frame(np.zeros(5), np.zeros(5), np.zeros(5), (250.0, -100), (150.0, -90))
+    return F
+
+
+def test_table_covers_every_paper_number_and_conclusion():
+    rows = paper.reproduction(_synthetic())
+    items = {r["item"]: r for r in rows}
+    # 8 sway + 8 heave + 8 roll + 12 Table 3 + 12 Table 4 + 2 §6.1 numbers, and the conclusions
+    assert sum("Table 3" in i for i in items) == 12 and sum("Table 4" in i for i in items) == 12
+    assert sum(i.startswith("static") and "peak" in i and ":" in i and "T=" in i for i in items) >= 16
+    r = items["mean wind Beaufort 6: end sway grows like T^2 (exponent 2 ± 0.5)"]
+    assert r["held"] == "held" and r["ours"] == "exponent 2.00"
+    r = items["mean wind T=30s: end sway grows like v^2 (exponent 2 ± 0.5)"]
+    assert r["held"] == "held" and r["ours"] == "exponent 2.00"
+    assert items["static sequential: heave peaks fall as T grows (15, 30, 60, 90 s)"]["held"] == "held"
+    assert items["static T=90s: synchronous heave below sequential"]["held"] == "held"
+    assert items["waves T=15s tau=3s: roll peak grows with wave height"]["held"] == "held"
+    # numbers: within ±50 % of the paper's magnitude
+    assert items["static sequential T=15s: sway peak"]["held"] == "held"          # 0.55 vs 0.54
+    assert items["Table 4: M3 max, pulse wind, T=15s"]["held"] == "not held"     # 250 vs 134.4
+    assert items["Table 3: sway at end of spreading, T=15s, Beaufort 0"]["held"] == "held"  # 0 vs 0
+    md = paper.to_markdown(rows)
+    assert md.count("\n|") == len(rows) + 2
+
+
+def test_wrong_trend_is_not_held():
+    rows = paper.reproduction(_synthetic(sway_power=1.0))
+    r = {x["item"]: x for x in rows}["mean wind Beaufort 4: end sway grows like T^2 (exponent 2 ± 0.5)"]
+    assert r["held"] == "not held" and r["ours"] == "exponent 1.00"
+
+
+def test_partial_results_give_partial_table():
+    F = {k: v for k, v in _synthetic().items() if k.startswith("static-seq-15")}
+    rows = paper.reproduction(F)
+    assert [r["item"] for r in rows] == ["static sequential T=15s: sway peak",
+                                         "static sequential T=15s: heave max",
+                                         "static sequential T=15s: heave min",
+                                         "static sequential T=15s: roll peak"]
+
+
+def test_regression_against_committed_reference():
+    """Our static-water numbers at T = 15 s against validation/reference/paper_reproduction.csv.
+
+    The reference changes only on purpose: rerun
+    ``python validation/compare.py --suite paper --update-reference``.
+    """
+    ref = pd.read_csv(REFERENCE)
+    frames = {}
+    for name in ("static-seq-15", "static-sync-15"):
+        s = System.from_files(PAPER, SCEN / f"{name}.toml")
+        frames[name] = engines.simulate(s, "mujoco")      # agrees with hmm to 1e-13 of range
+    rows = paper.reproduction(frames)
+    assert len(rows) == 8
+    byitem = ref.set_index("item")
+    for r in rows:
+        assert r["item"] in byitem.index, f"{r['item']} missing from {REFERENCE}"
+        want = float(byitem.loc[r["item"], "ours"])
+        assert r["ours"] == pytest.approx(want, rel=1e-7, abs=1e-9), (
+            f"{r['item']}: {r['ours']} != reference {want}; if intended, rerun with "
+            "--update-reference")
+        assert r["held"] == byitem.loc[r["item"], "held"]
