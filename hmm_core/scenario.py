@@ -72,8 +72,18 @@ class Scenario:
 def load_scenario(path, model: Model) -> Scenario:
     """Read and validate a scenario TOML file against ``model``."""
     path = Path(path)
-    root = Table(path, "", read_toml(path))
-    name = root.string("name", path.stem)
+    return load_scenario_data(read_toml(path), model, path)
+
+
+def load_scenario_data(data: dict, model: Model, source="<api>") -> Scenario:
+    """Validate already-parsed scenario data (a dict as ``tomllib`` gives it) against ``model``.
+
+    The checks and messages are those of :func:`load_scenario`. ``source`` is
+    the file that errors name (and ``Scenario.source``); the default ``name``
+    is its stem. ``data`` is not modified.
+    """
+    root = Table(source, "", data)
+    name = root.string("name", Path(str(source)).stem)
     dt = root.number("dt", 0.005, min=0.0, min_open=True)
     output_dt = root.number("output_dt", 0.05, min=0.0, min_open=True)
     k = output_dt / dt
@@ -153,4 +163,4 @@ def load_scenario(path, model: Model) -> Scenario:
         wind = Wind(mean_speed=0.0 if mean is None else mean, fluctuating=fl, beaufort=beaufort)
     root.finish()
     return Scenario(name=name, t_end=t_end, dt=dt, output_dt=output_dt, schedule=schedule,
-                    form=form, duration=duration, waves=waves, wind=wind, source=str(path))
+                    form=form, duration=duration, waves=waves, wind=wind, source=str(source))
