@@ -1,0 +1,232 @@
+r"""Generated serial chains of any size: model and scenario files for the benchmarks.
+
+A chain of ``n`` bodies is a floating base pontoon (body 1, with a hull)
+carrying a serial chain of ``n − 1`` links on hinges. The links are thin planks
+of equal length lying flat and end to end on the deck in the stowed state
+(``q = 0``), from the base's upper −x corner to its upper +x corner:
+
+    stowed (q = 0)                       curled (every joint at +curl/(n − 1), curl = 180°)
+
+     L2   L3   L4  ...  Ln                 Ln <===.
+    +====+====+====+====+                          \     a half circle of radius
+    |       base        |                          |     base_width/π over the −x
+  ~~|~~~~~~~~~~~~~~~~~~~|~~  y = 0           L2 ==='---+  half of the deck; Ln ends
+                                             |   base   |  above L2's hinge
+                                           ~~|~~~~~~~~~~|~~
+
+Every link has mass, inertia and a small hull of its own (a ``length`` ×
+``thickness`` rectangle, above the water when stowed, so that the wind acts
+on it). The total link mass is the same for every ``n`` (``link_mass_total``),
+so the chains float alike whatever their size: the stowed equilibrium is level
+(the links are spread symmetrically about the base's centre line) with a
+large metacentric height (about 1.8 m for the defaults).
+
+The spreading schedule (:func:`chain_scenario_toml`) moves every joint: joint
+``k`` turns by ``+curl_deg/(n − 1)`` in a window of ``duration/2`` that starts
+``(k − 2)/(n − 1) · duration/2`` after t = 0, so the windows overlap and the
+chain curls up into an arch, every joint moving. Every load is on (waves,
+mean and fluctuating wind), as in the paper's all-loads scenario. The links'
+mass moving to the −x side heels the base (roll within about −13° … +33° for
+n = 2 … 32 with the defaults), and the wind, acting on every plank without
+shielding (MODEL.md §5.5), drives the base downwind (c_x = 0): tens of metres
+of sway in 15 s, growing with n as the planks' wind area does.
+
+The files are ordinary model and scenario files (MODEL.md §3): they load with
+:func:`hmm_core.model.load_model` / :func:`hmm_core.scenario.load_scenario`
+and every engine takes them (the MJCF generator and the Pinocchio builder work
+on any tree of the model).
+
+Usage::
+
+    from validation.chains import chain_model_toml, chain_system
+    text = chain_model_toml(8)                 # the model file's text
+    system = chain_system(8, "/tmp/chains")    # writes chain8.toml, chain8-spread.toml, loads both
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from hmm_core import System
+from hmm_core.model import Model, load_model
+from hmm_core.scenario import load_scenario
+
+from .files import write_text_atomic
+
+
+@dataclass(frozen=True)
+class ChainGeometry:
+    """Dimensions of a generated chain (SI units: m, kg, kg·m², N·s/m, N·m·s/rad).
+
+    base_width, base_height : base hull rectangle ``[−w/2, w/2] × [0, h]`` (m)
+    base_mass : kg; base_com : height of the base COM above the keel (m)
+    length : out-of-plane length of every hull (m)
+    base_damping : ``[c_x, c_y, c_θ]`` of the base (fully submerged)
+    link_mass_total : mass of all links together (kg), shared equally
+    link_thickness : plank thickness (m); the plank length is ``base_width / (n − 1)``
+    link_damping_per_m : ``[c_x, c_y, c_θ]`` per metre of plank length
+    """
+
+    base_width: float = 4.0
+    base_height: float = 1.6
+    base_mass: float = 20000.0
+    base_com: float = 0.6
+    length: float = 10.0
+    base_damping: tuple = (0.0, 4.0e4, 1.5e4)
+    link_mass_total: float = 4000.0
+    link_thickness: float = 0.2
+    link_damping_per_m: tuple = (0.0, 2.5e3, 5.0e2)
+
+
+DEFAULT_GEOMETRY = ChainGeometry()
+
+
+def _f(x: float) -> str:
+    """A float as TOML (``repr`` round-trips exactly)."""
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(_f(x) for x in v) + "]"
+
+
+def _poly(pts) -> str:
+    return "[" + ", ".join(_vec(p) for p in pts) + "]"
+
+
+def link_name(k: int) -> str:
+    """Name of body ``k`` (1-based) of a chain: ``base``, ``link2``, ``link3``, …"""
+    return "base" if k == 1 else f"link{k}"
+
+
+def chain_model_toml(n: int, geometry: ChainGeometry = DEFAULT_GEOMETRY) -> str:
+    """The model file (MODEL.md §3) of a chain of ``n ≥ 2`` bodies: base plus ``n − 1`` links."""
+    n = int(n)
+    if n < 2:
+        raise ValueError(f"a chain needs at least 2 bodies (a base and one link), got n = {n}")
+    g = geometry
+    w, h = g.base_width, g.base_height
+    nl = n - 1
+    ell = w / nl                       # plank length, m
+    th = g.link_thickness
+    m = g.link_mass_total / nl
+    inertia_base = g.base_mass * (w * w + h * h) / 12.0
+    inertia_link = m * (ell * ell + th * th) / 12.0
+    damp = [c * ell for c in g.link_damping_per_m]
+    out = [
+        f"# Generated by validation/chains.py: chain_model_toml({n}).",
+        f"# A floating base and a serial chain of {nl} link(s) lying end to end on its deck",
+        "# when stowed (q = 0); every link with mass, inertia and a small hull.",
+        "[environment]",
+        "g = 9.81",
+        "rho_water = 1025.0",
+        "rho_air = 1.225",
+        "",
+        "[[body]]",
+        'name = "base"',
+        f"mass = {_f(g.base_mass)}",
+        f"com = {_vec([0.0, g.base_com])}",
+        f"inertia = {_f(inertia_base)}",
+        f"hull = {_poly([[-w / 2, 0.0], [w / 2, 0.0], [w / 2, h], [-w / 2, h]])}",
+        f"length = {_f(g.length)}",
+        f"damping = {_vec(g.base_damping)}",
+    ]
+    for k in range(2, n + 1):
+        hinge = [-w / 2, h] if k == 2 else [ell, 0.0]
+        out += [
+            "",
+            "[[body]]",
+            f'name = "{link_name(k)}"',
+            f'parent = "{link_name(k - 1)}"',
+            f"hinge = {_vec(hinge)}",
+            f"mass = {_f(m)}",
+            f"com = {_vec([ell / 2, th / 2])}",
+            f"inertia = {_f(inertia_link)}",
+            f"hull = {_poly([[0.0, 0.0], [ell, 0.0], [ell, th], [0.0, th]])}",
+            f"length = {_f(g.length)}",
+            f"damping = {_vec(damp)}",
+        ]
+    return "\n".join(out) + "\n"
+
+
+def chain_scenario_toml(n: int, duration: float = 10.0, curl_deg: float = 180.0,
+                        t_end: float | None = None, waves=(0.4, 3.5), beaufort: int = 5,
+                        seed: int = 3) -> str:
+    """A scenario (MODEL.md §3) for the chain of ``n`` bodies that moves every joint.
+
+    Parameters
+    ----------
+    n : number of bodies of the chain
+    duration : s, the spreading time; joint ``k`` moves by ``curl_deg/(n − 1)`` from
+        ``(k − 2)/(n − 1) · duration/2`` for ``duration/2``
+    curl_deg : deg, total turn of the chain's end (the sum over the joints)
+    t_end : s, default ``duration + 5``
+    waves : ``(height m, period s)`` of the beam sea, or None
+    beaufort : mean wind (Beaufort number), with the fluctuating wind of ``seed`` on top
+    """
+    n = int(n)
+    if n < 2:
+        raise ValueError(f"a chain needs at least 2 bodies (a base and one link), got n = {n}")
+    nl = n - 1
+    half = duration / 2.0
+    t_end = duration + 5.0 if t_end is None else t_end
+    out = [
+        f"# Generated by validation/chains.py: chain_scenario_toml({n}).",
+        f"# Every joint of the {n}-body chain curls by {curl_deg:g}/{nl} deg, in overlapping",
+        "# windows; every load on.",
+        f'name = "chain{n}-spread"',
+        f"t_end = {_f(t_end)}",
+        "",
+        "[spreading]",
+        'form = "custom"',
+        'profile = "quintic"',
+    ]
+    for k in range(2, n + 1):
+        start = (k - 2) / nl * half
+        out += [
+            "[[spreading.stage]]",
+            f'joint = "{link_name(k)}"',
+            f"start = {_f(start)}",
+            f"end = {_f(start + half)}",
+            f"delta_deg = {_f(curl_deg / nl)}",
+        ]
+    if waves is not None:
+        out += ["", "[waves]", f"height = {_f(waves[0])}", f"period = {_f(waves[1])}"]
+    out += ["", "[wind]", f"beaufort = {int(beaufort)}", "[wind.fluctuating]",
+            f"seed = {int(seed)}"]
+    return "\n".join(out) + "\n"
+
+
+def write_chain(n: int, directory, geometry: ChainGeometry = DEFAULT_GEOMETRY,
+                **scenario) -> tuple[Path, Path]:
+    """Write ``chain<n>.toml`` and ``chain<n>-spread.toml`` into ``directory`` (atomically).
+
+    Keyword arguments go to :func:`chain_scenario_toml`. Returns both paths.
+    """
+    d = Path(directory)
+    model_path = d / f"chain{n}.toml"
+    scen_path = d / f"chain{n}-spread.toml"
+    write_text_atomic(model_path, chain_model_toml(n, geometry))
+    write_text_atomic(scen_path, chain_scenario_toml(n, **scenario))
+    return model_path, scen_path
+
+
+def load_chain(n: int, directory, geometry: ChainGeometry = DEFAULT_GEOMETRY) -> Model:
+    """Write the chain's model file into ``directory`` and load it with ``load_model``."""
+    return load_model(write_chain(n, directory, geometry)[0])
+
+
+def chain_system(n: int, directory, geometry: ChainGeometry = DEFAULT_GEOMETRY,
+                 **scenario) -> System:
+    """Write both files of the chain into ``directory``, load them, and build the System.
+
+    The System solves the stowed equilibrium (a chain that cannot float would
+    be an InputError here).
+    """
+    model_path, scen_path = write_chain(n, directory, geometry, **scenario)
+    model = load_model(model_path)
+    return System(model, load_scenario(scen_path, model))
+
+
+__all__ = ["ChainGeometry", "DEFAULT_GEOMETRY", "chain_model_toml", "chain_scenario_toml",
+           "write_chain", "load_chain", "chain_system", "link_name"]
