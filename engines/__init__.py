@@ -30,6 +30,7 @@ from hmm_core.errors import InputError
 #: name -> "module:class"
 ENGINES = {
     "hmm": "engines.hmm:HMMEngine",
+    "hmm-reference": "engines.hmm:HMMReferenceEngine",
     "pinocchio": "engines.pinocchio:PinocchioEngine",
     "mujoco": "engines.mujoco:MuJoCoEngine",
     "mujoco-native": "engines.mujoco:MuJoCoNativeEngine",

@@ -73,12 +73,14 @@ class Loads:
                        for b in model.bodies if b.hull is not None]
         self._rho_g = env.rho_water * env.g
         self._q_air = 0.625 * env.rho_air
+        self._packed = None
 
     def with_switches(self, **kw) -> "Loads":
         """A copy with some loads switched (e.g. ``gravity=False``)."""
         new = Loads.__new__(Loads)
         new.__dict__.update(self.__dict__)
         new.switches = replace(self.switches, **kw)
+        new._packed = None
         return new
 
     def wind_speed(self, t: float) -> float:
@@ -93,8 +95,34 @@ class Loads:
             return 0.0
         return self.wave_amplitude * np.cos(2.0 * np.pi * t / self.wave_period)
 
+    def _pack(self):
+        from . import fast
+
+        body, topo, hull = fast.pack_model(self.model)
+        par, values = fast.pack_loads(self)
+        kmax = fast._kmax(self.model)
+        self._packed = (body, topo, hull, par, values, 2 * kmax + 2)
+        return self._packed
+
     def evaluate(self, t: float, s: BodyStates):
-        """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m."""
+        """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m.
+
+        The compiled kernel ``hmm_core.fast.loads_into``; it computes exactly
+        what :meth:`evaluate_reference` computes (tested to round-off).
+        """
+        from .fast import loads_into
+
+        body, topo, hull, par, values, ks = self._packed or self._pack()
+        n = body.shape[0]
+        force = np.empty((n, 2))
+        torque = np.empty(n)
+        loads_into(float(t), _f2(s.origin), _f1(s.angle), _f2(s.com), _f2(s.com_vel),
+                   _f1(s.omega), body, topo, hull, par, values, force, torque,
+                   np.empty((ks, 2)))
+        return force, torque
+
+    def evaluate_reference(self, t: float, s: BodyStates):
+        """The plain numpy loads (the reference of :meth:`evaluate`)."""
         n = self.model.n
         sw = self.switches
         force = np.zeros((n, 2))
@@ -131,3 +159,13 @@ class Loads:
         if self.wave_amplitude != 0.0 and sw.waves:
             torque[0] += self.wave_torque(t)
         return force, torque
+
+
+def _f2(a):
+    """A C-contiguous float64 (n, 2) array (a no-op for the engines' own arrays)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+_f1 = _f2

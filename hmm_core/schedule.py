@@ -47,6 +47,7 @@ class Schedule:
         self._t0 = np.array([s.start for s in stages], dtype=float)
         self._dur = np.array([s.end - s.start for s in stages], dtype=float)
         self._d = np.array([s.delta for s in stages], dtype=float)
+        self._packed = None
 
     @property
     def end_time(self) -> float:
@@ -54,7 +55,25 @@ class Schedule:
         return float(max((s.end for s in self.stages), default=0.0))
 
     def __call__(self, t: float):
-        """Return ``(q, qd, qdd)``, each shape ``(n,)`` in rad, rad/s, rad/s²."""
+        """Return ``(q, qd, qdd)``, each shape ``(n,)`` in rad, rad/s, rad/s².
+
+        The compiled kernel ``hmm_core.fast.schedule_into``; it computes
+        exactly what :meth:`reference` computes (tested to round-off).
+        """
+        from .fast import schedule_into
+
+        if self._packed is None:
+            from .fast import pack_schedule
+
+            self._packed = pack_schedule(self)
+        q = np.empty(self.n)
+        qd = np.empty(self.n)
+        qdd = np.empty(self.n)
+        schedule_into(float(t), self._packed[0], self._packed[1], q, qd, qdd)
+        return q, qd, qdd
+
+    def reference(self, t: float):
+        """The plain numpy schedule (the reference of ``__call__``)."""
         q = np.zeros(self.n)
         qd = np.zeros(self.n)
         qdd = np.zeros(self.n)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import homogeneous as hm
-from .loads import BodyStates
+from .loads import BodyStates, Loads
 
 
 @dataclass
@@ -57,12 +57,21 @@ class HMMSolver:
     model : hmm_core.model.Model
     schedule : callable ``t -> (q, qd, qdd)``, each (n,)
     loads : hmm_core.loads.Loads
+    reference : bool
+        True (default): use the plain numpy schedule and loads
+        (``Schedule.reference``, ``Loads.evaluate_reference``) so that this
+        solver contains no compiled code at all; False: the compiled ones the
+        other engines use.
     """
 
-    def __init__(self, model, schedule, loads):
+    def __init__(self, model, schedule, loads, reference: bool = True):
         self.model = model
-        self.schedule = schedule
+        self.schedule = getattr(schedule, "reference", schedule) if reference else schedule
         self.loads = loads
+        # a loads object other than the built-in one is always called as it is
+        builtin = type(loads) is Loads
+        self._evaluate_loads = (loads.evaluate_reference if reference and builtin
+                                else loads.evaluate)
         self.parent = [b.parent for b in model.bodies]
         self.hinge_M = [hm.trans(*b.hinge) for b in model.bodies]
         self.L_local = [hm.rotation_generator(b.hinge) for b in model.bodies]
@@ -108,7 +117,7 @@ class HMMSolver:
     def evaluate(self, t: float, base_state) -> Evaluation:
         n = self.model.n
         M, W, Hs, states, (q, qd, qdd) = self.kinematics(t, base_state)
-        force, torque = self.loads.evaluate(t, states)
+        force, torque = self._evaluate_loads(t, states)
         J = np.empty((n, 4, 4))
         Phi = np.empty((n, 4, 4))
         for k in range(n):

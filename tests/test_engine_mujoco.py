@@ -188,7 +188,7 @@ def compare_per_call(system, count, seed):
         a_h, tq_h = hmm.accelerations(t, b)
         a_m, tq_m = mj.accelerations(t, b)
         rows.append((a_h, a_m, tq_h, tq_m))
-        s_h = hmm.solver.kinematics(t, b)[3]
+        s_h = hmm.body_states(t, b)
         s_m = mj.body_states(t, b)
         for f in s_h._fields:
             x, y = getattr(s_h, f), getattr(s_m, f)

@@ -86,7 +86,7 @@ def test_body_states_agree_with_hmm(case):
     ts, X = random_inputs(system, N_STATES, seed=1)
     for t, x in zip(ts, X):
         sp = pe.body_states(t, x)
-        sh = he.solver.kinematics(t, x)[3]
+        sh = he.body_states(t, x)
         assert isinstance(sp, BodyStates)
         for field in BodyStates._fields:
             a, b = getattr(sp, field), getattr(sh, field)

@@ -11,7 +11,7 @@ from hmm_core.hydrostatics import solve_equilibrium
 from conftest import DATA, PAPER
 from validation.agreement import TOLERANCE, compare_frames, tier
 
-ENGINES = ["hmm", "pinocchio", "mujoco", "mujoco-native"]
+ENGINES = ["hmm", "hmm-reference", "pinocchio", "mujoco", "mujoco-native"]
 PAIRS = list(itertools.combinations(ENGINES, 2))
 CASES = ["traj-static", "traj-waves", "traj-wind", "traj-fluct"]
 
@@ -55,11 +55,11 @@ def test_engine_keeps_horizontal_com_in_still_water(engine):
     """c_x = 0, no wind: the horizontal COM stays fixed (1e-9 m; dt = 0.00125 s for this fast T = 4 s case)."""
     s = System.from_files(PAPER, DATA / "traj-static.toml").with_scenario(dt=0.00125)
     res = engines.run(s, engine)
-    hmm = engines.get_engine("hmm", s).solver
+    hmm = engines.get_engine("hmm", s)
     m = np.array([b.mass for b in s.model.bodies])
     gx = []
     for t, b in zip(res.t, res.base):
-        st = hmm.kinematics(t, b)[3]
+        st = hmm.body_states(t, b)
         gx.append(m @ st.com[:, 0] / m.sum())
     assert np.ptp(np.array(res.base_com)[:, 0]) > 0.1
     assert np.max(np.abs(np.array(gx) - gx[0])) <= 1e-9

@@ -1,0 +1,757 @@
+"""Compiled kernels (numba): the plane form of the homogeneous-matrix method.
+
+``hmm_core.solver.HMMSolver`` is the reference: general 4×4 matrices, numpy,
+one Python operation per matrix product. This module computes the same
+quantities with the same method, specialised to the plane and compiled:
+
+* In planar motion every velocity and acceleration matrix has a zero z row
+  and z column, so the 4×4 products of Legnani's method reduce exactly to
+  3×3 products on the rows and columns ``(x, y, w)``: position
+  ``M = [[R, t], [0, 1]]``, velocity ``W = [[ω̃, v₀], [0, 0]]``, acceleration
+  ``H = [[α̃ + ω̃², a₀], [0, 0]]``, pseudo-inertia
+  ``J = [[J_xx, J_xy, m c_x], [J_xy, J_yy, m c_y], [m c_x, m c_y, m]]`` and
+  action ``Φ = [[0, −c_z, f_x], [c_z, 0, f_y], [−f_x, −f_y, 0]]``.
+  Nothing is neglected: the dropped entries are identically zero.
+* The schedule, the common loads and Eq. 23 run in one compiled call, with
+  no temporary arrays per body.
+* A compiled RK4 loop advances one scenario or a batch of scenarios (the
+  batch in lock step, output row by output row, cases spread over the cores).
+
+The data of a model and of a scenario are packed once into a few flat
+arrays (:func:`pack_model`, :func:`pack_case`); the layouts are the ``_B_*``
+and ``_C_*`` constants below. The kernels are cached on disk by numba, so
+only the first process on a machine pays the compilation (about 10–20 s).
+
+Agreement with the reference is tested in ``tests/test_fast.py`` (every
+kernel against its plain counterpart, to round-off).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# ---------------------------------------------------------------- model layout
+# per-body row of the float table ``body`` (n, _B_SIZE)
+_B_HX, _B_HY = 0, 1          # hinge in the parent's frame (m)
+_B_CX, _B_CY = 2, 3          # COM in the body frame (m)
+_B_J = 4                     # 9 entries: planar pseudo-inertia in the body frame, row major
+_B_W = 13                    # weight m g (N)
+_B_LEN = 14                  # hull length out of plane (m)
+_B_AREA = 15                 # hull area (m²)
+_B_DMP = 16                  # 3 entries: damping c_x, c_y, c_θ
+_B_SIZE = 19
+# int table ``topo``: [parent(n) | hull offsets (n + 1)] into the vertex table ``hull`` (K, 2)
+
+# ------------------------------------------------------------- scenario layout
+# float vector ``par``
+_C_PROFILE = 0               # 0 quintic, 1 cycloidal
+_C_GRAVITY, _C_HYDRO, _C_DAMP, _C_WAVES, _C_WIND = 1, 2, 3, 4, 5   # switches (1.0 on)
+_C_WAVE_AMP, _C_WAVE_PERIOD = 6, 7
+_C_WIND_MEAN, _C_WIND_DT, _C_WIND_N = 8, 9, 10   # _C_WIND_N = 0: no fluctuating series
+_C_RHO_G, _C_Q_AIR = 11, 12
+_C_SIZE = 13
+# stage table ``stages`` (S, 4): joint index, start (s), duration (s), delta (rad)
+
+PROFILE_CODE = {"quintic": 0, "cycloidal": 1}
+
+
+# ---------------------------------------------------------------------- packing
+def pack_model(model):
+    """``(body (n, 19), topo (2n + 1,), hull (K, 2))`` of a Model (see the layout)."""
+    from .homogeneous import pseudo_inertia
+
+    n = model.n
+    g = model.environment.g
+    body = np.zeros((n, _B_SIZE))
+    parent = np.zeros(n, dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    verts = []
+    for b in model.bodies:
+        i = b.index
+        row = body[i]
+        row[_B_HX], row[_B_HY] = b.hinge
+        row[_B_CX], row[_B_CY] = b.com
+        J4 = pseudo_inertia(b.mass, b.com, b.inertia)
+        row[_B_J:_B_J + 9] = J4[np.ix_([0, 1, 3], [0, 1, 3])].ravel()
+        row[_B_W] = b.mass * g
+        if b.hull is not None:
+            row[_B_LEN] = b.length
+            row[_B_AREA] = b.hull_area
+            row[_B_DMP:_B_DMP + 3] = b.damping
+            verts.append(np.asarray(b.hull, dtype=float))
+        parent[i] = b.parent
+        offsets[i + 1] = offsets[i] + (0 if b.hull is None else len(b.hull))
+    hull = np.concatenate(verts) if verts else np.zeros((0, 2))
+    topo = np.concatenate((parent, offsets)).astype(np.int64)
+    return body, topo, np.ascontiguousarray(hull)
+
+
+def pack_schedule(schedule):
+    """``(stages (S, 4), profile code)`` of a Schedule."""
+    st = np.zeros((len(schedule.stages), 4))
+    for k, s in enumerate(schedule.stages):
+        st[k] = s.joint, s.start, s.end - s.start, s.delta
+    return st, PROFILE_CODE[schedule.profile]
+
+
+def pack_loads(loads, profile: int = 0):
+    """``(par (13,), wind values (L,))`` of a Loads object (and a schedule profile code)."""
+    sw = loads.switches
+    par = np.zeros(_C_SIZE)
+    par[_C_PROFILE] = profile
+    par[_C_GRAVITY] = float(sw.gravity)
+    par[_C_HYDRO] = float(sw.hydrostatics)
+    par[_C_DAMP] = float(sw.damping)
+    par[_C_WAVES] = float(sw.waves and loads.wave_amplitude != 0.0)
+    par[_C_WAVE_AMP] = loads.wave_amplitude
+    par[_C_WAVE_PERIOD] = loads.wave_period
+    par[_C_RHO_G] = loads._rho_g
+    par[_C_Q_AIR] = loads._q_air
+    values = np.zeros(1)
+    wind = loads.wind
+    if wind is not None and sw.wind:
+        par[_C_WIND] = 1.0
+        par[_C_WIND_MEAN] = wind.mean
+        if wind.values is not None:
+            values = np.ascontiguousarray(wind.values, dtype=float)
+            par[_C_WIND_DT] = wind.dt
+            par[_C_WIND_N] = len(values)
+    return par, values
+
+
+def pack_case(system):
+    """``(stages, par, wind values)`` of a System's scenario and loads."""
+    stages, profile = pack_schedule(system.scenario.schedule)
+    par, values = pack_loads(system.loads, profile)
+    return stages, par, values
+
+
+# ---------------------------------------------------------------------- kernels
+@njit(cache=True)
+def schedule_into(t, stages, profile, q, qd, qdd):
+    """Fill ``q, q̇, q̈`` (n,) at ``t`` (as ``Schedule.reference``)."""
+    q[:] = 0.0
+    qd[:] = 0.0
+    qdd[:] = 0.0
+    for k in range(stages.shape[0]):
+        j = int(stages[k, 0])
+        t0 = stages[k, 1]
+        dur = stages[k, 2]
+        d = stages[k, 3]
+        tau = (t - t0) / dur
+        if tau < 0.0:
+            tau = 0.0
+        elif tau > 1.0:
+            tau = 1.0
+        active = t > t0 and t < t0 + dur
+        if profile == 0:
+            s = tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+            ds = 30.0 * tau ** 2 * (1.0 - tau) ** 2
+            dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+        else:
+            w = 2.0 * np.pi
+            s = tau - math.sin(w * tau) / w
+            ds = 1.0 - math.cos(w * tau)
+            dds = w * math.sin(w * tau)
+        if not active:
+            ds = 0.0
+            dds = 0.0
+        q[j] += d * s
+        qd[j] += d * ds / dur
+        qdd[j] += d * dds / dur ** 2
+
+
+@njit(cache=True)
+def wind_speed(t, par, values):
+    """Total wind speed at ``t`` (m/s), as ``Loads.wind_speed``."""
+    if par[_C_WIND] == 0.0:
+        return 0.0
+    mean = par[_C_WIND_MEAN]
+    nv = int(par[_C_WIND_N])
+    if nv == 0:
+        return mean
+    u = t / par[_C_WIND_DT]
+    i = int(u)
+    if i < 0:
+        return mean + values[0]
+    if i >= nv - 1:
+        return mean + values[nv - 1]
+    f = u - i
+    return mean + ((1.0 - f) * values[i] + f * values[i + 1])
+
+
+@njit(cache=True)
+def loads_into(t, origin, angle, com, com_vel, omega, body, topo, hull, par, values,
+               force, torque, scratch):
+    """The common loads (as ``Loads.evaluate_reference``) into ``force`` (n, 2), ``torque`` (n,).
+
+    ``scratch`` is a work array of at least (2 K_max, 2) for the clipped hulls.
+    """
+    n = body.shape[0]
+    off = topo[n:]
+    force[:, :] = 0.0
+    torque[:] = 0.0
+    if par[_C_GRAVITY] != 0.0:
+        for i in range(n):
+            force[i, 1] -= body[i, _B_W]
+    v = wind_speed(t, par, values)
+    pressure = par[_C_Q_AIR] * v * abs(v)
+    hydro = par[_C_HYDRO] != 0.0
+    damp = par[_C_DAMP] != 0.0
+    rho_g = par[_C_RHO_G]
+    for i in range(n):
+        a0, a1 = off[i], off[i + 1]
+        k = a1 - a0
+        if k == 0:
+            continue
+        c = math.cos(angle[i])
+        s = math.sin(angle[i])
+        ox, oy = origin[i, 0], origin[i, 1]
+        # world vertices into scratch[k:2k] temporarily? keep them in the first k rows
+        ymax = -np.inf
+        ymin = np.inf
+        n_in = 0
+        for m in range(k):
+            px, py = hull[a0 + m, 0], hull[a0 + m, 1]
+            wx = ox + c * px - s * py
+            wy = oy + s * px + c * py
+            scratch[m, 0] = wx
+            scratch[m, 1] = wy
+            if wy > ymax:
+                ymax = wy
+            if wy < ymin:
+                ymin = wy
+            if wy <= 0.0:
+                n_in += 1
+        if hydro or damp:
+            a = 0.0
+            cx = 0.0
+            if n_in == k:        # wholly submerged: the polygon itself
+                a, cx = _area_cx(scratch, 0, k)
+            elif n_in > 0:       # Sutherland–Hodgman clip to y <= 0 into scratch[k:]
+                r = k
+                for m in range(k):
+                    mm = m + 1 if m + 1 < k else 0
+                    yi, yj = scratch[m, 1], scratch[mm, 1]
+                    ini = yi <= 0.0
+                    inj = yj <= 0.0
+                    if ini:
+                        scratch[r, 0] = scratch[m, 0]
+                        scratch[r, 1] = yi
+                        r += 1
+                    if ini != inj:
+                        tt = yi / (yi - yj)
+                        scratch[r, 0] = scratch[m, 0] + tt * (scratch[mm, 0] - scratch[m, 0])
+                        scratch[r, 1] = yi + tt * (yj - yi)
+                        r += 1
+                a, cx = _area_cx(scratch, k, r)
+            if a > 0.0:
+                if hydro:
+                    fb = rho_g * body[i, _B_LEN] * a
+                    force[i, 1] += fb
+                    torque[i] += (cx - com[i, 0]) * fb
+                if damp:
+                    f = a / body[i, _B_AREA]
+                    force[i, 0] -= f * body[i, _B_DMP] * com_vel[i, 0]
+                    force[i, 1] -= f * body[i, _B_DMP + 1] * com_vel[i, 1]
+                    torque[i] -= f * body[i, _B_DMP + 2] * omega[i]
+        if pressure != 0.0 and ymax > 0.0:
+            y_lo = ymin if ymin > 0.0 else 0.0
+            fx = pressure * body[i, _B_LEN] * (ymax - y_lo)
+            force[i, 0] += fx
+            torque[i] -= (0.5 * (y_lo + ymax) - com[i, 1]) * fx
+    if par[_C_WAVES] != 0.0:
+        torque[0] += par[_C_WAVE_AMP] * math.cos(2.0 * np.pi * t / par[_C_WAVE_PERIOD])
+
+
+@njit(cache=True)
+def _area_cx(p, lo, hi):
+    """Signed area and centroid x of the polygon ``p[lo:hi]`` (as ``geometry.area_centroid``)."""
+    k = hi - lo
+    if k < 3:
+        return 0.0, np.nan
+    a = 0.0
+    sx = 0.0
+    for m in range(lo, hi):
+        mm = m + 1 if m + 1 < hi else lo
+        cr = p[m, 0] * p[mm, 1] - p[mm, 0] * p[m, 1]
+        a += cr
+        sx += (p[m, 0] + p[mm, 0]) * cr
+    a *= 0.5
+    if a == 0.0:
+        return 0.0, np.nan
+    return a, sx / (6.0 * a)
+
+
+@njit(cache=True)
+def _mul(A, B, out):
+    """``out = A @ B`` for 3×3 (``out`` must not alias)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def _skew_components(X):
+    """``(c_z, f_x, f_y)`` of ``skew(X) = X − Xᵀ`` (plane rows/columns x, y, w)."""
+    return X[1, 0] - X[0, 1], X[0, 2] - X[2, 0], X[1, 2] - X[2, 1]
+
+
+class Work:
+    """Preallocated work arrays of one case (reused between calls; no state)."""
+
+    def __init__(self, n: int, kmax: int):
+        self.arrays = _work(n, kmax)
+
+
+@njit(cache=True)
+def _work(n, kmax):
+    return (np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)),
+            np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n),
+            np.zeros((n, 2)), np.zeros(n), np.zeros((max(2 * kmax, 1) + 2, 2)),
+            np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3)))
+
+
+@njit(cache=True)
+def accelerations_into(t, state, body, topo, hull, stages, par, values, work, out):
+    """One solve of the plane homogeneous-matrix method, the common loads included.
+
+    Writes ``out[:3] = [ẍ, ÿ, θ̈]`` of the base frame origin and
+    ``out[3:] = τ_2 … τ_n`` (N·m), exactly the quantities of
+    ``HMMSolver.accelerations``.
+    """
+    kinematics_into(t, state, body, topo, stages, par, work)
+    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
+     q, qd, qdd, D) = work
+    loads_into(t, origin, angle, com, com_vel, omega, body, topo, hull, par, values,
+               force, torque, scratch)
+    dynamics_into(state, body, topo, work, out)
+
+
+@njit(cache=True)
+def kinematics_into(t, state, body, topo, stages, par, work):
+    """Schedule, position/velocity matrices, ``H*`` and the body states, into ``work``."""
+    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
+     q, qd, qdd, D) = work
+    n = body.shape[0]
+    schedule_into(t, stages, int(par[_C_PROFILE]), q, qd, qdd)
+    x, y, th, xd, yd, w = state[0], state[1], state[2], state[3], state[4], state[5]
+    # base: M_0_1, W_0_1 = Ṁ M⁻¹, H*_0_1 = W_0_1² (Ẇ_0_1 is the unknown)
+    c, s = math.cos(th), math.sin(th)
+    M0 = M[0]
+    M0[0, 0], M0[0, 1], M0[0, 2] = c, -s, x
+    M0[1, 0], M0[1, 1], M0[1, 2] = s, c, y
+    M0[2, 0], M0[2, 1], M0[2, 2] = 0.0, 0.0, 1.0
+    W0 = W[0]
+    W0[:, :] = 0.0
+    W0[0, 1], W0[1, 0] = -w, w
+    W0[0, 2], W0[1, 2] = xd + w * y, yd - w * x
+    _mul(W0, W0, Hs[0])
+    angle[0] = th
+    L = np.empty((3, 3))
+    T = np.empty((3, 3))
+    for k in range(1, n):
+        p = topo[k]
+        # M_p_k = Trans(hinge) · Rot_z(q_k);  M_0_k = M_0_p M_p_k (Eq. 2)
+        cq, sq = math.cos(q[k]), math.sin(q[k])
+        hx, hy = body[k, _B_HX], body[k, _B_HY]
+        Mp = M[p]
+        Mk = M[k]
+        for r in range(2):
+            Mk[r, 0] = Mp[r, 0] * cq + Mp[r, 1] * sq
+            Mk[r, 1] = -Mp[r, 0] * sq + Mp[r, 1] * cq
+            Mk[r, 2] = Mp[r, 0] * hx + Mp[r, 1] * hy + Mp[r, 2]
+        Mk[2, 0], Mk[2, 1], Mk[2, 2] = 0.0, 0.0, 1.0
+        # L: the joint's rotation generator in frame 0 (about the hinge point, Eq. 7)
+        ox, oy = Mk[0, 2], Mk[1, 2]
+        L[:, :] = 0.0
+        L[0, 1], L[1, 0] = -1.0, 1.0
+        L[0, 2], L[1, 2] = oy, -ox
+        # W_0_k = W_0_p + q̇ L;  H*_0_k = H*_0_p + q̈ L + q̇² L² + 2 W_0_p q̇ L
+        Wk = W[k]
+        Hk = Hs[k]
+        for r in range(3):
+            for m in range(3):
+                Wk[r, m] = W[p, r, m] + qd[k] * L[r, m]
+        _mul(L, L, T)
+        for r in range(3):
+            for m in range(3):
+                Hk[r, m] = Hs[p, r, m] + qdd[k] * L[r, m] + qd[k] ** 2 * T[r, m]
+        _mul(W[p], L, T)
+        for r in range(3):
+            for m in range(3):
+                Hk[r, m] += 2.0 * qd[k] * T[r, m]
+        angle[k] = angle[p] + q[k]
+    # body states for the loads
+    for k in range(n):
+        Mk = M[k]
+        Wk = W[k]
+        cxb, cyb = body[k, _B_CX], body[k, _B_CY]
+        origin[k, 0], origin[k, 1] = Mk[0, 2], Mk[1, 2]
+        gx = Mk[0, 0] * cxb + Mk[0, 1] * cyb + Mk[0, 2]
+        gy = Mk[1, 0] * cxb + Mk[1, 1] * cyb + Mk[1, 2]
+        com[k, 0], com[k, 1] = gx, gy
+        com_vel[k, 0] = Wk[0, 0] * gx + Wk[0, 1] * gy + Wk[0, 2]
+        com_vel[k, 1] = Wk[1, 0] * gx + Wk[1, 1] * gy + Wk[1, 2]
+        omega[k] = Wk[1, 0]
+
+
+@njit(cache=True)
+def dynamics_into(state, body, topo, work, out):
+    """Eq. 23 and the joint torques from ``work`` (kinematics and loads filled in)."""
+    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
+     q, qd, qdd, D) = work
+    n = body.shape[0]
+    x, y = state[0], state[1]
+    T = np.empty((3, 3))
+    # J_k(0) = M_k J_k M_kᵀ (Eq. 14) and the sums of Eq. 23
+    Jb = np.empty((3, 3))
+    Jt = np.zeros((3, 3))
+    lhs0 = 0.0
+    lhs1 = 0.0
+    lhs2 = 0.0
+    for k in range(n):
+        for r in range(3):
+            for m in range(3):
+                Jb[r, m] = body[k, _B_J + 3 * r + m]
+        _mul(M[k], Jb, T)
+        Jk = JJ[k]
+        Mk = M[k]
+        for r in range(3):
+            for m in range(3):
+                Jk[r, m] = T[r, 0] * Mk[m, 0] + T[r, 1] * Mk[m, 1] + T[r, 2] * Mk[m, 2]
+                Jt[r, m] += Jk[r, m]
+        _mul(Hs[k], Jk, T)
+        cz, fx, fy = _skew_components(T)
+        # action Φ_k: the loads as a wrench about the world origin
+        tau0 = torque[k] + com[k, 0] * force[k, 1] - com[k, 1] * force[k, 0]
+        lhs0 += cz - tau0       # components (c_z, f_x, f_y) of skew(H*_k J_k) − Φ_k
+        lhs1 += fx - force[k, 0]
+        lhs2 += fy - force[k, 1]
+    # B: components of skew(−E_a J_tot) for Ẇ = α E_α + a_x E_x + a_y E_y
+    B = np.empty((3, 3))
+    E = np.zeros((3, 3))
+    for a in range(3):
+        E[:, :] = 0.0
+        if a == 0:
+            E[0, 1], E[1, 0] = -1.0, 1.0
+        elif a == 1:
+            E[0, 2] = 1.0
+        else:
+            E[1, 2] = 1.0
+        _mul(E, Jt, T)
+        cz, fx, fy = _skew_components(T)
+        B[0, a], B[1, a], B[2, a] = -cz, -fx, -fy
+    rhs = np.empty(3)
+    rhs[0], rhs[1], rhs[2] = lhs0, lhs1, lhs2
+    u = _solve3(B, rhs)
+    al, ax, ay = u[0], u[1], u[2]
+    # base origin acceleration P̈ = H_0_1 P (Eq. 6), H_0_1 = H*_0_1 + Ẇ_0_1
+    H0 = Hs[0]
+    out[0] = (H0[0, 0] * x + (H0[0, 1] - al) * y + H0[0, 2] + ax)
+    out[1] = ((H0[1, 0] + al) * x + H0[1, 1] * y + H0[1, 2] + ay)
+    out[2] = al
+    # joint torques: moment about hinge i of Σ_subtree [skew(H_k J_k) − Φ_k]
+    for k in range(n):
+        Hk = Hs[k]
+        Hk[0, 1] -= al
+        Hk[1, 0] += al
+        Hk[0, 2] += ax
+        Hk[1, 2] += ay
+        _mul(Hk, JJ[k], T)
+        cz, fx, fy = _skew_components(T)
+        tau0 = torque[k] + com[k, 0] * force[k, 1] - com[k, 1] * force[k, 0]
+        D[k, 0] = cz - tau0
+        D[k, 1] = fx - force[k, 0]
+        D[k, 2] = fy - force[k, 1]
+    for k in range(n - 1, 0, -1):
+        p = topo[k]
+        D[p, 0] += D[k, 0]
+        D[p, 1] += D[k, 1]
+        D[p, 2] += D[k, 2]
+    for i in range(1, n):
+        out[2 + i] = D[i, 0] - (origin[i, 0] * D[i, 2] - origin[i, 1] * D[i, 1])
+
+
+@njit(cache=True)
+def _solve3(A, b):
+    """Gaussian elimination with partial pivoting for a 3×3 system."""
+    a = A.copy()
+    r = b.copy()
+    for c in range(3):
+        piv = c
+        for i in range(c + 1, 3):
+            if abs(a[i, c]) > abs(a[piv, c]):
+                piv = i
+        if piv != c:
+            for j in range(3):
+                a[c, j], a[piv, j] = a[piv, j], a[c, j]
+            r[c], r[piv] = r[piv], r[c]
+        for i in range(c + 1, 3):
+            f = a[i, c] / a[c, c]
+            for j in range(c, 3):
+                a[i, j] -= f * a[c, j]
+            r[i] -= f * r[c]
+    x = np.empty(3)
+    for i in range(2, -1, -1):
+        acc = r[i]
+        for j in range(i + 1, 3):
+            acc -= a[i, j] * x[j]
+        x[i] = acc / a[i, i]
+    return x
+
+
+# ------------------------------------------------------------ compiled RK4 runs
+# status codes of a run (0: running or finished); the messages come from
+# hmm_core.integrate.check_state so that every engine words a stop alike
+ST_OK, ST_BAD_STEP, ST_BAD_ROW = 0, 1, 2
+
+
+@njit(cache=True)
+def _deriv(t, y, body, topo, hull, stages, par, values, work, acc, dy):
+    accelerations_into(t, y, body, topo, hull, stages, par, values, work, acc)
+    dy[0], dy[1], dy[2] = y[3], y[4], y[5]
+    dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
+
+
+@njit(cache=True)
+def _row_bad(y, y0, acc, lim_roll, lim_heave, lim_sway):
+    """True when ``check_state`` would stop the run at this output row."""
+    for v in y:
+        if not math.isfinite(v):
+            return True
+    for v in acc:
+        if not math.isfinite(v):
+            return True
+    return (abs(y[2] - y0[2]) > lim_roll or abs(y[1] - y0[1]) > lim_heave
+            or abs(y[0] - y0[0]) > lim_sway)
+
+
+@njit(cache=True)
+def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values, work,
+             T, Y, COM, TQ, Q, V, acc):
+    """Advance one case from output row ``r0`` to ``r1`` (exclusive) with RK4.
+
+    Mirrors ``hmm_core.integrate.simulate`` step for step: at each output row
+    the accelerations and the stop checks, then ``k`` RK4 steps of ``dt``.
+    ``y`` (6,) is updated in place. Returns ``(status, next_row)``; with
+    ``ST_BAD_ROW`` the offending row is *not* recorded and ``acc`` holds its
+    accelerations; with ``ST_BAD_STEP`` the state went non-finite inside the
+    steps that follow row ``next_row − 1``, at step number ``step``.
+    """
+    n = body.shape[0]
+    dy = np.empty(6)
+    k1 = np.empty(6)
+    k2 = np.empty(6)
+    k3 = np.empty(6)
+    k4 = np.empty(6)
+    ys = np.empty(6)
+    q, qd, qdd = work[12], work[13], work[14]
+    for r in range(r0, r1):
+        step = r * k
+        t = step * dt
+        accelerations_into(t, y, body, topo, hull, stages, par, values, work, acc)
+        if _row_bad(y, y0, acc, limits[0], limits[1], limits[2]):
+            return ST_BAD_ROW, r, step
+        T[r] = t
+        for j in range(6):
+            Y[r, j] = y[j]
+        c, s = math.cos(y[2]), math.sin(y[2])
+        COM[r, 0] = y[0] + c * body[0, _B_CX] - s * body[0, _B_CY]
+        COM[r, 1] = y[1] + s * body[0, _B_CX] + c * body[0, _B_CY]
+        for j in range(n - 1):
+            TQ[r, j] = acc[3 + j]
+        schedule_into(t, stages, int(par[_C_PROFILE]), q, qd, qdd)
+        for j in range(n):
+            Q[r, j] = q[j]
+        V[r] = wind_speed(t, par, values)
+        if r == rows - 1:
+            return ST_OK, r + 1, step
+        for m in range(k):
+            ts = (step + m) * dt
+            _deriv(ts, y, body, topo, hull, stages, par, values, work, acc, k1)
+            for j in range(6):
+                ys[j] = y[j] + 0.5 * dt * k1[j]
+            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, work, acc, k2)
+            for j in range(6):
+                ys[j] = y[j] + 0.5 * dt * k2[j]
+            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, work, acc, k3)
+            for j in range(6):
+                ys[j] = y[j] + dt * k3[j]
+            _deriv(ts + dt, ys, body, topo, hull, stages, par, values, work, acc, k4)
+            finite = True
+            for j in range(6):
+                y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                if not math.isfinite(y[j]):
+                    finite = False
+            if not finite:
+                return ST_BAD_STEP, r + 1, step + m + 1
+    return ST_OK, r1, r1 * k
+
+
+@njit(cache=True, parallel=True)
+def run_rows_batch(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body, topo, hull, kmax,
+                   ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
+    """:func:`run_rows` for a batch of cases in lock step (cases over the cores).
+
+    Every array with a leading batch axis holds one case per index; a case
+    whose ``status`` is not ``ST_OK`` or whose rows are done is skipped.
+    """
+    B = Yb.shape[0]
+    n = body.shape[0]
+    for b in prange(B):
+        if status[b] != ST_OK or nxt[b] >= rows[b] or r0 >= rows[b]:
+            continue
+        work = _work(n, kmax)
+        st, r, sp = run_rows(Yb[b], Y0b[b], r0, min(r1, rows[b]), rows[b], k, dt, limits, body,
+                         topo, hull, ST[b], PAR[b], VAL[b], work, T[b], Y[b], COM[b], TQ[b],
+                         Q[b], V[b], ACC[b])
+        status[b] = st
+        nxt[b] = r
+        stop_step[b] = sp
+
+
+# ------------------------------------------------------------- Python side
+def _kmax(model) -> int:
+    return max((len(b.hull) for b in model.bodies if b.hull is not None), default=0)
+
+
+def _limits():
+    from .integrate import RUNAWAY
+
+    return np.array([RUNAWAY["roll"], RUNAWAY["heave"], RUNAWAY["sway"]])
+
+
+class FastSolver:
+    """The compiled plane homogeneous-matrix solver for one :class:`~hmm_core.System`.
+
+    ``accelerations`` answers exactly what ``HMMSolver.accelerations``
+    answers; ``simulate`` is ``hmm_core.integrate.simulate`` compiled (same
+    steps, same rows, same stop rules and messages).
+
+    When ``system.loads`` is the built-in :class:`~hmm_core.loads.Loads`, the
+    loads are computed inside the compiled call (``fused``). Any other loads
+    object (a user's or a test's, with its own ``evaluate``) is honoured: the
+    kinematics and Eq. 23 stay compiled, the loads are called in Python
+    between them, and ``simulate`` uses the common RK4 loop.
+    """
+
+    def __init__(self, system):
+        from .loads import Loads
+        from .schedule import Schedule
+
+        if not isinstance(system.scenario.schedule, Schedule):
+            raise TypeError("FastSolver needs a hmm_core.schedule.Schedule "
+                            f"(got {type(system.scenario.schedule).__name__})")
+        self.system = system
+        self.model = system.model
+        self.loads = system.loads
+        self.fused = type(system.loads) is Loads
+        self.body, self.topo, self.hull = pack_model(system.model)
+        stages, profile = pack_schedule(system.scenario.schedule)
+        if self.fused:
+            par, values = pack_loads(system.loads, profile)
+        else:
+            par, values = np.zeros(_C_SIZE), np.zeros(1)
+            par[_C_PROFILE] = profile
+        self.stages, self.par, self.values = stages, par, values
+        self.kmax = _kmax(system.model)
+        self.work = _work(system.model.n, self.kmax)
+        self._nout = 3 + system.model.n - 1
+        if not self.fused:
+            self.accelerations = self._accelerations_split
+
+    def accelerations(self, t: float, base_state):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
+        out = np.empty(self._nout)
+        accelerations_into(float(t), np.asarray(base_state, dtype=float), self.body, self.topo,
+                           self.hull, self.stages, self.par, self.values, self.work, out)
+        return out[:3], out[3:]
+
+    def _accelerations_split(self, t: float, base_state):
+        from .loads import BodyStates
+
+        state = np.asarray(base_state, dtype=float)
+        w = self.work
+        kinematics_into(float(t), state, self.body, self.topo, self.stages, self.par, w)
+        states = BodyStates(origin=w[4].copy(), angle=w[5].copy(), com=w[6].copy(),
+                            com_vel=w[7].copy(), omega=w[8].copy())
+        force, torque = self.loads.evaluate(t, states)
+        w[9][:] = force
+        w[10][:] = torque
+        out = np.empty(self._nout)
+        dynamics_into(state, self.body, self.topo, w, out)
+        return out[:3], out[3:]
+
+    def body_states(self, t: float, base_state):
+        """The :class:`~hmm_core.loads.BodyStates` this solver hands to the loads at ``t``."""
+        from .loads import BodyStates
+
+        if self.fused:
+            self.accelerations(t, base_state)
+        else:
+            kinematics_into(float(t), np.asarray(base_state, dtype=float), self.body, self.topo,
+                            self.stages, self.par, self.work)
+        w = self.work
+        return BodyStates(origin=w[4].copy(), angle=w[5].copy(), com=w[6].copy(),
+                          com_vel=w[7].copy(), omega=w[8].copy())
+
+    def simulate(self, progress=None, initial_state=None, name: str = "hmm"):
+        """Run the scenario; returns a :class:`hmm_core.integrate.Result`.
+
+        Raises :class:`hmm_core.errors.SimulationError` (rows so far in
+        ``partial``) on a runaway or non-finite state, like the common RK4.
+        """
+        system = self.system
+        if not self.fused:
+            from .integrate import simulate
+
+            return simulate(system, self, initial_state=initial_state, progress=progress,
+                            name=name)
+        sc = system.scenario
+        y = np.array(system.initial_base_state if initial_state is None else initial_state,
+                     dtype=float)
+        y0 = y.copy()
+        rows, k, dt = sc.n_rows, sc.steps_per_output, sc.dt
+        n = self.model.n
+        T, Y, COM = np.zeros(rows), np.zeros((rows, 6)), np.zeros((rows, 2))
+        TQ, Q, V = np.zeros((rows, n - 1)), np.zeros((rows, n)), np.zeros(rows)
+        acc = np.zeros(self._nout)
+        limits = _limits()
+        chunk = rows if progress is None else max(1, rows // 100)
+        r = 0
+        status = ST_OK
+        while r < rows and status == ST_OK:
+            status, r, step = run_rows(y, y0, r, min(r + chunk, rows), rows, k, dt, limits, self.body,
+                                 self.topo, self.hull, self.stages, self.par, self.values,
+                                 self.work, T, Y, COM, TQ, Q, V, acc)
+            if progress is not None:
+                progress(r / rows)
+        res = _result(system, name, T, Y, COM, TQ, Q, V, r)
+        if status != ST_OK:
+            raise _stop_error(status, r, step, k, dt, y, y0, acc, res)
+        return res
+
+
+def _result(system, name, T, Y, COM, TQ, Q, V, r):
+    from .integrate import Result
+
+    res = Result(names=system.model.names, engine=name, scenario=system.scenario.name)
+    res.t = [float(v) for v in T[:r]]
+    res.base = list(Y[:r].copy())
+    res.base_com = list(COM[:r].copy())
+    res.torques = list(TQ[:r].copy())
+    res.q = list(Q[:r].copy())
+    res.wind_speed = [float(v) for v in V[:r]]
+    return res
+
+
+def _stop_error(status, r, step, k, dt, y, y0, acc, res):
+    from .integrate import check_state, stopped
+
+    if status == ST_BAD_ROW:
+        bad = check_state(y, y0, acc[:3], acc[3:])
+        return stopped(r * k * dt, *bad, res)
+    return stopped(step * dt, "base state", "base state is non-finite", res)
