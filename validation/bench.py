@@ -1,0 +1,980 @@
+"""Benchmark: the engines side by side on one machine, in one process.
+
+Usage::
+
+    python validation/bench.py [--engines a,b,...] [--out DIR] [--repeats N] [--quick]
+                               [--sections engines,scaling] [--rounds N] [--points N]
+                               [--sizes 4,8,16,32]
+    python -m validation.bench ...
+
+Sections (each writes its own files into ``--out``, default ``results/bench``):
+
+``engines``
+    Every engine on the paper model (``--model``) with every load on
+    (``--scenario``, default ``validation/scenarios/all-loads-T15.toml``),
+    after warm-up, measured in interleaved rounds (the measures of
+    :data:`MEASURES`):
+
+    * ``accelerations``: one ``accelerations(t, base_state)`` call, loads
+      included, at ``--points`` (t, state) points taken along a trajectory of
+      the scenario;
+    * ``rk4_step``: one ``hmm_core.integrate.rk4_step`` of
+      ``f(t, y) = [y[3:], base_acc]`` at the same points with the scenario's
+      ``dt``; an engine that steps itself (it has ``simulate``) is timed by its
+      own ``step(t, base_state, h)`` if it has one, otherwise the row is n/a;
+    * ``scenario``: the whole ``--run-scenario`` (default ``static-seq-15``)
+      through :func:`engines.run` (engine construction included), ``--repeats``
+      times.
+
+    Writes ``bench.csv``, ``bench.md`` and ``bench.png``.
+
+``scaling``
+    The ``accelerations`` cost against the number of bodies: the paper model
+    and generated chains of ``--sizes`` bodies (:mod:`validation.chains`).
+    Writes ``scaling.csv``, ``scaling.md``, ``scaling.png`` and the chain files
+    into ``chains/``.
+
+Every figure is a time per operation in seconds: a batch of operations is
+timed with ``time.perf_counter`` (garbage collector off) and divided by its
+count; the engines take turns batch by batch (round 1: A, B, C; round 2: B,
+C, A; …) so that the machine's noise hits them alike. Each row reports the
+min, median and max over the batches and the ratio of its median to the
+fastest engine's median. See ``docs/bench.md``.
+
+Extending: :data:`MEASURES` lists the per-engine measures of the ``engines``
+section (add a :class:`Measure`); :data:`SECTIONS` lists the sections (add a
+:class:`Section` whose ``run(options)`` writes its files and returns a
+:class:`SectionResult`). :func:`interleaved`, :func:`summarize`,
+:func:`add_ratios`, :func:`warm_up` and :func:`trajectory_points` are the
+building blocks to reuse.
+
+Exit status: 0; 1 when an engine failed (its rows say ``error`` and why, the
+others are measured and written); 2 on bad input (one line on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import gc
+import io
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+import engines  # noqa: E402
+from hmm_core import System  # noqa: E402
+from hmm_core.errors import InputError, SimulationError  # noqa: E402
+from hmm_core.integrate import rk4_step  # noqa: E402
+from validation import PAPER_MODEL, SCENARIO_DIR, resolve_scenario  # noqa: E402
+from validation.files import write_atomic, write_csv_atomic, write_text_atomic  # noqa: E402
+
+#: default scenario of the per-call measures: the paper model with every load on
+ALL_LOADS = SCENARIO_DIR / "all-loads-T15.toml"
+#: default whole-scenario run
+RUN_SCENARIO = "static-seq-15"
+#: default chain sizes of the scaling section (and the small ones of --quick)
+SIZES = (4, 8, 16, 32)
+QUICK_SIZES = (4, 8)
+
+#: columns of bench.csv
+BENCH_COLUMNS = ["engine", "measure", "label", "per", "detail", "samples", "ops_per_batch",
+                 "min_s", "median_s", "max_s", "ratio", "status", "note"]
+#: columns of scaling.csv
+SCALING_COLUMNS = ["model", "n", "engine", "samples", "ops_per_batch", "min_s", "median_s",
+                   "max_s", "ratio", "status", "note"]
+
+
+# ---------------------------------------------------------------------- options
+@dataclass
+class Options:
+    """What to measure and how much (the CLI's arguments; :func:`options` gives the defaults).
+
+    engines : names to measure, in order
+    out : output folder
+    model, scenario : model file and the all-loads scenario of the per-call measures
+    run_scenario : scenario file or shipped name of the whole-scenario measure
+    run_t_end : s, shorten the whole-scenario run to this (None: the scenario's own t_end)
+    repeats : whole-scenario runs per engine
+    rounds : batches per engine of every per-call measure
+    points : (t, state) points along the trajectory
+    batch_s : s, target duration of one per-call batch (passes over the points are repeated
+        until a batch takes about this long; 0: one pass)
+    warmup_calls : accelerations() calls of the warm-up (plus one short run)
+    warmup_t_end : s, length of the warm-up run
+    traj_dt : s, RK4 step of the trajectory that gives the points (only the states matter)
+    sizes : chain sizes (bodies) of the scaling section
+    scaling_points, scaling_rounds, scaling_warmup : the scaling section's points, rounds and
+        warm-up calls per model
+    sections : names of the sections to run (see :data:`SECTIONS`)
+    quick : the smoke-test settings were applied
+    """
+
+    engines: list
+    out: Path = Path("results/bench")
+    model: Path = PAPER_MODEL
+    scenario: Path = ALL_LOADS
+    run_scenario: str = RUN_SCENARIO
+    run_t_end: float | None = None
+    repeats: int = 3
+    rounds: int = 7
+    points: int = 200
+    batch_s: float = 0.1
+    warmup_calls: int = 300
+    warmup_t_end: float = 0.5
+    traj_dt: float = 0.02
+    sizes: tuple = SIZES
+    scaling_points: int = 50
+    scaling_rounds: int = 5
+    scaling_warmup: int = 200
+    sections: tuple = ()
+    quick: bool = False
+
+
+def quick_options(opts: Options) -> Options:
+    """The ``--quick`` smoke run: few calls, one repeat, a shortened run, small chains only."""
+    return replace(opts, repeats=1, rounds=2, points=12, batch_s=0.005, warmup_calls=30,
+                   warmup_t_end=0.05, traj_dt=0.05, run_t_end=0.5, sizes=QUICK_SIZES,
+                   scaling_points=6, scaling_rounds=2, scaling_warmup=20, quick=True)
+
+
+# ---------------------------------------------------------------------- timing blocks
+@dataclass(frozen=True)
+class NotApplicable:
+    """A measure that does not apply to an engine (the row says n/a and ``reason``)."""
+
+    reason: str
+
+
+#: a batch: runs some operations and returns how many it ran
+Batch = Callable[[], int]
+
+
+def _time_batch(batch: Batch) -> float:
+    """Seconds per operation of one batch (perf_counter, garbage collector off)."""
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        t0 = time.perf_counter()
+        count = batch()
+        dt = time.perf_counter() - t0
+    finally:
+        if enabled:
+            gc.enable()
+    if count <= 0:
+        raise ValueError("a batch must run at least one operation")
+    return dt / count
+
+
+def interleaved(batches: dict, rounds: int, progress=None):
+    """Time ``batches`` (name -> :data:`Batch`) in ``rounds`` interleaved rounds.
+
+    In round ``r`` the names take turns starting from the ``r``-th (rotated
+    order), one batch each, so that slow phases of a shared machine hit all
+    alike. Returns ``(samples, errors)``: name -> list of seconds per operation
+    (one per round), and name -> message of the exception that stopped it (a
+    failing name leaves the later rounds; the others go on).
+    """
+    names = list(batches)
+    samples = {n: [] for n in names}
+    errors = {}
+    for r in range(rounds):
+        order = names[r % len(names):] + names[:r % len(names)] if names else []
+        for n in order:
+            if n in errors:
+                continue
+            try:
+                samples[n].append(_time_batch(batches[n]))
+            except Exception as exc:  # an engine failing must not stop the others
+                errors[n] = f"{type(exc).__name__}: {exc}"
+            if progress is not None:
+                progress()
+    return samples, errors
+
+
+def repeated(one_pass: Callable[[], int], target_s: float) -> Batch:
+    """A batch of as many passes of ``one_pass`` as take about ``target_s`` seconds.
+
+    One pass is timed first (after warm-up) to choose the count; the count is
+    fixed thereafter, so every batch of an engine does the same work.
+    """
+    t0 = time.perf_counter()
+    ops = one_pass()
+    dt = time.perf_counter() - t0
+    k = max(1, math.ceil(target_s / dt)) if target_s > 0 and dt > 0 else 1
+
+    def batch():
+        total = 0
+        for _ in range(k):
+            total += one_pass()
+        return total
+    batch.ops = ops * k
+    return batch
+
+
+def summarize(samples) -> dict:
+    """``min_s``, ``median_s``, ``max_s`` and ``samples`` of a list of seconds per operation."""
+    a = np.asarray(samples, dtype=float)
+    return {"samples": int(a.size), "min_s": float(a.min()), "median_s": float(np.median(a)),
+            "max_s": float(a.max())}
+
+
+def add_ratios(rows, group: Callable = lambda r: r["measure"]) -> None:
+    """Set ``ratio`` = median / fastest median within each group of rows with status ok.
+
+    The fastest row of a group gets exactly 1.0; rows that are not ok get NaN.
+    """
+    best = {}
+    for r in rows:
+        if r["status"] == "ok":
+            g = group(r)
+            best[g] = min(best.get(g, math.inf), r["median_s"])
+    for r in rows:
+        r["ratio"] = r["median_s"] / best[group(r)] if r["status"] == "ok" else math.nan
+
+
+def trajectory_points(system, count: int, engine_name: str, dt: float = 0.02):
+    """``count`` realistic ``(t, base_state)`` points, evenly spaced along a trajectory.
+
+    The trajectory is ``system``'s scenario from its stowed equilibrium,
+    integrated by ``engine_name`` at step ``dt`` (a coarse step is enough: only
+    realistic states are wanted, not converged ones). A run that stops early
+    gives its rows so far.
+    """
+    sc = system.scenario
+    dt = min(float(dt), sc.t_end)
+    k = max(1, int(round(sc.t_end / (dt * max(count, 1)))))
+    coarse = system.with_scenario(dt=dt, output_dt=dt * k)
+    try:
+        res = engines.run(coarse, engine_name)
+    except SimulationError as exc:
+        res = exc.partial
+    t = np.array(res.t)
+    base = np.array(res.base).reshape(-1, 6)
+    if len(t) == 0:
+        return [(0.0, np.array(system.initial_base_state, float))]
+    idx = np.unique(np.linspace(0, len(t) - 1, count).round().astype(int))
+    return [(float(t[i]), base[i].copy()) for i in idx]
+
+
+def fastest_engine(system, names):
+    """The name, among ``names``, whose ``accelerations`` is fastest at the initial state
+    (a 20-call probe: used to integrate the trajectories cheaply); None if all fail."""
+    best, best_t = None, math.inf
+    y = system.initial_base_state
+    for n in names:
+        try:
+            eng = engines.get_engine(n, system)
+            for _ in range(3):
+                eng.accelerations(0.0, y)
+            t0 = time.perf_counter()
+            for _ in range(20):
+                eng.accelerations(0.0, y)
+            dt = time.perf_counter() - t0
+        except Exception:
+            continue
+        if dt < best_t:
+            best, best_t = n, dt
+    return best
+
+
+def warm_up(eng, points, calls: int, system=None, name=None, t_end: float = 0.5) -> None:
+    """Warm an engine up: ``calls`` ``accelerations()`` calls cycling over ``points``, one
+    RK4 step, and (with ``system`` and ``name``) one short ``engines.run`` of ``t_end`` s,
+    so that JIT compilation and caches are done before timing."""
+    for i in range(calls):
+        t, y = points[i % len(points)]
+        eng.accelerations(t, y)
+    t, y = points[0]
+    step = getattr(eng, "step", None)
+    if getattr(eng, "simulate", None) is not None and step is not None:
+        step(t, y, 1e-3)
+    else:
+        rk4_step(_rhs(eng), t, y, 1e-3)
+    if system is not None and name is not None:
+        sc = system.scenario
+        t_end = max(t_end, sc.output_dt)
+        engines.run(system.with_scenario(t_end=t_end), name)
+
+
+def _rhs(eng):
+    acc = eng.accelerations
+
+    def f(t, y):
+        a, _ = acc(t, y)
+        return np.concatenate((y[3:], a))
+    return f
+
+
+# ---------------------------------------------------------------------- measures
+@dataclass
+class EngineBench:
+    """What a measure's ``prepare`` gets: the systems, the points and the options.
+
+    system : the all-loads System of the per-call measures
+    run_system : the System of the whole-scenario measure
+    points : list of ``(t, base_state (6,))`` along a trajectory of ``system``
+    options : :class:`Options`
+    """
+
+    system: System
+    run_system: System
+    points: list
+    options: Options
+
+
+@dataclass(frozen=True)
+class Measure:
+    """One per-engine measure of the ``engines`` section.
+
+    key : the ``measure`` column of bench.csv
+    label : its title in the tables and the chart
+    per : what one operation is ("call", "step", "run")
+    prepare : ``(bench: EngineBench, name, engine) -> Batch | NotApplicable``, the batch of
+        one engine (``engine`` is the warmed-up instance built on ``bench.system``); the
+        batch returns the number of operations it ran
+    rounds : ``options -> number of batches per engine``
+    detail : ``bench -> str``, what exactly was timed (bench.csv's ``detail`` column)
+    """
+
+    key: str
+    label: str
+    per: str
+    prepare: Callable
+    rounds: Callable
+    detail: Callable
+
+
+def _prepare_accelerations(bench: EngineBench, name, eng):
+    acc = eng.accelerations
+    pts = bench.points
+
+    def one_pass():
+        for t, y in pts:
+            acc(t, y)
+        return len(pts)
+    return repeated(one_pass, bench.options.batch_s)
+
+
+def _prepare_rk4_step(bench: EngineBench, name, eng):
+    pts = bench.points
+    h = bench.system.scenario.dt
+    if getattr(eng, "simulate", None) is not None:
+        step = getattr(eng, "step", None)
+        if step is None:
+            return NotApplicable("steps itself (simulate) and exposes no step(t, base_state, h)")
+
+        def own_pass():
+            for t, y in pts:
+                step(t, y, h)
+            return len(pts)
+        return repeated(own_pass, bench.options.batch_s)
+    f = _rhs(eng)
+
+    def one_pass():
+        for t, y in pts:
+            rk4_step(f, t, y, h)
+        return len(pts)
+    return repeated(one_pass, bench.options.batch_s)
+
+
+def _prepare_scenario(bench: EngineBench, name, eng):
+    system = bench.run_system
+
+    def batch():
+        engines.run(system, name)
+        return 1
+    batch.ops = 1
+    return batch
+
+
+def _detail_points(bench):
+    sc = bench.system.scenario
+    return (f"{len(bench.points)} points along {sc.name} (t = {bench.points[0][0]:g} to "
+            f"{bench.points[-1][0]:g} s)")
+
+
+def _detail_step(bench):
+    return _detail_points(bench) + f", h = {bench.system.scenario.dt:g} s"
+
+
+def _detail_run(bench):
+    sc = bench.run_system.scenario
+    steps = int(round(sc.t_end / sc.dt))
+    return (f"{sc.name}, t_end = {sc.t_end:g} s, dt = {sc.dt:g} s ({steps} steps), "
+            "construction included")
+
+
+#: the per-engine measures of the ``engines`` section, in table order
+MEASURES: list = [
+    Measure("accelerations", "accelerations() call", "call", _prepare_accelerations,
+            lambda o: o.rounds, _detail_points),
+    Measure("rk4_step", "RK4 step", "step", _prepare_rk4_step, lambda o: o.rounds, _detail_step),
+    Measure("scenario", "whole scenario", "run", _prepare_scenario, lambda o: o.repeats,
+            _detail_run),
+]
+
+
+# ---------------------------------------------------------------------- sections
+@dataclass
+class SectionResult:
+    """What a section hands back: ``files`` written, ``lines`` to print, ``failed`` engines."""
+
+    files: list = field(default_factory=list)
+    lines: list = field(default_factory=list)
+    failed: bool = False
+
+
+@dataclass(frozen=True)
+class Section:
+    """A part of the benchmark: ``run(options) -> SectionResult`` writes its own files."""
+
+    name: str
+    run: Callable
+    help: str = ""
+
+
+def _bar(total: int, desc: str):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, desc=desc, unit="batch", leave=False, file=sys.stderr,
+                disable=None, dynamic_ncols=True)
+
+
+def _build_and_warm(names, system, points, calls, run_t_end=None):
+    """Build and warm up every engine on ``system``: ``(instances, errors)``."""
+    inst, errors = {}, {}
+    for n in names:
+        try:
+            eng = engines.get_engine(n, system)
+            warm_up(eng, points, calls, system if run_t_end is not None else None, n,
+                    run_t_end or 0.0)
+            inst[n] = eng
+        except Exception as exc:
+            errors[n] = f"{type(exc).__name__}: {exc}"
+    return inst, errors
+
+
+def run_engines_section(opts: Options) -> SectionResult:
+    """The side-by-side table: every measure of :data:`MEASURES` for every engine."""
+    system = System.from_files(opts.model, opts.scenario)
+    run_system = System.from_files(opts.model, resolve_scenario(opts.run_scenario))
+    if opts.run_t_end is not None and opts.run_t_end < run_system.scenario.t_end:
+        run_system = run_system.with_scenario(t_end=opts.run_t_end)
+    names = list(opts.engines)
+    traj_engine = fastest_engine(system, names)
+    if traj_engine is None:
+        points = [(0.0, np.array(system.initial_base_state, float))]
+    else:
+        points = trajectory_points(system, opts.points, traj_engine, opts.traj_dt)
+    bench = EngineBench(system, run_system, points, opts)
+    inst, build_errors = _build_and_warm(names, system, points, opts.warmup_calls,
+                                         opts.warmup_t_end)
+    rows = []
+    total = sum(m.rounds(opts) for m in MEASURES) * len(names)
+    bar = _bar(total, "engines")
+    for m in MEASURES:
+        detail = m.detail(bench)
+        batches, pre = {}, {}
+        for n in names:
+            base = {"engine": n, "measure": m.key, "label": m.label, "per": m.per,
+                    "detail": detail, "samples": 0, "ops_per_batch": 0, "min_s": math.nan,
+                    "median_s": math.nan, "max_s": math.nan, "ratio": math.nan,
+                    "status": "ok", "note": ""}
+            pre[n] = base
+            if n in build_errors:
+                base.update(status="error", note=build_errors[n])
+                continue
+            try:
+                b = m.prepare(bench, n, inst[n])
+            except Exception as exc:
+                base.update(status="error", note=f"{type(exc).__name__}: {exc}")
+                continue
+            if isinstance(b, NotApplicable):
+                base.update(status="n/a", note=b.reason)
+                continue
+            batches[n] = b
+            base["ops_per_batch"] = int(getattr(b, "ops", 0))
+        samples, errors = interleaved(batches, m.rounds(opts),
+                                      None if bar is None else lambda: bar.update(1))
+        for n in names:
+            r = pre[n]
+            if n in errors:
+                r.update(status="error", note=errors[n])
+            elif n in batches:
+                r.update(summarize(samples[n]))
+            rows.append(r)
+    if bar is not None:
+        bar.close()
+    add_ratios(rows)
+    out = Path(opts.out)
+    import pandas as pd
+    frame = pd.DataFrame(rows, columns=BENCH_COLUMNS)
+    write_csv_atomic(frame, out / "bench.csv")
+    table = bench_markdown(rows, names)
+    write_text_atomic(out / "bench.md", bench_report(rows, names, bench, traj_engine, table))
+    write_png(out / "bench.png", lambda: bench_figure(rows, names))
+    res = SectionResult(files=[out / "bench.csv", out / "bench.md", out / "bench.png"])
+    res.lines = [f"engines on {system.model.name} / {system.scenario.name} "
+                 f"(medians, × fastest; machine load {_load()}):", "", table]
+    res.failed = any(r["status"] == "error" for r in rows)
+    return res
+
+
+def run_scaling_section(opts: Options) -> SectionResult:
+    """accelerations() cost against the number of bodies: the paper model and chains."""
+    from validation.chains import chain_system
+
+    out = Path(opts.out)
+    names = list(opts.engines)
+    cases = [("paper_4body", lambda: System.from_files(opts.model, opts.scenario))]
+    for n in opts.sizes:
+        cases.append((f"chain{n}", lambda n=n: chain_system(n, out / "chains")))
+    rows = []
+    bar = _bar(len(cases) * len(names) * opts.scaling_rounds, "scaling")
+    for label, make in cases:
+        system = make()
+        nb = system.model.n
+        traj_engine = fastest_engine(system, names)
+        if traj_engine is None:
+            points = [(0.0, np.array(system.initial_base_state, float))]
+        else:
+            points = trajectory_points(system, opts.scaling_points, traj_engine, opts.traj_dt)
+        inst, build_errors = _build_and_warm(names, system, points, opts.scaling_warmup)
+        bench = EngineBench(system, system, points, opts)
+        batches = {}
+        pre = {}
+        for n in names:
+            r = {"model": label, "n": nb, "engine": n, "samples": 0, "ops_per_batch": 0,
+                 "min_s": math.nan, "median_s": math.nan, "max_s": math.nan,
+                 "ratio": math.nan, "status": "ok", "note": ""}
+            pre[n] = r
+            if n in build_errors:
+                r.update(status="error", note=build_errors[n])
+                continue
+            try:
+                b = _prepare_accelerations(bench, n, inst[n])
+            except Exception as exc:
+                r.update(status="error", note=f"{type(exc).__name__}: {exc}")
+                continue
+            batches[n] = b
+            r["ops_per_batch"] = int(b.ops)
+        samples, errors = interleaved(batches, opts.scaling_rounds,
+                                      None if bar is None else lambda: bar.update(1))
+        for n in names:
+            r = pre[n]
+            if n in errors:
+                r.update(status="error", note=errors[n])
+            elif n in batches:
+                r.update(summarize(samples[n]))
+            rows.append(r)
+    if bar is not None:
+        bar.close()
+    add_ratios(rows, group=lambda r: r["model"])
+    import pandas as pd
+    write_csv_atomic(pd.DataFrame(rows, columns=SCALING_COLUMNS), out / "scaling.csv")
+    slopes = fitted_slopes(rows, names)
+    table = scaling_markdown(rows, names, slopes)
+    write_text_atomic(out / "scaling.md", scaling_report(table, opts))
+    write_png(out / "scaling.png", lambda: scaling_figure(rows, names))
+    res = SectionResult(files=[out / "scaling.csv", out / "scaling.md", out / "scaling.png"])
+    res.lines = ["accelerations() per call against the number of bodies (medians, × fastest):",
+                 "", table]
+    res.failed = any(r["status"] == "error" for r in rows)
+    return res
+
+
+#: the sections of the benchmark, in run order (``--sections`` picks some)
+SECTIONS: list = [
+    Section("engines", run_engines_section,
+            "accelerations() call, RK4 step and whole scenario, engine by engine"),
+    Section("scaling", run_scaling_section,
+            "accelerations() cost against the number of bodies (generated chains)"),
+]
+
+
+# ---------------------------------------------------------------------- tables and figures
+def fmt_time(s: float) -> str:
+    """Seconds with a readable unit: ``151 µs``, ``1.23 ms``, ``6.02 s``."""
+    if s is None or not math.isfinite(s):
+        return "n/a"
+    for scale, unit in ((1.0, "s"), (1e-3, "ms"), (1e-6, "µs"), (1e-9, "ns")):
+        if abs(s) >= scale:
+            v = s / scale
+            return f"{v:.3g} {unit}" if v < 100 else f"{v:.0f} {unit}"
+    return f"{s * 1e9:.3g} ns"
+
+
+def _md_table(header, body) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def _cell(r) -> str:
+    if r["status"] != "ok":
+        return r["status"]
+    return f"{fmt_time(r['median_s'])} (×{r['ratio']:.2f})"
+
+
+def bench_markdown(rows, names) -> str:
+    """The compact table: one row per engine, one column per measure, ``median (× fastest)``."""
+    keys = list(dict.fromkeys(r["measure"] for r in rows))
+    labels = {r["measure"]: f"{r['label']} / {r['per']}" for r in rows}
+    by = {(r["engine"], r["measure"]): r for r in rows}
+    body = [[n] + [_cell(by[(n, k)]) for k in keys] for n in names]
+    return _md_table(["engine"] + [labels[k] for k in keys], body)
+
+
+def bench_long_markdown(rows) -> str:
+    """Every row: min, median, max, ratio, batches and ops per batch, notes."""
+    body = []
+    for r in rows:
+        ok = r["status"] == "ok"
+        body.append([r["measure"], r["engine"], fmt_time(r["min_s"]), fmt_time(r["median_s"]),
+                     fmt_time(r["max_s"]), f"{r['ratio']:.3f}" if ok else r["status"],
+                     r["samples"], r["ops_per_batch"], r["note"]])
+    return _md_table(["measure", "engine", "min", "median", "max", "× fastest", "batches",
+                      "ops/batch", "note"], body)
+
+
+def _load() -> str:
+    try:
+        return " / ".join(f"{v:.2f}" for v in os.getloadavg())
+    except OSError:  # pragma: no cover - not on every platform
+        return "unknown"
+
+
+def machine_lines() -> list:
+    """Machine and library versions, for the reports."""
+    vers = {"python": platform.python_version(), "numpy": np.__version__}
+    for mod, key in (("mujoco", "mujoco"), ("pinocchio", "pin"), ("numba", "numba")):
+        try:
+            vers[key] = __import__(mod).__version__
+        except Exception:
+            pass
+    return [f"- date: {datetime.datetime.now().isoformat(timespec='seconds')}",
+            f"- machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} logical cores, load average (1/5/15 min) {_load()}",
+            "- versions: " + ", ".join(f"{k} {v}" for k, v in vers.items())]
+
+
+def bench_report(rows, names, bench: EngineBench, traj_engine, table) -> str:
+    o = bench.options
+    lines = ["# Engine benchmark", "",
+             f"Model `{Path(bench.system.model.source).name}`, per-call scenario "
+             f"`{bench.system.scenario.name}` (every load on), whole-scenario run "
+             f"`{bench.run_system.scenario.name}`."
+             + (" **Quick smoke run** (`--quick`): few calls, figures are rough." if o.quick
+                else ""),
+             "",
+             *machine_lines(),
+             f"- points: {len(bench.points)} (t, state) along a trajectory integrated by "
+             f"`{traj_engine}` at dt = {o.traj_dt:g} s; per-call batches of about "
+             f"{o.batch_s:g} s, {o.rounds} rounds; whole scenario {o.repeats} repeat(s); "
+             f"warm-up {o.warmup_calls} calls and a {o.warmup_t_end:g} s run per engine",
+             "",
+             "## Medians and ratio to the fastest engine", "",
+             table, "",
+             "## Every measure: min, median, max", "",
+             bench_long_markdown(rows), "",
+             "Times are per operation (a call, a step, a run). The engines took turns batch "
+             "by batch; × fastest is the median over the fastest engine's median for that "
+             "measure (1 = fastest). n/a: the measure does not apply to that engine (the note "
+             "says why). The machine may be shared: compare the engines within one run, not "
+             "runs of different days. See docs/bench.md.", ""]
+    per_step = scenario_per_step(rows, bench.run_system.scenario)
+    if per_step:
+        lines += ["Whole scenario per integration step (median run / steps, construction "
+                  "and output rows included): " + ", ".join(f"{e} {fmt_time(v)}"
+                                                          for e, v in per_step.items()) + ".",
+                  ""]
+    details = dict.fromkeys((r["measure"], r["detail"]) for r in rows)
+    lines += ["Measures:", ""] + [f"- `{k}`: {d}" for k, d in details] + [""]
+    return "\n".join(lines)
+
+
+def scenario_per_step(rows, scenario) -> dict:
+    """Engine -> median whole-scenario time divided by the run's number of steps (s)."""
+    steps = max(1, int(round(scenario.t_end / scenario.dt)))
+    return {r["engine"]: r["median_s"] / steps for r in rows
+            if r["measure"] == "scenario" and r["status"] == "ok"}
+
+
+def write_png(path, make_figure) -> None:
+    """Render ``make_figure()`` (a matplotlib Figure, Agg backend) and write it atomically."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = make_figure()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    write_atomic(path, lambda fh: fh.write(buf.getvalue()), mode="wb")
+
+
+def _unit_for(values):
+    v = [x for x in values if math.isfinite(x) and x > 0]
+    lo = min(v) if v else 1.0
+    for scale, unit in ((1.0, "s"), (1e-3, "ms"), (1e-6, "µs")):
+        if lo >= scale:
+            return scale, unit
+    return 1e-9, "ns"
+
+
+def bench_figure(rows, names):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(dict.fromkeys(r["measure"] for r in rows))
+    by = {(r["engine"], r["measure"]): r for r in rows}
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 4.0), squeeze=False)
+    for ax, k in zip(axes[0], keys):
+        rs = [by[(n, k)] for n in names]
+        med = np.array([r["median_s"] for r in rs], float)
+        scale, unit = _unit_for(med)
+        x = np.arange(len(names))
+        ok = np.isfinite(med)
+        lo = np.array([r["min_s"] for r in rs], float)
+        hi = np.array([r["max_s"] for r in rs], float)
+        ax.bar(x[ok], med[ok] / scale, color=[colors[i % len(colors)] for i in x[ok]])
+        ax.errorbar(x[ok], med[ok] / scale,
+                    yerr=[(med[ok] - lo[ok]) / scale, (hi[ok] - med[ok]) / scale],
+                    fmt="none", ecolor="black", capsize=3, lw=1)
+        good = med[ok]
+        if len(good) and good.max() / good.min() > 10.0:
+            ax.set_yscale("log")
+        top = (hi[ok].max() / scale) if ok.any() else 1.0
+        for i in x:
+            r = rs[i]
+            if r["status"] == "ok":
+                ax.annotate(f"×{r['ratio']:.2f}", (i, hi[i] / scale), ha="center",
+                            va="bottom", fontsize=8, xytext=(0, 2), textcoords="offset points")
+            else:
+                ylo = ax.get_ylim()[0]
+                ax.text(i, ylo * 1.15 if ax.get_yscale() == "log" else ylo + 0.02 * top,
+                        r["status"], ha="center", va="bottom", fontsize=9, color="gray")
+        lo_y, hi_y = ax.get_ylim()
+        ax.set_ylim(lo_y, hi_y * (1.6 if ax.get_yscale() == "log" else 1.08))
+        ax.set_xticks(x)
+        ax.set_xticklabels(names, rotation=30, ha="right")
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        if ax.get_yscale() == "log":
+            _plain_log_ticks(ax.yaxis)
+        ax.set_title(f"{rs[0]['label']} (per {rs[0]['per']})")
+        ax.set_ylabel(f"{unit} per {rs[0]['per']}")
+        ax.grid(axis="y", alpha=0.3, which="both")
+    fig.suptitle("median per operation; bars min–max over batches")
+    fig.tight_layout()
+    return fig
+
+
+def _plain_log_ticks(axis) -> None:
+    """Label a log axis with plain numbers (``200``, not ``2×10²``), minor ticks unlabelled."""
+    import matplotlib.ticker as mt
+
+    axis.set_major_locator(mt.LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(mt.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(mt.NullFormatter())
+
+
+def fitted_slopes(rows, names) -> dict:
+    """Per engine, the least-squares slope of log(median) against log(n) over the chains."""
+    out = {}
+    for n in names:
+        pts = [(r["n"], r["median_s"]) for r in rows
+               if r["engine"] == n and r["status"] == "ok" and r["model"].startswith("chain")]
+        if len(pts) >= 2 and len({p[0] for p in pts}) >= 2:
+            x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            out[n] = float(np.polyfit(x, y, 1)[0])
+    return out
+
+
+def scaling_markdown(rows, names, slopes) -> str:
+    models = list(dict.fromkeys((r["model"], r["n"]) for r in rows))
+    by = {(r["model"], r["engine"]): r for r in rows}
+    body = [[m, nb] + [_cell(by[(m, e)]) for e in names] for m, nb in models]
+    body.append(["log-log slope (chains)", ""] +
+                [f"{slopes[e]:.2f}" if e in slopes else "n/a" for e in names])
+    return _md_table(["model", "bodies"] + names, body)
+
+
+def scaling_report(table, opts: Options) -> str:
+    lines = ["# accelerations() cost against the number of bodies", "",
+             *machine_lines(),
+             f"- per model {opts.scaling_points} (t, state) points along a trajectory of its "
+             f"all-loads scenario, {opts.scaling_rounds} interleaved rounds, warm-up "
+             f"{opts.scaling_warmup} calls" + (" (**quick smoke run**)" if opts.quick else ""),
+             "- chains: validation/chains.py (a floating base and a serial chain of n − 1 links, "
+             "every joint moving, every load on); files in chains/",
+             "", table, "",
+             "Cells: median per call (× the fastest engine on that model). The slope is fitted "
+             "to log(median) against log(n) over the chains: 1 means the cost grows like n, "
+             "0 that a fixed overhead dominates. See docs/bench.md.", ""]
+    return "\n".join(lines)
+
+
+def scaling_figure(rows, names):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    import matplotlib.ticker  # noqa: F401
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    ref = None
+    others = set()
+    for i, e in enumerate(names):
+        c = colors[i % len(colors)]
+        ch = sorted((r["n"], r["median_s"], r["min_s"], r["max_s"]) for r in rows
+                    if r["engine"] == e and r["status"] == "ok" and r["model"].startswith("chain"))
+        if ch:
+            n, med, lo, hi = (np.array(v, float) for v in zip(*ch))
+            ax.errorbar(n, med * 1e6, yerr=[(med - lo) * 1e6, (hi - med) * 1e6], color=c,
+                        marker="o", capsize=2, label=e)
+            if ref is None or med[0] < ref[1]:
+                ref = (n[0], med[0], n[-1])
+        for r in rows:
+            if r["engine"] == e and r["status"] == "ok" and not r["model"].startswith("chain"):
+                ax.plot([r["n"]], [r["median_s"] * 1e6], marker="*", markersize=13, color=c,
+                        markeredgecolor="black", markeredgewidth=0.5, linestyle="none")
+                others.add(r["model"])
+    if ref is not None and ref[2] > ref[0]:
+        n0, t0, n1 = ref
+        xs = np.array([n0, n1])
+        ax.plot(xs, t0 * 1e6 * xs / n0, "k--", lw=1, label="∝ n (slope 1)")
+    for m in sorted(others):
+        ax.plot([], [], marker="*", markersize=11, color="gray", linestyle="none",
+                label=f"{m} (same colours)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ns = sorted({int(r["n"]) for r in rows})
+    ax.set_xticks(ns)
+    ax.set_xticklabels([str(v) for v in ns])
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    _plain_log_ticks(ax.yaxis)
+    ax.set_xlabel("bodies n")
+    ax.set_ylabel("µs per accelerations() call (median)")
+    ax.set_title("cost against the number of bodies")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------- CLI
+def _int_list(text: str, flag: str) -> tuple:
+    try:
+        vals = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(flag, flag, "comma-separated integers", text) from None
+    if not vals or min(vals) < 2:
+        raise InputError(flag, flag, "comma-separated integers >= 2 (bodies of a chain)", text)
+    return vals
+
+
+def parse_args(argv=None) -> Options:
+    """Options from the command line (bad values are InputError)."""
+    ap = argparse.ArgumentParser(
+        prog="validation/bench.py",
+        description="Benchmark the engines side by side: accelerations() call, RK4 step, "
+                    "whole scenario, and cost against the number of bodies.")
+    ap.add_argument("--engines", default=None,
+                    help="comma-separated engines (default: every engine whose backend imports: "
+                         + ",".join(engines.ENGINES) + ")")
+    ap.add_argument("--out", default="results/bench", help="output folder (default results/bench)")
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="whole-scenario runs per engine (default 3; 1 with --quick)")
+    ap.add_argument("--rounds", type=int, default=None,
+                    help="batches per engine of the per-call measures (default 7)")
+    ap.add_argument("--points", type=int, default=None,
+                    help="(t, state) points along the trajectory (default 200)")
+    ap.add_argument("--sizes", default=None,
+                    help="chain sizes of the scaling section (default 4,8,16,32; 4,8 with --quick)")
+    ap.add_argument("--sections", default=",".join(s.name for s in SECTIONS),
+                    help="comma-separated sections to run: "
+                         + ", ".join(f"{s.name} ({s.help})" for s in SECTIONS))
+    ap.add_argument("--model", default=str(PAPER_MODEL), help="model TOML (default the paper's)")
+    ap.add_argument("--scenario", default=str(ALL_LOADS),
+                    help="scenario of the per-call measures (default all-loads-T15)")
+    ap.add_argument("--run-scenario", default=RUN_SCENARIO,
+                    help="scenario file or shipped name of the whole-scenario measure "
+                         "(default static-seq-15)")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: few calls, one repeat, a 0.5 s run, chains 4 and 8 only")
+    a = ap.parse_args(argv)
+    if a.engines is None:
+        names = engines.available_engines()
+    else:
+        names = list(dict.fromkeys(e.strip() for e in a.engines.split(",") if e.strip()))
+    if not names:
+        raise InputError("--engines", "--engines", "at least one engine name", a.engines or "")
+    for n in names:
+        engines.engine_class(n)
+    known = {s.name for s in SECTIONS}
+    sections = tuple(dict.fromkeys(s.strip() for s in a.sections.split(",") if s.strip()))
+    bad = [s for s in sections if s not in known]
+    if bad or not sections:
+        raise InputError("--sections", "--sections", "comma-separated names of "
+                         + ", ".join(known), a.sections)
+    opts = Options(engines=names, out=Path(a.out), model=Path(a.model),
+                   scenario=resolve_scenario(a.scenario), run_scenario=a.run_scenario,
+                   sections=sections)
+    if a.quick:
+        opts = quick_options(opts)
+    for flag, val, attr in (("--repeats", a.repeats, "repeats"), ("--rounds", a.rounds, "rounds"),
+                            ("--points", a.points, "points")):
+        if val is not None:
+            if val < 1:
+                raise InputError(flag, flag, "an integer >= 1", val)
+            setattr(opts, attr, val)
+    if a.sizes is not None:
+        opts.sizes = _int_list(a.sizes, "--sizes")
+    resolve_scenario(opts.run_scenario)
+    return opts
+
+
+def main(argv=None) -> int:
+    try:
+        opts = parse_args(argv)
+        # input errors of the files now, before any timing
+        System.from_files(opts.model, opts.scenario)
+        System.from_files(opts.model, resolve_scenario(opts.run_scenario))
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    failed = False
+    written = []
+    for s in SECTIONS:
+        if s.name not in opts.sections:
+            continue
+        res = s.run(opts)
+        for line in res.lines:
+            print(line)
+        print()
+        failed |= res.failed
+        written += res.files
+    print("wrote " + ", ".join(str(p) for p in written))
+    if failed:
+        print("some engines failed: see the 'error' rows and their notes", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
