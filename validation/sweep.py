@@ -622,6 +622,19 @@ def _dask(spec: Spec, todo, client):
             client.cancel(list(futures))
 
 
+def _ignore_sigint(dask_worker=None):
+    """Make a local worker process ignore Ctrl-C: the client cancels its tasks and closes it.
+
+    (The terminal sends SIGINT to the whole process group; without this every
+    worker would print a KeyboardInterrupt traceback.)
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class _Cluster:
     """A Dask client: on an existing scheduler, or on a new LocalCluster (closed at exit)."""
 
@@ -641,6 +654,9 @@ class _Cluster:
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                         silence_logs=logging.ERROR, dashboard_address=":0")
             self.client = Client(self.cluster)
+            from validation import sweep as this
+
+            self.client.run(this._ignore_sigint)
             self.label = f"local Dask cluster, {workers} worker processes"
         try:
             import bokeh  # noqa: F401 - the dashboard needs it
