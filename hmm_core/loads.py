@@ -13,6 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import fast
+
 from .geometry import area_centroid, clip_below, transform
 from .model import Model
 
@@ -96,8 +98,6 @@ class Loads:
         return self.wave_amplitude * np.cos(2.0 * np.pi * t / self.wave_period)
 
     def _pack(self):
-        from . import fast
-
         body, topo, hull = fast.pack_model(self.model)
         par, values = fast.pack_loads(self)
         kmax = fast._kmax(self.model)
@@ -110,13 +110,11 @@ class Loads:
         The compiled kernel ``hmm_core.fast.loads_into``; it computes exactly
         what :meth:`evaluate_reference` computes (tested to round-off).
         """
-        from .fast import loads_into
-
         body, topo, hull, par, values, ks = self._packed or self._pack()
         n = body.shape[0]
         force = np.empty((n, 2))
         torque = np.empty(n)
-        loads_into(float(t), _f2(s.origin), _f1(s.angle), _f2(s.com), _f2(s.com_vel),
+        fast.loads_into(float(t), _f2(s.origin), _f1(s.angle), _f2(s.com), _f2(s.com_vel),
                    _f1(s.omega), body, topo, hull, par, values, force, torque,
                    np.empty((ks, 2)))
         return force, torque

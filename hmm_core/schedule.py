@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import fast
+
 PROFILES = ("quintic", "cycloidal")
 FORMS = ("sequential", "synchronous", "custom")
 
@@ -60,16 +62,13 @@ class Schedule:
         The compiled kernel ``hmm_core.fast.schedule_into``; it computes
         exactly what :meth:`reference` computes (tested to round-off).
         """
-        from .fast import schedule_into
-
-        if self._packed is None:
-            from .fast import pack_schedule
-
-            self._packed = pack_schedule(self)
+        packed = self._packed
+        if packed is None:
+            packed = self._packed = fast.pack_schedule(self)
         q = np.empty(self.n)
         qd = np.empty(self.n)
         qdd = np.empty(self.n)
-        schedule_into(float(t), self._packed[0], self._packed[1], q, qd, qdd)
+        fast.schedule_into(float(t), packed[0], packed[1], q, qd, qdd)
         return q, qd, qdd
 
     def reference(self, t: float):

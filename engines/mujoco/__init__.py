@@ -37,6 +37,7 @@ import math
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from hmm_core.errors import SimulationError
 from hmm_core.integrate import Result, check_state, stopped
@@ -210,6 +211,11 @@ class MuJoCoEngine:
         self._acc = np.zeros(nv)
         self._mi_list = self._mi.tolist()
         self._chain_qpos = [np.flatnonzero(row).tolist() for row in A]
+        width = max(1, max(len(c) for c in self._chain_qpos))
+        self._chain_qpos_arr = np.full((len(self._chain_qpos), width), -1, dtype=np.int64)
+        for r, c in enumerate(self._chain_qpos):
+            self._chain_qpos_arr[r, :len(c)] = c
+        self._mi = np.ascontiguousarray(self._mi, dtype=np.int64)
         assert np.array_equal(self._bid, np.arange(1, len(lay.bodies) + 1))
 
     # ------------------------------------------------------------------ state setting
@@ -233,38 +239,14 @@ class MuJoCoEngine:
         Angles come from ``xmat`` (``atan2``), unwrapped to the branch of
         ``θ + Σ q`` along the chain so that they equal the model's angles, not
         their value modulo 2π. (Plain Python floats: for a handful of bodies
-        this is several times faster than numpy.)
+        The loop over the MuJoCo bodies is compiled (:func:`_body_states`).
         """
-        n = self.model.n
-        xm = d.xmat[1:, 0:4:3].tolist()           # [cos, sin] of each MuJoCo body 1 …
-        xp = d.xpos[1:, :2].tolist()
-        xi = d.xipos[1:, :2].tolist()
-        cv = d.cvel[1:, 2:5].tolist()             # [ω_z, v_x, v_y] at subtree_com
-        rx, ry = d.subtree_com[self._root, :2].tolist()
-        qp = d.qpos.tolist()
-        origin = [None] * n
-        angle = [0.0] * n
-        com = [None] * n
-        com_vel = [None] * n
-        omega = [0.0] * n
-        atan2, rnd = math.atan2, round
-        for r, k in enumerate(self._mi_list):
-            ref = 0.0
-            for j in self._chain_qpos[r]:
-                ref += qp[j]
-            dl = atan2(xm[r][1], xm[r][0]) - ref
-            angle[k] = ref + (dl - _TWO_PI * rnd(dl / _TWO_PI))
-            origin[k] = xp[r]
-            cx, cy = c = xi[r]
-            com[k] = c
-            w, vx, vy = cv[r]
-            omega[k] = w
-            # COM velocity = velocity of the body point at subtree_com + ω ẑ × (c − r)
-            com_vel[k] = [vx - w * (cy - ry), vy + w * (cx - rx)]
+        origin, angle, com, com_vel, omega = _body_states(
+            d.xmat, d.xpos, d.xipos, d.cvel, d.subtree_com[self._root], d.qpos, self._mi,
+            self._chain_qpos_arr, self.model.n)
         if self._aux:
             self._aux_states(d, q, qd, origin, angle, com, com_vel, omega)
-        return BodyStates(origin=np.array(origin), angle=np.array(angle), com=np.array(com),
-                          com_vel=np.array(com_vel), omega=np.array(omega))
+        return BodyStates(origin=origin, angle=angle, com=com, com_vel=com_vel, omega=omega)
 
     def _aux_states(self, d, q, qd, origin, angle, com, com_vel, omega):
         """States of the massless bodies (no MuJoCo body), parents first."""
@@ -544,3 +526,37 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         finally:
             mujoco.set_mjcb_control(prev)
         return res
+
+
+@njit(cache=True)
+def _body_states(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, n):
+    """World states of the model bodies that are MuJoCo bodies (row ``r`` = MuJoCo body ``r+1``).
+
+    ``mi[r]``: the model body of MuJoCo body ``r + 1``; ``chain_qpos[r]``: the
+    qpos entries (padded with −1) whose sum is that body's angle. Rows of
+    bodies that are not MuJoCo bodies (massless) are left for ``_aux_states``.
+    """
+    origin = np.zeros((n, 2))
+    angle = np.zeros(n)
+    com = np.zeros((n, 2))
+    com_vel = np.zeros((n, 2))
+    omega = np.zeros(n)
+    rx, ry = root_com[0], root_com[1]
+    for r in range(mi.shape[0]):
+        k = mi[r]
+        b = r + 1
+        ref = 0.0
+        for j in chain_qpos[r]:
+            if j >= 0:
+                ref += qpos[j]
+        dl = math.atan2(xmat[b, 3], xmat[b, 0]) - ref
+        angle[k] = ref + (dl - _TWO_PI * np.round(dl / _TWO_PI))
+        origin[k, 0], origin[k, 1] = xpos[b, 0], xpos[b, 1]
+        cx, cy = xipos[b, 0], xipos[b, 1]
+        com[k, 0], com[k, 1] = cx, cy
+        w, vx, vy = cvel[b, 2], cvel[b, 3], cvel[b, 4]
+        omega[k] = w
+        # COM velocity = velocity of the body point at subtree_com + ω ẑ × (c − r)
+        com_vel[k, 0] = vx - w * (cy - ry)
+        com_vel[k, 1] = vy + w * (cx - rx)
+    return origin, angle, com, com_vel, omega

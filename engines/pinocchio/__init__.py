@@ -47,8 +47,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import math
+
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from hmm_core.loads import BodyStates
 
@@ -127,12 +130,12 @@ class PinocchioEngine:
         self.n = n
         self.pmodel = build_model(model)
         self.pdata = self.pmodel.createData()
+        self._oMi, self._vel = self.pdata.oMi, self.pdata.v     # live views of the data
         pm = self.pmodel
         assert pm.nq == pm.nv == n + 2 and pm.njoints == n + 1
         # joint ids of the bodies, and their body-frame COMs (n, 2, 1)
         self._joints = list(range(1, n + 1))
-        self._com_body = np.array([b.com for b in model.bodies], dtype=float).reshape(n, 2, 1)
-        self._perp = np.array([-1.0, 1.0])        # ẑ × (x, y) = (−y, x) = (y, x) * (−1, 1)
+        self._com_flat = np.array([b.com for b in model.bodies], dtype=float).reshape(n, 2)
         # path matrix: (self._path @ q)[k] = θ + Σ q_i over the joints from the base to body k
         P = np.zeros((n, pm.nq))
         for b in model.bodies:
@@ -155,35 +158,31 @@ class PinocchioEngine:
     def _configuration(self, t, base_state):
         """Pinocchio ``q, v`` and ``a`` (base part 0, joints prescribed) at ``t``."""
         qs, qds, qdds = self.schedule(t)
-        bs = np.asarray(base_state, dtype=float)
-        q = np.concatenate((bs[:3], qs[1:]))
-        v = np.concatenate((bs[3:6], qds[1:]))
-        a = np.concatenate((self._a0, qdds[1:]))
+        q = np.empty(self.pmodel.nq)
+        v = np.empty(self.pmodel.nv)
+        a = np.empty(self.pmodel.nv)
+        q[:3] = base_state[:3]
+        q[3:] = qs[1:]
+        v[:3] = base_state[3:6]
+        v[3:] = qds[1:]
+        a[:3] = 0.0
+        a[3:] = qdds[1:]
         return q, v, a
 
     def _states(self, q, v):
         """Body states from Pinocchio's forward kinematics at ``(q, v)``.
 
         Returns ``(states, R)`` with ``R`` (n, 2, 2) the in-plane rotation of every joint frame.
+        The poses and velocities are Pinocchio's (``data.oMi``, ``data.v``); turning them
+        into world states is a small compiled loop (:func:`_world_states`).
         """
-        d = self.pdata
-        pin.forwardKinematics(self.pmodel, d, q, v)
-        oMi, vel = d.oMi, d.v
+        pin.forwardKinematics(self.pmodel, self.pdata, q, v)
+        oMi, vel = self._oMi, self._vel
         T = np.array([oMi[j].homogeneous for j in self._joints])     # (n, 4, 4) world pose
         V = np.array([vel[j].vector for j in self._joints])          # (n, 6) LOCAL [v, ω]
-        R = T[:, :2, :2]
-        origin = T[:, :2, 3]
-        omega = V[:, 5]
-        # the rotation fixes the angle modulo 2π, the configuration its revolution count
-        wrapped = np.arctan2(T[:, 1, 0], T[:, 0, 0])
-        turns = np.round((self._path @ q - wrapped) * (1.0 / _TWO_PI))
-        angle = wrapped + _TWO_PI * turns
-        rc = np.matmul(R, self._com_body)[..., 0]                    # (n, 2) COM − origin, world
-        vo = np.matmul(R, V[:, :2, None])[..., 0]                    # (n, 2) origin velocity, world
-        com_vel = vo + omega[:, None] * rc[:, ::-1] * self._perp     # v_o + ω ẑ × r
-        states = BodyStates(origin=origin, angle=angle, com=origin + rc, com_vel=com_vel,
-                            omega=omega)
-        return states, R
+        origin, angle, com, com_vel, omega = _world_states(T, V, self._path, q, self._com_flat)
+        states = BodyStates(origin=origin, angle=angle, com=com, com_vel=com_vel, omega=omega)
+        return states, T
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The BodyStates this engine hands to the loads at ``(t, base_state)``."""
@@ -191,7 +190,7 @@ class PinocchioEngine:
         return self._states(q, v)[0]
 
     # -- loads -> fext ----------------------------------------------------------------------
-    def _set_fext(self, states: BodyStates, R, force, torque):
+    def _set_fext(self, states: BodyStates, T, force, torque):
         """Write each body's wrench into ``fext``; return the rows ``(n, 6)`` ``[f, n]``.
 
         Joint LOCAL frame, moment about the joint origin ``o``: the force is ``Rᵀ F``
@@ -199,30 +198,30 @@ class PinocchioEngine:
         together this equals ``oMi[j].actInv(Force([F, 0], [0, 0, τ + c × F]))``,
         the world wrench about the world origin brought into the joint frame.
         """
-        rows = np.zeros((self.n, 6))
-        rows[:, :2] = np.matmul(force[:, None, :], R)[:, 0]          # (Rᵀ F)ᵀ = Fᵀ R
-        r = states.com - states.origin
-        rows[:, 5] = torque + r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]
+        rows = _local_wrenches(T, states.origin, states.com, force, torque)
         for dst, row in zip(self._fext_np, rows):
             dst[:] = row
         return rows
 
     # -- dynamics ---------------------------------------------------------------------------
-    def solve(self, t: float, base_state) -> Solution:
-        """One full evaluation at ``(t, base_state)``; see :class:`Solution`."""
+    def _core(self, t: float, base_state):
         q, v, a = self._configuration(t, base_state)
-        states, R = self._states(q, v)
+        states, T = self._states(q, v)
         force, torque = self.loads.evaluate(t, states)
-        rows = self._set_fext(states, R, force, torque)
+        rows = self._set_fext(states, T, force, torque)
         pm, d = self.pmodel, self.pdata
         M = pin.crba(pm, d, q)                 # (n+2, n+2); its upper triangle is always valid
-        M_bb = M[:3, :3].copy()
+        M_bb = M[:3, :3]
         if not self._crba_symmetric:
             M_bb = np.triu(M_bb) + np.triu(M_bb, 1).T
-        M_bj = M[:3, 3:].copy()                # M_jb = M_bjᵀ
         r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
-        a_b = np.linalg.solve(M_bb, -r0[:3])        # the base is unactuated: τ_b = 0
-        tau_j = r0[3:] + M_bj.T @ a_b
+        a_b = _solve3(M_bb, -r0[:3])                # the base is unactuated: τ_b = 0
+        tau_j = r0[3:] + a_b @ M[:3, 3:]            # M_jb a_b with M_jb = M_bjᵀ
+        return q, v, a, states, force, torque, rows, a_b, tau_j
+
+    def solve(self, t: float, base_state) -> Solution:
+        """One full evaluation at ``(t, base_state)``; see :class:`Solution`."""
+        q, v, a, states, force, torque, rows, a_b, tau_j = self._core(t, base_state)
         a[:3] = a_b
         return Solution(q=q, v=v, a=a, tau=np.concatenate((self._a0, tau_j)),
                         fext=np.vstack((np.zeros(6), rows)), states=states, force=force,
@@ -230,5 +229,72 @@ class PinocchioEngine:
 
     def accelerations(self, t: float, base_state):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
-        s = self.solve(t, base_state)
-        return s.base_acc, s.joint_torques
+        r = self._core(t, base_state)
+        return r[7], r[8]
+
+
+@njit(cache=True)
+def _world_states(T, V, path, q, com_body):
+    """World body states from joint poses ``T`` (n, 4, 4) and LOCAL velocities ``V`` (n, 6).
+
+    The rotation fixes each angle modulo 2π; the configuration (``path @ q``,
+    the sum of the angles along the chain) fixes its revolution count.
+    """
+    n = T.shape[0]
+    origin = np.empty((n, 2))
+    angle = np.empty(n)
+    com = np.empty((n, 2))
+    com_vel = np.empty((n, 2))
+    omega = np.empty(n)
+    for k in range(n):
+        c, s = T[k, 0, 0], T[k, 1, 0]
+        ref = 0.0
+        for j in range(path.shape[1]):
+            ref += path[k, j] * q[j]
+        wrapped = math.atan2(s, c)
+        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
+        ox, oy = T[k, 0, 3], T[k, 1, 3]
+        origin[k, 0], origin[k, 1] = ox, oy
+        rx = c * com_body[k, 0] - s * com_body[k, 1]        # COM − origin, world axes
+        ry = s * com_body[k, 0] + c * com_body[k, 1]
+        com[k, 0], com[k, 1] = ox + rx, oy + ry
+        w = V[k, 5]
+        omega[k] = w
+        vx = c * V[k, 0] - s * V[k, 1]                      # origin velocity, world axes
+        vy = s * V[k, 0] + c * V[k, 1]
+        com_vel[k, 0] = vx - w * ry                         # v_o + ω ẑ × r
+        com_vel[k, 1] = vy + w * rx
+    return origin, angle, com, com_vel, omega
+
+
+@njit(cache=True)
+def _local_wrenches(T, origin, com, force, torque):
+    """Rows ``[Rᵀ F, 0, 0, 0, τ + (c − o) × F]`` (n, 6) of the loads in the joint frames."""
+    n = T.shape[0]
+    rows = np.zeros((n, 6))
+    for k in range(n):
+        fx, fy = force[k, 0], force[k, 1]
+        rows[k, 0] = T[k, 0, 0] * fx + T[k, 1, 0] * fy
+        rows[k, 1] = T[k, 0, 1] * fx + T[k, 1, 1] * fy
+        rows[k, 5] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
+                      - (com[k, 1] - origin[k, 1]) * fx)
+    return rows
+
+
+@njit(cache=True)
+def _solve3(A, b):
+    """``A x = b`` for the symmetric positive definite 3×3 base block (Cholesky)."""
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[0, 1] / l00
+    l20 = A[0, 2] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[1, 2] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x = np.empty(3)
+    x[2] = y2 / l22
+    x[1] = (y1 - l21 * x[2]) / l11
+    x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
+    return x
