@@ -100,7 +100,7 @@ def link_name(k: int) -> str:
 
 
 def chain_model_toml(n: int, geometry: ChainGeometry = DEFAULT_GEOMETRY) -> str:
-    """The model file (MODEL.md §3) of a chain of ``n ≥ 2`` bodies: base plus ``n − 1`` links."""
+    """The model file (MODEL.md §3) of a chain of ``n ≥ 2`` bodies: a base and ``n − 1`` links."""
     n = int(n)
     if n < 2:
         raise ValueError(f"a chain needs at least 2 bodies (a base and one link), got n = {n}")
