@@ -299,19 +299,58 @@ def _skew_components(X):
     return X[1, 0] - X[0, 1], X[0, 2] - X[2, 0], X[1, 2] - X[2, 1]
 
 
-class Work:
-    """Preallocated work arrays of one case (reused between calls; no state)."""
-
-    def __init__(self, n: int, kmax: int):
-        self.arrays = _work(n, kmax)
+_W_PER_BODY = 4 * 9 + 2 + 1 + 2 + 2 + 1 + 2 + 1 + 3 + 3   # see _views
 
 
 @njit(cache=True)
 def _work(n, kmax):
-    return (np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)),
-            np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n),
-            np.zeros((n, 2)), np.zeros(n), np.zeros((max(2 * kmax, 1) + 2, 2)),
-            np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 3)))
+    """One flat work buffer for a case of ``n`` bodies whose hulls have at most ``kmax`` vertices.
+
+    A single array so that a compiled call unboxes one argument, not sixteen;
+    :func:`_views` cuts it into the named work arrays.
+    """
+    return np.zeros(n * _W_PER_BODY + 2 * (2 * max(kmax, 1) + 2))
+
+
+@njit(cache=True)
+def _views(work, n):
+    """``(M, W, H*, J, origin, angle, com, com_vel, omega, force, torque, scratch, q, q̇, q̈, D)``
+    as views of the flat buffer (no copies)."""
+    o = 0
+    M = work[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    W = work[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    Hs = work[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    JJ = work[o:o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    origin = work[o:o + 2 * n].reshape((n, 2))
+    o += 2 * n
+    angle = work[o:o + n]
+    o += n
+    com = work[o:o + 2 * n].reshape((n, 2))
+    o += 2 * n
+    com_vel = work[o:o + 2 * n].reshape((n, 2))
+    o += 2 * n
+    omega = work[o:o + n]
+    o += n
+    force = work[o:o + 2 * n].reshape((n, 2))
+    o += 2 * n
+    torque = work[o:o + n]
+    o += n
+    q = work[o:o + n]
+    o += n
+    qd = work[o:o + n]
+    o += n
+    qdd = work[o:o + n]
+    o += n
+    D = work[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    rest = (work.shape[0] - o) // 2
+    scratch = work[o:o + 2 * rest].reshape((rest, 2))
+    return (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
+            q, qd, qdd, D)
 
 
 @njit(cache=True)
@@ -324,7 +363,7 @@ def accelerations_into(t, state, body, topo, hull, stages, par, values, work, ou
     """
     kinematics_into(t, state, body, topo, stages, par, work)
     (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = work
+     q, qd, qdd, D) = _views(work, body.shape[0])
     loads_into(t, origin, angle, com, com_vel, omega, body, topo, hull, par, values,
                force, torque, scratch)
     dynamics_into(state, body, topo, work, out)
@@ -334,7 +373,7 @@ def accelerations_into(t, state, body, topo, hull, stages, par, values, work, ou
 def kinematics_into(t, state, body, topo, stages, par, work):
     """Schedule, position/velocity matrices, ``H*`` and the body states, into ``work``."""
     (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = work
+     q, qd, qdd, D) = _views(work, body.shape[0])
     n = body.shape[0]
     schedule_into(t, stages, int(par[_C_PROFILE]), q, qd, qdd)
     x, y, th, xd, yd, w = state[0], state[1], state[2], state[3], state[4], state[5]
@@ -402,7 +441,7 @@ def kinematics_into(t, state, body, topo, stages, par, work):
 def dynamics_into(state, body, topo, work, out):
     """Eq. 23 and the joint torques from ``work`` (kinematics and loads filled in)."""
     (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = work
+     q, qd, qdd, D) = _views(work, body.shape[0])
     n = body.shape[0]
     x, y = state[0], state[1]
     T = np.empty((3, 3))
@@ -548,7 +587,8 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
     k3 = np.empty(6)
     k4 = np.empty(6)
     ys = np.empty(6)
-    q, qd, qdd = work[12], work[13], work[14]
+    views = _views(work, n)
+    q, qd, qdd = views[12], views[13], views[14]
     for r in range(r0, r1):
         step = r * k
         t = step * dt
@@ -674,15 +714,15 @@ class FastSolver:
         from .loads import BodyStates
 
         state = np.asarray(base_state, dtype=float)
-        w = self.work
-        kinematics_into(float(t), state, self.body, self.topo, self.stages, self.par, w)
+        kinematics_into(float(t), state, self.body, self.topo, self.stages, self.par, self.work)
+        w = _views(self.work, self.model.n)
         states = BodyStates(origin=w[4].copy(), angle=w[5].copy(), com=w[6].copy(),
                             com_vel=w[7].copy(), omega=w[8].copy())
         force, torque = self.loads.evaluate(t, states)
         w[9][:] = force
         w[10][:] = torque
         out = np.empty(self._nout)
-        dynamics_into(state, self.body, self.topo, w, out)
+        dynamics_into(state, self.body, self.topo, self.work, out)
         return out[:3], out[3:]
 
     def body_states(self, t: float, base_state):
@@ -694,7 +734,7 @@ class FastSolver:
         else:
             kinematics_into(float(t), np.asarray(base_state, dtype=float), self.body, self.topo,
                             self.stages, self.par, self.work)
-        w = self.work
+        w = _views(self.work, self.model.n)
         return BodyStates(origin=w[4].copy(), angle=w[5].copy(), com=w[6].copy(),
                           com_vel=w[7].copy(), omega=w[8].copy())
 
