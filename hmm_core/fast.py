@@ -556,6 +556,31 @@ def _deriv(t, y, body, topo, hull, stages, par, values, work, acc, dy):
 
 
 @njit(cache=True)
+def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, work, acc, out):
+    """One RK4 step of ``ẏ = [y[3:], accelerations]`` from ``(t, y)``, into ``out`` (6,).
+
+    The same arithmetic as ``hmm_core.integrate.rk4_step``.
+    """
+    k1 = np.empty(6)
+    k2 = np.empty(6)
+    k3 = np.empty(6)
+    k4 = np.empty(6)
+    ys = np.empty(6)
+    _deriv(t, y, body, topo, hull, stages, par, values, work, acc, k1)
+    for j in range(6):
+        ys[j] = y[j] + 0.5 * h * k1[j]
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, work, acc, k2)
+    for j in range(6):
+        ys[j] = y[j] + 0.5 * h * k2[j]
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, work, acc, k3)
+    for j in range(6):
+        ys[j] = y[j] + h * k3[j]
+    _deriv(t + h, ys, body, topo, hull, stages, par, values, work, acc, k4)
+    for j in range(6):
+        out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
 def _row_bad(y, y0, acc, lim_roll, lim_heave, lim_sway):
     """True when ``check_state`` would stop the run at this output row."""
     for v in y:
@@ -724,6 +749,22 @@ class FastSolver:
         out = np.empty(self._nout)
         dynamics_into(state, self.body, self.topo, self.work, out)
         return out[:3], out[3:]
+
+    def step(self, t: float, base_state, h: float):
+        """The base state after one RK4 step of ``h`` from ``(t, base_state)`` (6,)."""
+        y = np.asarray(base_state, dtype=float)
+        if not self.fused:
+            from .integrate import rk4_step
+
+            def f(tt, yy):
+                a, _ = self.accelerations(tt, yy)
+                return np.concatenate((yy[3:], a))
+
+            return rk4_step(f, t, y, h)
+        out = np.empty(6)
+        rk4_step_into(float(t), y, float(h), self.body, self.topo, self.hull, self.stages,
+                      self.par, self.values, self.work, np.empty(self._nout), out)
+        return out
 
     def body_states(self, t: float, base_state):
         """The :class:`~hmm_core.loads.BodyStates` this solver hands to the loads at ``t``."""

@@ -185,3 +185,24 @@ def test_load_switches_reach_the_kernel():
     a_ref, _ = engines.get_engine("hmm-reference", s).accelerations(0.0, s.initial_base_state)
     assert a[1] == pytest.approx(s.model.environment.g, rel=1e-9)
     np.testing.assert_allclose(a, a_ref, rtol=0, atol=1e-12 * np.abs(a_ref).max())
+
+
+def test_single_step_matches_common_rk4(system):
+    """``hmm``'s compiled step and ``mujoco-native``'s mj_step against rk4_step on the reference."""
+    from hmm_core.integrate import rk4_step
+
+    ref = engines.get_engine("hmm-reference", system)
+    fast = engines.get_engine("hmm", system)
+    native = engines.get_engine("mujoco-native", system)
+
+    def f(t, y):
+        a, _ = ref.accelerations(t, y)
+        return np.concatenate((y[3:], a))
+
+    h = system.scenario.dt
+    for t, y in random_inputs(system, 20, seed=9):
+        y1 = rk4_step(f, t, y, h)
+        scale = np.abs(y1 - y).max()
+        np.testing.assert_allclose(fast.step(t, y, h), y1, rtol=0, atol=1e-12 * max(scale, 1.0))
+        # MuJoCo integrates the joints too within the step (seen: 5e-11 of the step)
+        np.testing.assert_allclose(native.step(t, y, h), y1, rtol=0, atol=1e-9 * scale)

@@ -25,6 +25,7 @@ class HMMEngine:
         self.solver = FastSolver(system)
         self.accelerations = self.solver.accelerations
         self.body_states = self.solver.body_states
+        self.step = self.solver.step
 
     def simulate(self, progress=None, initial_state=None):
         """The scenario with the compiled RK4 loop (``hmm_core.integrate.simulate``'s steps)."""

@@ -435,6 +435,34 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         acc, _, _, tau, _ = self._solve(t, e, q, qd, qdd)
         return acc[:3], tau
 
+    def step(self, t: float, base_state, h: float):
+        """The base state after one ``mj_step`` of ``h`` from ``(t, base_state)`` (6,).
+
+        The joints start on the schedule at ``t``; the control callback drives the
+        four RK4 stages as in :meth:`simulate` and is restored afterwards.
+        """
+        m, d = self.mj_model, self.step_data
+        q, qd, _ = self.schedule(t)
+        self._set_state(d, np.asarray(base_state, dtype=float), q, qd)
+        d.time = float(t)
+        prev = mujoco.get_mjcb_control()
+
+        def control(mm, dd):
+            if dd is d:
+                self._stage(dd)
+            elif prev is not None:
+                prev(mm, dd)
+
+        dt0 = m.opt.timestep
+        m.opt.timestep = float(h)
+        mujoco.set_mjcb_control(control)
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            mujoco.set_mjcb_control(prev)
+            m.opt.timestep = dt0
+        return np.concatenate((d.qpos[:3], d.qvel[:3]))
+
     def simulate(self, progress=None, initial_state=None) -> Result:
         """Step the scenario with ``mj_step``; the same :class:`hmm_core.Result` as the common RK4.
 
