@@ -122,9 +122,10 @@ def test_fmt_time():
 def test_quick_run_writes_consistent_tables(tmp_path):
     out = tmp_path / "bench"
     assert bench.main(["--quick", "--out", str(out)]) == 0
-    for f in ["bench.csv", "bench.md", "bench.png", "scaling.csv", "scaling.md", "scaling.png"]:
+    for f in ["bench.csv", "bench.md", "bench.png", "scaling.csv", "scaling.md", "scaling.png",
+              "batch.csv", "batch.md", "batch.png"]:
         assert (out / f).is_file(), f
-    for f in ["bench.png", "scaling.png"]:
+    for f in ["bench.png", "scaling.png", "batch.png"]:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.rglob("*.tmp"))
 
@@ -166,11 +167,25 @@ def test_quick_run_writes_consistent_tables(tmp_path):
     for n in bench.QUICK_SIZES:
         assert load_model(out / "chains" / f"chain{n}.toml").n == n
 
+    bt = pd.read_csv(out / "batch.csv", keep_default_na=False, na_values=[""])
+    assert list(bt.columns) == bench.BATCH_COLUMNS
+    assert sorted(zip(bt["mode"], bt.batch_size)) == sorted(
+        (m, b) for m in bench.BATCH_MODES for b in bench.QUICK_BATCH_SIZES)
+    assert (bt.status == "ok").all() and (bt.sim_s_per_case == 0.5).all()
+    # throughput = cases × simulated seconds / median wall time; speedup against one case alone
+    np.testing.assert_allclose(bt.throughput, bt.batch_size * 0.5 / bt.median_s, rtol=1e-8)  # CSV digits
+    alone = bt[(bt["mode"] == "one by one") & (bt.batch_size == 1)]
+    assert float(alone.speedup.iloc[0]) == 1.0
+    np.testing.assert_allclose(bt.speedup, bt.throughput / float(alone.throughput.iloc[0]),
+                               rtol=1e-8)
+
 
 @pytest.mark.parametrize("argv, key", [(["--engines", "nope"], "--engines"),
                                        (["--sizes", "1,4"], "--sizes"),
                                        (["--sections", "engines,bogus"], "--sections"),
-                                       (["--repeats", "0"], "--repeats")])
+                                       (["--repeats", "0"], "--repeats"),
+                                       (["--batch-sizes", "0,2"], "--batch-sizes"),
+                                       (["--batch-scenario", "nope"], "nope")])
 def test_bad_arguments_are_one_line_errors(argv, key, tmp_path, capsys):
     assert bench.main(argv + ["--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()

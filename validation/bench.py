@@ -85,6 +85,10 @@ RUN_SCENARIO = "static-seq-15"
 #: default chain sizes of the scaling section (and the small ones of --quick)
 SIZES = (4, 8, 16, 32)
 QUICK_SIZES = (4, 8)
+#: default batch sizes of the batch section (and those of --quick), and its scenario
+BATCH_SIZES = (1, 2, 4, 8, 16, 32, 64)
+QUICK_BATCH_SIZES = (1, 2, 4)
+BATCH_SCENARIO = "fluct-T15"
 
 #: columns of bench.csv
 BENCH_COLUMNS = ["engine", "measure", "label", "per", "detail", "samples", "ops_per_batch",
@@ -92,6 +96,9 @@ BENCH_COLUMNS = ["engine", "measure", "label", "per", "detail", "samples", "ops_
 #: columns of scaling.csv
 SCALING_COLUMNS = ["model", "n", "engine", "samples", "ops_per_batch", "min_s", "median_s",
                    "max_s", "ratio", "status", "note"]
+#: columns of batch.csv
+BATCH_COLUMNS = ["mode", "batch_size", "samples", "sim_s_per_case", "min_s", "median_s", "max_s",
+                 "throughput", "speedup", "status", "note"]
 
 
 # ---------------------------------------------------------------------- options
@@ -115,6 +122,9 @@ class Options:
     sizes : chain sizes (bodies) of the scaling section
     scaling_points, scaling_rounds, scaling_warmup : the scaling section's points, rounds and
         warm-up calls per model
+    batch_sizes : cases per batch of the batch section
+    batch_scenario : scenario file or shipped name of the batch section (its wind seed varies)
+    batch_t_end : s, shorten the batch section's runs to this (None: the scenario's own)
     sections : names of the sections to run (see :data:`SECTIONS`)
     quick : the smoke-test settings were applied
     """
@@ -136,6 +146,9 @@ class Options:
     scaling_points: int = 50
     scaling_rounds: int = 5
     scaling_warmup: int = 200
+    batch_sizes: tuple = BATCH_SIZES
+    batch_scenario: str = BATCH_SCENARIO
+    batch_t_end: float | None = None
     sections: tuple = ()
     quick: bool = False
 
@@ -144,7 +157,8 @@ def quick_options(opts: Options) -> Options:
     """The ``--quick`` smoke run: few calls, one repeat, a shortened run, small chains only."""
     return replace(opts, repeats=1, rounds=2, points=12, batch_s=0.005, warmup_calls=30,
                    warmup_t_end=0.05, traj_dt=0.05, run_t_end=0.5, sizes=QUICK_SIZES,
-                   scaling_points=6, scaling_rounds=2, scaling_warmup=20, quick=True)
+                   scaling_points=6, scaling_rounds=2, scaling_warmup=20,
+                   batch_sizes=QUICK_BATCH_SIZES, batch_t_end=0.5, quick=True)
 
 
 # ---------------------------------------------------------------------- timing blocks
@@ -596,12 +610,141 @@ def run_scaling_section(opts: Options) -> SectionResult:
     return res
 
 
+BATCH_MODES = {
+    "batch": "hmm_core.batch.simulate_batch: all cases in lock step, compiled, over the cores",
+    "one by one": "engines.run(system, 'hmm') for each case in turn (one core)",
+}
+
+
+def batch_systems(opts: Options, size: int) -> list:
+    """``size`` cases of the batch scenario, wind seeds 0 … size − 1 (one model, one dt)."""
+    base = System.from_files(opts.model, resolve_scenario(opts.batch_scenario))
+    sc = base.scenario
+    if opts.batch_t_end is not None:
+        sc = replace(sc, t_end=min(sc.t_end, opts.batch_t_end))
+    out = []
+    for seed in range(size):
+        wind = sc.wind
+        if wind is not None and wind.fluctuating is not None:
+            wind = replace(wind, fluctuating=replace(wind.fluctuating, seed=seed))
+        out.append(System(base.model, replace(sc, wind=wind, name=f"{sc.name}-seed{seed}")))
+    return out
+
+
+def run_batch_section(opts: Options) -> SectionResult:
+    """Throughput (simulated seconds per wall second) against batch size, batched vs one by one."""
+    from hmm_core.batch import simulate_batch
+
+    out = Path(opts.out)
+    sizes = sorted(set(opts.batch_sizes))
+    systems = batch_systems(opts, max(sizes))
+    sim_s = systems[0].scenario.t_end
+    # warm-up: compile and load both paths once
+    simulate_batch(systems[:2])
+    engines.run(systems[0], "hmm")
+    rows = []
+    bar = _bar(len(sizes) * len(BATCH_MODES) * opts.repeats, "batch")
+    for size in sizes:
+        chosen = systems[:size]
+
+        def batched(chosen=chosen):
+            res = simulate_batch(chosen)
+            bad = [r for r in res if isinstance(r, Exception)]
+            if bad:
+                raise bad[0]
+            return 1
+
+        def one_by_one(chosen=chosen):
+            for s in chosen:
+                engines.run(s, "hmm")
+            return 1
+
+        samples, errors = interleaved({"batch": batched, "one by one": one_by_one}, opts.repeats,
+                                      None if bar is None else lambda: bar.update(1))
+        for mode in BATCH_MODES:
+            r = {"mode": mode, "batch_size": size, "samples": 0, "sim_s_per_case": sim_s,
+                 "min_s": math.nan, "median_s": math.nan, "max_s": math.nan,
+                 "throughput": math.nan, "speedup": math.nan, "status": "ok", "note": ""}
+            if mode in errors:
+                r.update(status="error", note=errors[mode])
+            else:
+                r.update(summarize(samples[mode]))
+                r["throughput"] = size * sim_s / r["median_s"]
+            rows.append(r)
+    if bar is not None:
+        bar.close()
+    base = {r["mode"]: r["throughput"] for r in rows if r["batch_size"] == sizes[0]}
+    single = base.get("one by one", math.nan)
+    for r in rows:
+        r["speedup"] = r["throughput"] / single if single and math.isfinite(single) else math.nan
+    import pandas as pd
+    write_csv_atomic(pd.DataFrame(rows, columns=BATCH_COLUMNS), out / "batch.csv")
+    table = batch_markdown(rows)
+    write_text_atomic(out / "batch.md", batch_report(table, opts, systems[0], sizes))
+    write_png(out / "batch.png", lambda: batch_figure(rows))
+    res = SectionResult(files=[out / "batch.csv", out / "batch.md", out / "batch.png"])
+    res.lines = [f"throughput against batch size ({systems[0].scenario.name.rsplit('-seed', 1)[0]}, "
+                 f"{sim_s:g} s per case; simulated s per wall s, medians):", "", table]
+    res.failed = any(r["status"] == "error" for r in rows)
+    return res
+
+
+def batch_markdown(rows) -> str:
+    body = []
+    for r in rows:
+        if r["status"] != "ok":
+            body.append([r["mode"], str(r["batch_size"]), "error", "", "", r["note"]])
+            continue
+        body.append([r["mode"], str(r["batch_size"]), fmt_time(r["median_s"]),
+                     f"{fmt_time(r['min_s'])} – {fmt_time(r['max_s'])}",
+                     f"{r['throughput']:.0f}", f"×{r['speedup']:.2f}"])
+    return _md_table(["mode", "cases", "wall (median)", "min – max", "sim s / wall s",
+                      "× one case alone"], body)
+
+
+def batch_report(table, opts: Options, system, sizes) -> str:
+    sc = system.scenario
+    lines = ["# Batches: throughput against batch size", "",
+             f"Model `{Path(opts.model).name}`, scenario `{opts.batch_scenario}` "
+             f"(t_end = {sc.t_end:g} s, dt = {sc.dt:g} s), the fluctuating wind's seed "
+             f"0 … B − 1 across the batch. Each mode ran the same cases, interleaved, "
+             f"{opts.repeats} times per size; throughput = cases × simulated seconds / median "
+             "wall time (System construction excluded: it is the same for both modes).", ""]
+    lines += [f"* **{m}**: {d}" for m, d in BATCH_MODES.items()]
+    lines += ["", table, "", *machine_lines(), ""]
+    return "\n".join(lines)
+
+
+def batch_figure(rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for mode in BATCH_MODES:
+        pts = [(r["batch_size"], r["throughput"]) for r in rows
+               if r["mode"] == mode and r["status"] == "ok"]
+        if pts:
+            x, y = zip(*pts)
+            ax.plot(x, y, "o-", label=mode)
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("cases in the batch")
+    ax.set_ylabel("simulated seconds per wall second")
+    ax.set_title("engine hmm: throughput against batch size")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return fig
+
+
 #: the sections of the benchmark, in run order (``--sections`` picks some)
 SECTIONS: list = [
     Section("engines", run_engines_section,
             "accelerations() call, RK4 step and whole scenario, engine by engine"),
     Section("scaling", run_scaling_section,
             "accelerations() cost against the number of bodies (generated chains)"),
+    Section("batch", run_batch_section,
+            "throughput of batches of scenarios against batch size (engine hmm)"),
 ]
 
 
@@ -916,6 +1059,13 @@ def parse_args(argv=None) -> Options:
     ap.add_argument("--run-scenario", default=RUN_SCENARIO,
                     help="scenario file or shipped name of the whole-scenario measure "
                          "(default static-seq-15)")
+    ap.add_argument("--batch-sizes", default=None,
+                    help="cases per batch of the batch section (default "
+                         + ",".join(map(str, BATCH_SIZES)) + "; "
+                         + ",".join(map(str, QUICK_BATCH_SIZES)) + " with --quick)")
+    ap.add_argument("--batch-scenario", default=None,
+                    help="scenario file or shipped name of the batch section (default "
+                         + BATCH_SCENARIO + "; its fluctuating wind's seed varies)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: few calls, one repeat, a 0.5 s run, chains 4 and 8 only")
     a = ap.parse_args(argv)
@@ -946,7 +1096,19 @@ def parse_args(argv=None) -> Options:
             setattr(opts, attr, val)
     if a.sizes is not None:
         opts.sizes = _int_list(a.sizes, "--sizes")
+    if a.batch_sizes is not None:
+        try:
+            bs = tuple(int(v) for v in a.batch_sizes.split(",") if v.strip())
+        except ValueError:
+            bs = ()
+        if not bs or min(bs) < 1:
+            raise InputError("--batch-sizes", "--batch-sizes",
+                             "comma-separated integers >= 1", a.batch_sizes)
+        opts.batch_sizes = bs
+    if a.batch_scenario is not None:
+        opts.batch_scenario = a.batch_scenario
     resolve_scenario(opts.run_scenario)
+    resolve_scenario(opts.batch_scenario)
     return opts
 
 
