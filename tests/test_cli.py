@@ -100,3 +100,17 @@ def test_compare_prints_agreement_between_engines(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "pinocchio vs hmm" in out and "pass" in out
     assert (tmp_path / "traj-static" / "pinocchio.csv").is_file()
+
+
+def test_atomic_writes_get_ordinary_permissions(tmp_path):
+    """Result files are readable by others as open() would make them (not mkstemp's 0600)."""
+    import os
+
+    from validation.files import write_text_atomic
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    p = tmp_path / "x.md"
+    write_text_atomic(p, "hello")
+    assert p.read_text() == "hello"
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
