@@ -285,46 +285,53 @@ def _area_cx(p, lo, hi):
     return a, sx / (6.0 * a)
 
 
-@njit(cache=True)
-def _mul(A, B, out):
-    """``out = A @ B`` for 3×3 (``out`` must not alias)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-
-
-@njit(cache=True)
-def _skew_components(X):
-    """``(c_z, f_x, f_y)`` of ``skew(X) = X − Xᵀ`` (plane rows/columns x, y, w)."""
-    return X[1, 0] - X[0, 1], X[0, 2] - X[2, 0], X[1, 2] - X[2, 1]
-
-
-_W_PER_BODY = 4 * 9 + 2 + 1 + 2 + 2 + 1 + 2 + 1 + 3 + 3   # see _views
+# ------------------------------------------------------- the plane matrices
+# In the plane every velocity and acceleration matrix of the method (and
+# every sum and product of them: W, L, L², H_p_k, 2 W_p W_p_k, H*, Ẇ_0_1, H)
+# has the form  X = [[A, −B, C], [B, A, D], [0, 0, 0]]  on the rows and
+# columns (x, y, w), so it is stored as the four numbers (A, B, C, D):
+#   W = (0, ω, v₀x, v₀y),  H = (−ω², α, a₀x, a₀y),  L = (0, 1, o_y, −o_x) about o,
+#   X·Y = (A₁A₂ − B₁B₂, A₁B₂ + B₁A₂, A₁C₂ − B₁D₂, B₁C₂ + A₁D₂).
+# The pseudo-inertia in frame 0, J = M J_body Mᵀ, enters skew(H J) only
+# through S = J_xx + J_yy, the first moments (m c_x, m c_y) and m (J_xy
+# cancels), stored as (S, m c_x, m c_y, m); then
+#   components (c_z, f_x, f_y) of skew(H J)
+#     = (B S + D m c_x − C m c_y,  A m c_x − B m c_y + C m,  B m c_x + A m c_y + D m),
+# which are the entries (1,0), (0,3), (1,3) that hmm_core.homogeneous.action_components
+# reads from the 4×4 skew(H J) of the reference.
+_W_PER_BODY = 4 + 3 + 4 + 4 + 2 + 1 + 2 + 2 + 1 + 2 + 1 + 1 + 1 + 1 + 3   # see _views
+_W_TMP = 9 + 3 + 9 + 3 + 3                                                  # see _tmp
 
 
 @njit(cache=True)
 def _work(n, kmax):
     """One flat work buffer for a case of ``n`` bodies whose hulls have at most ``kmax`` vertices.
 
-    A single array so that a compiled call unboxes one argument, not sixteen;
-    :func:`_views` cuts it into the named work arrays.
+    A single array, so that a compiled call unboxes one argument; :func:`_views`
+    and :func:`_tmp` cut it into the named work arrays (once per call).
     """
-    return np.zeros(n * _W_PER_BODY + 2 * (2 * max(kmax, 1) + 2))
+    return np.zeros(n * _W_PER_BODY + _W_TMP + 2 * (2 * max(kmax, 1) + 2))
 
 
 @njit(cache=True)
 def _views(work, n):
-    """``(M, W, H*, J, origin, angle, com, com_vel, omega, force, torque, scratch, q, q̇, q̈, D)``
-    as views of the flat buffer (no copies)."""
+    """``(P, Wv, Hs, Jd, origin, angle, com, com_vel, omega, force, torque, scratch, q, q̇, q̈, D)``
+    as views of the flat buffer (no copies).
+
+    P (n, 4): ``[cos θ, sin θ, o_x, o_y]`` of every ``M_0_k``; Wv (n, 3): ``[ω, v₀x, v₀y]``
+    of ``W_0_k``; Hs (n, 4): ``(A, B, C, D)`` of ``H*_0_k`` (then ``H_0_k``); Jd (n, 4):
+    ``(S, m c_x, m c_y, m)`` of ``J_k(0)``; D (n, 3): action components per body, summed
+    over subtrees.
+    """
     o = 0
-    M = work[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    W = work[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    Hs = work[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    JJ = work[o:o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
+    P = work[o:o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    Wv = work[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    Hs = work[o:o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    Jd = work[o:o + 4 * n].reshape((n, 4))
+    o += 4 * n
     origin = work[o:o + 2 * n].reshape((n, 2))
     o += 2 * n
     angle = work[o:o + n]
@@ -346,11 +353,23 @@ def _views(work, n):
     qdd = work[o:o + n]
     o += n
     D = work[o:o + 3 * n].reshape((n, 3))
-    o += 3 * n
+    o += 3 * n + _W_TMP
     rest = (work.shape[0] - o) // 2
     scratch = work[o:o + 2 * rest].reshape((rest, 2))
-    return (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
+    return (P, Wv, Hs, Jd, origin, angle, com, com_vel, omega, force, torque, scratch,
             q, qd, qdd, D)
+
+
+@njit(cache=True)
+def _tmp(work, n):
+    """``(B, rhs, a, r, x)``: the Eq. 23 system and the solver's work arrays, as views."""
+    o = n * _W_PER_BODY
+    B = work[o:o + 9].reshape((3, 3))
+    rhs = work[o + 9:o + 12]
+    a = work[o + 12:o + 21].reshape((3, 3))
+    r = work[o + 21:o + 24]
+    x = work[o + 24:o + 27]
+    return B, rhs, a, r, x
 
 
 @njit(cache=True)
@@ -361,150 +380,144 @@ def accelerations_into(t, state, body, topo, hull, stages, par, values, work, ou
     ``out[3:] = τ_2 … τ_n`` (N·m), exactly the quantities of
     ``HMMSolver.accelerations``.
     """
-    kinematics_into(t, state, body, topo, stages, par, work)
-    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = _views(work, body.shape[0])
-    loads_into(t, origin, angle, com, com_vel, omega, body, topo, hull, par, values,
-               force, torque, scratch)
-    dynamics_into(state, body, topo, work, out)
+    n = body.shape[0]
+    _acc(t, state, body, topo, hull, stages, par, values, _views(work, n), _tmp(work, n), out)
+
+
+@njit(cache=True)
+def _acc(t, state, body, topo, hull, stages, par, values, V, X, out):
+    """:func:`accelerations_into` on the work views ``V`` and temporaries ``X``."""
+    _kin(t, state, body, topo, stages, par, V)
+    loads_into(t, V[4], V[5], V[6], V[7], V[8], body, topo, hull, par, values,
+               V[9], V[10], V[11])
+    _dyn(state, body, topo, V, X, out)
 
 
 @njit(cache=True)
 def kinematics_into(t, state, body, topo, stages, par, work):
     """Schedule, position/velocity matrices, ``H*`` and the body states, into ``work``."""
-    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = _views(work, body.shape[0])
-    n = body.shape[0]
-    schedule_into(t, stages, int(par[_C_PROFILE]), q, qd, qdd)
-    x, y, th, xd, yd, w = state[0], state[1], state[2], state[3], state[4], state[5]
-    # base: M_0_1, W_0_1 = Ṁ M⁻¹, H*_0_1 = W_0_1² (Ẇ_0_1 is the unknown)
-    c, s = math.cos(th), math.sin(th)
-    M0 = M[0]
-    M0[0, 0], M0[0, 1], M0[0, 2] = c, -s, x
-    M0[1, 0], M0[1, 1], M0[1, 2] = s, c, y
-    M0[2, 0], M0[2, 1], M0[2, 2] = 0.0, 0.0, 1.0
-    W0 = W[0]
-    W0[:, :] = 0.0
-    W0[0, 1], W0[1, 0] = -w, w
-    W0[0, 2], W0[1, 2] = xd + w * y, yd - w * x
-    _mul(W0, W0, Hs[0])
-    angle[0] = th
-    L = np.empty((3, 3))
-    T = np.empty((3, 3))
-    for k in range(1, n):
-        p = topo[k]
-        # M_p_k = Trans(hinge) · Rot_z(q_k);  M_0_k = M_0_p M_p_k (Eq. 2)
-        cq, sq = math.cos(q[k]), math.sin(q[k])
-        hx, hy = body[k, _B_HX], body[k, _B_HY]
-        Mp = M[p]
-        Mk = M[k]
-        for r in range(2):
-            Mk[r, 0] = Mp[r, 0] * cq + Mp[r, 1] * sq
-            Mk[r, 1] = -Mp[r, 0] * sq + Mp[r, 1] * cq
-            Mk[r, 2] = Mp[r, 0] * hx + Mp[r, 1] * hy + Mp[r, 2]
-        Mk[2, 0], Mk[2, 1], Mk[2, 2] = 0.0, 0.0, 1.0
-        # L: the joint's rotation generator in frame 0 (about the hinge point, Eq. 7)
-        ox, oy = Mk[0, 2], Mk[1, 2]
-        L[:, :] = 0.0
-        L[0, 1], L[1, 0] = -1.0, 1.0
-        L[0, 2], L[1, 2] = oy, -ox
-        # W_0_k = W_0_p + q̇ L;  H*_0_k = H*_0_p + q̈ L + q̇² L² + 2 W_0_p q̇ L
-        Wk = W[k]
-        Hk = Hs[k]
-        for r in range(3):
-            for m in range(3):
-                Wk[r, m] = W[p, r, m] + qd[k] * L[r, m]
-        _mul(L, L, T)
-        for r in range(3):
-            for m in range(3):
-                Hk[r, m] = Hs[p, r, m] + qdd[k] * L[r, m] + qd[k] ** 2 * T[r, m]
-        _mul(W[p], L, T)
-        for r in range(3):
-            for m in range(3):
-                Hk[r, m] += 2.0 * qd[k] * T[r, m]
-        angle[k] = angle[p] + q[k]
-    # body states for the loads
-    for k in range(n):
-        Mk = M[k]
-        Wk = W[k]
-        cxb, cyb = body[k, _B_CX], body[k, _B_CY]
-        origin[k, 0], origin[k, 1] = Mk[0, 2], Mk[1, 2]
-        gx = Mk[0, 0] * cxb + Mk[0, 1] * cyb + Mk[0, 2]
-        gy = Mk[1, 0] * cxb + Mk[1, 1] * cyb + Mk[1, 2]
-        com[k, 0], com[k, 1] = gx, gy
-        com_vel[k, 0] = Wk[0, 0] * gx + Wk[0, 1] * gy + Wk[0, 2]
-        com_vel[k, 1] = Wk[1, 0] * gx + Wk[1, 1] * gy + Wk[1, 2]
-        omega[k] = Wk[1, 0]
+    _kin(t, state, body, topo, stages, par, _views(work, body.shape[0]))
 
 
 @njit(cache=True)
 def dynamics_into(state, body, topo, work, out):
     """Eq. 23 and the joint torques from ``work`` (kinematics and loads filled in)."""
-    (M, W, Hs, JJ, origin, angle, com, com_vel, omega, force, torque, scratch,
-     q, qd, qdd, D) = _views(work, body.shape[0])
+    n = body.shape[0]
+    _dyn(state, body, topo, _views(work, n), _tmp(work, n), out)
+
+
+@njit(cache=True)
+def _kin(t, state, body, topo, stages, par, V):
+    (P, Wv, Hs, Jd, origin, angle, com, com_vel, omega, force, torque, scratch,
+     q, qd, qdd, D) = V
+    n = body.shape[0]
+    schedule_into(t, stages, int(par[_C_PROFILE]), q, qd, qdd)
+    x, y, th, xd, yd, w = state[0], state[1], state[2], state[3], state[4], state[5]
+    # base: M_0_1 = Trans(x, y) Rot_z(θ); W_0_1 = Ṁ M⁻¹ = (0, ω, ẋ + ω y, ẏ − ω x);
+    # H*_0_1 = W_0_1² (Ẇ_0_1 is the unknown of Eq. 23)
+    P[0, 0], P[0, 1], P[0, 2], P[0, 3] = math.cos(th), math.sin(th), x, y
+    vx, vy = xd + w * y, yd - w * x
+    Wv[0, 0], Wv[0, 1], Wv[0, 2] = w, vx, vy
+    Hs[0, 0], Hs[0, 1], Hs[0, 2], Hs[0, 3] = -w * w, 0.0, -w * vy, w * vx
+    angle[0] = th
+    for k in range(1, n):
+        p = topo[k]
+        cp, sp, opx, opy = P[p, 0], P[p, 1], P[p, 2], P[p, 3]
+        # M_0_k = M_0_p · Trans(hinge) · Rot_z(q_k)  (Eq. 2)
+        cq, sq = math.cos(q[k]), math.sin(q[k])
+        hx, hy = body[k, _B_HX], body[k, _B_HY]
+        ox = opx + cp * hx - sp * hy
+        oy = opy + sp * hx + cp * hy
+        P[k, 0] = cp * cq - sp * sq
+        P[k, 1] = sp * cq + cp * sq
+        P[k, 2], P[k, 3] = ox, oy
+        # L = (0, 1, o_y, −o_x): unit rotation about the hinge in frame 0 (Eq. 7)
+        v, a = qd[k], qdd[k]
+        wp, vpx, vpy = Wv[p, 0], Wv[p, 1], Wv[p, 2]
+        # W_0_k = W_0_p + q̇ L
+        Wv[k, 0] = wp + v
+        Wv[k, 1] = vpx + v * oy
+        Wv[k, 2] = vpy - v * ox
+        # H*_0_k = H*_0_p + (q̈ L + q̇² L²) + 2 W_0_p (q̇ L);  L² = (−1, 0, o_x, o_y),
+        # W_0_p (q̇ L) = (−ω_p q̇, 0, ω_p q̇ o_x, ω_p q̇ o_y)
+        cor = 2.0 * wp * v
+        Hs[k, 0] = Hs[p, 0] - v * v - cor
+        Hs[k, 1] = Hs[p, 1] + a
+        Hs[k, 2] = Hs[p, 2] + a * oy + v * v * ox + cor * ox
+        Hs[k, 3] = Hs[p, 3] - a * ox + v * v * oy + cor * oy
+        angle[k] = angle[p] + q[k]
+    # body states for the loads: COM = M_0_k [c; 1], its velocity W_0_k [COM; 1]
+    for k in range(n):
+        c, s, ox, oy = P[k, 0], P[k, 1], P[k, 2], P[k, 3]
+        cxb, cyb = body[k, _B_CX], body[k, _B_CY]
+        origin[k, 0], origin[k, 1] = ox, oy
+        gx = c * cxb - s * cyb + ox
+        gy = s * cxb + c * cyb + oy
+        com[k, 0], com[k, 1] = gx, gy
+        wk = Wv[k, 0]
+        com_vel[k, 0] = -wk * gy + Wv[k, 1]
+        com_vel[k, 1] = wk * gx + Wv[k, 2]
+        omega[k] = wk
+
+
+@njit(cache=True)
+def _dyn(state, body, topo, V, X, out):
+    (P, Wv, Hs, Jd, origin, angle, com, com_vel, omega, force, torque, scratch,
+     q, qd, qdd, D) = V
+    B, rhs, sa, sr, sx = X
     n = body.shape[0]
     x, y = state[0], state[1]
-    T = np.empty((3, 3))
-    # J_k(0) = M_k J_k M_kᵀ (Eq. 14) and the sums of Eq. 23
-    Jb = np.empty((3, 3))
-    Jt = np.zeros((3, 3))
-    lhs0 = 0.0
-    lhs1 = 0.0
-    lhs2 = 0.0
+    St = 0.0
+    Mxt = 0.0
+    Myt = 0.0
+    mt = 0.0
+    l0 = 0.0
+    l1 = 0.0
+    l2 = 0.0
     for k in range(n):
-        for r in range(3):
-            for m in range(3):
-                Jb[r, m] = body[k, _B_J + 3 * r + m]
-        _mul(M[k], Jb, T)
-        Jk = JJ[k]
-        Mk = M[k]
-        for r in range(3):
-            for m in range(3):
-                Jk[r, m] = T[r, 0] * Mk[m, 0] + T[r, 1] * Mk[m, 1] + T[r, 2] * Mk[m, 2]
-                Jt[r, m] += Jk[r, m]
-        _mul(Hs[k], Jk, T)
-        cz, fx, fy = _skew_components(T)
-        # action Φ_k: the loads as a wrench about the world origin
+        # J_k(0) = M J_k Mᵀ (Eq. 14): trace, first moments and mass
+        c, s, ox, oy = P[k, 0], P[k, 1], P[k, 2], P[k, 3]
+        jb = _B_J
+        m = body[k, jb + 8]
+        mcx_b, mcy_b = body[k, jb + 2], body[k, jb + 5]
+        gx = c * mcx_b - s * mcy_b
+        gy = s * mcx_b + c * mcy_b
+        S = body[k, jb] + body[k, jb + 4] + 2.0 * (gx * ox + gy * oy) + m * (ox * ox + oy * oy)
+        Mx = gx + m * ox
+        My = gy + m * oy
+        Jd[k, 0], Jd[k, 1], Jd[k, 2], Jd[k, 3] = S, Mx, My, m
+        St += S
+        Mxt += Mx
+        Myt += My
+        mt += m
+        A, Bh, C, Dh = Hs[k, 0], Hs[k, 1], Hs[k, 2], Hs[k, 3]
+        # action Φ_k: the loads as a wrench about the world origin (Eq. 9)
         tau0 = torque[k] + com[k, 0] * force[k, 1] - com[k, 1] * force[k, 0]
-        lhs0 += cz - tau0       # components (c_z, f_x, f_y) of skew(H*_k J_k) − Φ_k
-        lhs1 += fx - force[k, 0]
-        lhs2 += fy - force[k, 1]
-    # B: components of skew(−E_a J_tot) for Ẇ = α E_α + a_x E_x + a_y E_y
-    B = np.empty((3, 3))
-    E = np.zeros((3, 3))
-    for a in range(3):
-        E[:, :] = 0.0
-        if a == 0:
-            E[0, 1], E[1, 0] = -1.0, 1.0
-        elif a == 1:
-            E[0, 2] = 1.0
-        else:
-            E[1, 2] = 1.0
-        _mul(E, Jt, T)
-        cz, fx, fy = _skew_components(T)
-        B[0, a], B[1, a], B[2, a] = -cz, -fx, -fy
-    rhs = np.empty(3)
-    rhs[0], rhs[1], rhs[2] = lhs0, lhs1, lhs2
-    u = _solve3(B, rhs)
-    al, ax, ay = u[0], u[1], u[2]
-    # base origin acceleration P̈ = H_0_1 P (Eq. 6), H_0_1 = H*_0_1 + Ẇ_0_1
-    H0 = Hs[0]
-    out[0] = (H0[0, 0] * x + (H0[0, 1] - al) * y + H0[0, 2] + ax)
-    out[1] = ((H0[1, 0] + al) * x + H0[1, 1] * y + H0[1, 2] + ay)
+        # Eq. 23, left side: components of skew(H*_k J_k) − Φ_k
+        l0 += Bh * S + Dh * Mx - C * My - tau0
+        l1 += A * Mx - Bh * My + C * m - force[k, 0]
+        l2 += Bh * Mx + A * My + Dh * m - force[k, 1]
+    # right side: components of skew(−Ẇ_0_1 J_tot), Ẇ_0_1 = (0, α, a_x, a_y), linear in u
+    B[0, 0], B[0, 1], B[0, 2] = -St, Myt, -Mxt
+    B[1, 0], B[1, 1], B[1, 2] = Myt, -mt, 0.0
+    B[2, 0], B[2, 1], B[2, 2] = -Mxt, 0.0, -mt
+    rhs[0], rhs[1], rhs[2] = l0, l1, l2
+    _solve3(B, rhs, sa, sr, sx)
+    al, ax, ay = sx[0], sx[1], sx[2]
+    # H_0_1 = H*_0_1 + Ẇ_0_1; base origin acceleration P̈ = H_0_1 [x, y, 1] (Eq. 6)
+    A0, B0, C0, D0 = Hs[0, 0], Hs[0, 1] + al, Hs[0, 2] + ax, Hs[0, 3] + ay
+    out[0] = A0 * x - B0 * y + C0
+    out[1] = B0 * x + A0 * y + D0
     out[2] = al
-    # joint torques: moment about hinge i of Σ_subtree [skew(H_k J_k) − Φ_k]
+    # joint torques: z-moment about hinge i of Σ_subtree [skew(H_k J_k) − Φ_k]
     for k in range(n):
-        Hk = Hs[k]
-        Hk[0, 1] -= al
-        Hk[1, 0] += al
-        Hk[0, 2] += ax
-        Hk[1, 2] += ay
-        _mul(Hk, JJ[k], T)
-        cz, fx, fy = _skew_components(T)
+        A, Bh, C, Dh = Hs[k, 0], Hs[k, 1] + al, Hs[k, 2] + ax, Hs[k, 3] + ay
+        Hs[k, 1], Hs[k, 2], Hs[k, 3] = Bh, C, Dh
+        S, Mx, My, m = Jd[k, 0], Jd[k, 1], Jd[k, 2], Jd[k, 3]
         tau0 = torque[k] + com[k, 0] * force[k, 1] - com[k, 1] * force[k, 0]
-        D[k, 0] = cz - tau0
-        D[k, 1] = fx - force[k, 0]
-        D[k, 2] = fy - force[k, 1]
+        D[k, 0] = Bh * S + Dh * Mx - C * My - tau0
+        D[k, 1] = A * Mx - Bh * My + C * m - force[k, 0]
+        D[k, 2] = Bh * Mx + A * My + Dh * m - force[k, 1]
     for k in range(n - 1, 0, -1):
         p = topo[k]
         D[p, 0] += D[k, 0]
@@ -515,10 +528,11 @@ def dynamics_into(state, body, topo, work, out):
 
 
 @njit(cache=True)
-def _solve3(A, b):
-    """Gaussian elimination with partial pivoting for a 3×3 system."""
-    a = A.copy()
-    r = b.copy()
+def _solve3(A, b, a, r, x):
+    """Gaussian elimination with partial pivoting for a 3×3 system, the answer into ``x``
+    (``a``, ``r``: work arrays)."""
+    a[:, :] = A
+    r[:] = b
     for c in range(3):
         piv = c
         for i in range(c + 1, 3):
@@ -533,13 +547,11 @@ def _solve3(A, b):
             for j in range(c, 3):
                 a[i, j] -= f * a[c, j]
             r[i] -= f * r[c]
-    x = np.empty(3)
     for i in range(2, -1, -1):
         acc = r[i]
         for j in range(i + 1, 3):
             acc -= a[i, j] * x[j]
         x[i] = acc / a[i, i]
-    return x
 
 
 # ------------------------------------------------------------ compiled RK4 runs
@@ -549,8 +561,8 @@ ST_OK, ST_BAD_STEP, ST_BAD_ROW = 0, 1, 2
 
 
 @njit(cache=True)
-def _deriv(t, y, body, topo, hull, stages, par, values, work, acc, dy):
-    accelerations_into(t, y, body, topo, hull, stages, par, values, work, acc)
+def _deriv(t, y, body, topo, hull, stages, par, values, V, X, acc, dy):
+    _acc(t, y, body, topo, hull, stages, par, values, V, X, acc)
     dy[0], dy[1], dy[2] = y[3], y[4], y[5]
     dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
 
@@ -566,16 +578,19 @@ def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, work, acc, out
     k3 = np.empty(6)
     k4 = np.empty(6)
     ys = np.empty(6)
-    _deriv(t, y, body, topo, hull, stages, par, values, work, acc, k1)
+    n = body.shape[0]
+    V = _views(work, n)
+    X = _tmp(work, n)
+    _deriv(t, y, body, topo, hull, stages, par, values, V, X, acc, k1)
     for j in range(6):
         ys[j] = y[j] + 0.5 * h * k1[j]
-    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, work, acc, k2)
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, V, X, acc, k2)
     for j in range(6):
         ys[j] = y[j] + 0.5 * h * k2[j]
-    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, work, acc, k3)
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, V, X, acc, k3)
     for j in range(6):
         ys[j] = y[j] + h * k3[j]
-    _deriv(t + h, ys, body, topo, hull, stages, par, values, work, acc, k4)
+    _deriv(t + h, ys, body, topo, hull, stages, par, values, V, X, acc, k4)
     for j in range(6):
         out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -612,12 +627,13 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
     k3 = np.empty(6)
     k4 = np.empty(6)
     ys = np.empty(6)
-    views = _views(work, n)
-    q, qd, qdd = views[12], views[13], views[14]
+    VW = _views(work, n)
+    X = _tmp(work, n)
+    q, qd, qdd = VW[12], VW[13], VW[14]
     for r in range(r0, r1):
         step = r * k
         t = step * dt
-        accelerations_into(t, y, body, topo, hull, stages, par, values, work, acc)
+        _acc(t, y, body, topo, hull, stages, par, values, VW, X, acc)
         if _row_bad(y, y0, acc, limits[0], limits[1], limits[2]):
             return ST_BAD_ROW, r, step
         T[r] = t
@@ -636,16 +652,16 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
             return ST_OK, r + 1, step
         for m in range(k):
             ts = (step + m) * dt
-            _deriv(ts, y, body, topo, hull, stages, par, values, work, acc, k1)
+            _deriv(ts, y, body, topo, hull, stages, par, values, VW, X, acc, k1)
             for j in range(6):
                 ys[j] = y[j] + 0.5 * dt * k1[j]
-            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, work, acc, k2)
+            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k2)
             for j in range(6):
                 ys[j] = y[j] + 0.5 * dt * k2[j]
-            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, work, acc, k3)
+            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k3)
             for j in range(6):
                 ys[j] = y[j] + dt * k3[j]
-            _deriv(ts + dt, ys, body, topo, hull, stages, par, values, work, acc, k4)
+            _deriv(ts + dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k4)
             finite = True
             for j in range(6):
                 y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
