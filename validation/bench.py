@@ -727,11 +727,17 @@ def batch_figure(rows):
         if pts:
             x, y = zip(*pts)
             ax.plot(x, y, "o-", label=mode)
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    sizes = sorted({r["batch_size"] for r in rows})
     ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(FixedLocator(sizes))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.set_xticklabels([str(v) for v in sizes])
+    ax.set_ylim(bottom=0.0)
     ax.set_xlabel("cases in the batch")
     ax.set_ylabel("simulated seconds per wall second")
-    ax.set_title("engine hmm: throughput against batch size")
+    ax.set_title(f"engine hmm: throughput against batch size ({os.cpu_count()} cores)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return fig
