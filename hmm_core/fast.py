@@ -573,14 +573,17 @@ def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, work, acc, out
 
     The same arithmetic as ``hmm_core.integrate.rk4_step``.
     """
-    k1 = np.empty(6)
-    k2 = np.empty(6)
-    k3 = np.empty(6)
-    k4 = np.empty(6)
-    ys = np.empty(6)
     n = body.shape[0]
-    V = _views(work, n)
-    X = _tmp(work, n)
+    K = np.empty((5, 6))
+    _rk4(t, y, h, body, topo, hull, stages, par, values, _views(work, n), _tmp(work, n), acc,
+         K, out)
+
+
+@njit(cache=True)
+def _rk4(t, y, h, body, topo, hull, stages, par, values, V, X, acc, K, out):
+    """RK4 step into ``out`` (which may be ``y`` itself); ``K`` (5, 6) holds k1…k4 and the
+    stage state."""
+    k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
     _deriv(t, y, body, topo, hull, stages, par, values, V, X, acc, k1)
     for j in range(6):
         ys[j] = y[j] + 0.5 * h * k1[j]
@@ -621,12 +624,7 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
     steps that follow row ``next_row − 1``, at step number ``step``.
     """
     n = body.shape[0]
-    dy = np.empty(6)
-    k1 = np.empty(6)
-    k2 = np.empty(6)
-    k3 = np.empty(6)
-    k4 = np.empty(6)
-    ys = np.empty(6)
+    K = np.empty((5, 6))
     VW = _views(work, n)
     X = _tmp(work, n)
     q, qd, qdd = VW[12], VW[13], VW[14]
@@ -651,24 +649,10 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
         if r == rows - 1:
             return ST_OK, r + 1, step
         for m in range(k):
-            ts = (step + m) * dt
-            _deriv(ts, y, body, topo, hull, stages, par, values, VW, X, acc, k1)
+            _rk4((step + m) * dt, y, dt, body, topo, hull, stages, par, values, VW, X, acc, K, y)
             for j in range(6):
-                ys[j] = y[j] + 0.5 * dt * k1[j]
-            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k2)
-            for j in range(6):
-                ys[j] = y[j] + 0.5 * dt * k2[j]
-            _deriv(ts + 0.5 * dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k3)
-            for j in range(6):
-                ys[j] = y[j] + dt * k3[j]
-            _deriv(ts + dt, ys, body, topo, hull, stages, par, values, VW, X, acc, k4)
-            finite = True
-            for j in range(6):
-                y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
                 if not math.isfinite(y[j]):
-                    finite = False
-            if not finite:
-                return ST_BAD_STEP, r + 1, step + m + 1
+                    return ST_BAD_STEP, r + 1, step + m + 1
     return ST_OK, r1, r1 * k
 
 

@@ -481,6 +481,22 @@ def _build_and_warm(names, system, points, calls, run_t_end=None):
     return inst, errors
 
 
+def _time_rows(names, pre, batches, rounds, bar) -> list:
+    """Time ``batches`` interleaved and fill each name's prepared row ``pre[name]``
+    (its summary, or the error that stopped it); rows in ``names`` order."""
+    samples, errors = interleaved(batches, rounds,
+                                  None if bar is None else lambda: bar.update(1))
+    rows = []
+    for n in names:
+        r = pre[n]
+        if n in errors:
+            r.update(status="error", note=errors[n])
+        elif n in batches:
+            r.update(summarize(samples[n]))
+        rows.append(r)
+    return rows
+
+
 def run_engines_section(opts: Options) -> SectionResult:
     """The side-by-side table: every measure of :data:`MEASURES` for every engine."""
     system = System.from_files(opts.model, opts.scenario)
@@ -521,15 +537,7 @@ def run_engines_section(opts: Options) -> SectionResult:
                 continue
             batches[n] = b
             base["ops_per_batch"] = int(getattr(b, "ops", 0))
-        samples, errors = interleaved(batches, m.rounds(opts),
-                                      None if bar is None else lambda: bar.update(1))
-        for n in names:
-            r = pre[n]
-            if n in errors:
-                r.update(status="error", note=errors[n])
-            elif n in batches:
-                r.update(summarize(samples[n]))
-            rows.append(r)
+        rows += _time_rows(names, pre, batches, m.rounds(opts), bar)
     if bar is not None:
         bar.close()
     add_ratios(rows)
@@ -585,15 +593,7 @@ def run_scaling_section(opts: Options) -> SectionResult:
                 continue
             batches[n] = b
             r["ops_per_batch"] = int(b.ops)
-        samples, errors = interleaved(batches, opts.scaling_rounds,
-                                      None if bar is None else lambda: bar.update(1))
-        for n in names:
-            r = pre[n]
-            if n in errors:
-                r.update(status="error", note=errors[n])
-            elif n in batches:
-                r.update(summarize(samples[n]))
-            rows.append(r)
+        rows += _time_rows(names, pre, batches, opts.scaling_rounds, bar)
     if bar is not None:
         bar.close()
     add_ratios(rows, group=lambda r: r["model"])
