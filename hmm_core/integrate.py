@@ -79,7 +79,7 @@ class Result:
         """The result as a pandas DataFrame with exactly the §8 columns.
 
         pandas is imported here only, so that the rest of ``hmm_core`` needs
-        numpy and scipy alone.
+        numpy, scipy and numba alone.
         """
         import pandas as pd
 
