@@ -350,3 +350,42 @@ def test_local_cluster_gives_the_serial_rows(main_sweep, tmp_path, capsys):
     assert [e.replace(str(d / "spec.toml"), str(spec)) for e in f["error"]] == list(s["error"])
     np.testing.assert_allclose(f[STAT_COLS].to_numpy(float), s[STAT_COLS].to_numpy(float),
                                rtol=0, atol=1e-12, equal_nan=True)
+
+
+def test_existing_cluster_that_cannot_import_the_project_is_one_input_error():
+    """--scheduler: a cluster whose scheduler or workers lack the project fails once, up front
+    (not as a deserialization error in every case), naming --scheduler and the remedy."""
+    from validation.sweep import check_cluster
+
+    class Future:
+        def result(self, timeout=None):
+            raise RuntimeError("Error during deserialization of the task graph.")
+
+    class Client:
+        def wait_for_workers(self, n, timeout=None):
+            return None
+
+        def submit(self, fn, pure=False):
+            return Future()
+
+        def scheduler_info(self):
+            return {"workers": {"w1": {}}}
+
+    with pytest.raises(InputError, match=r"--scheduler.*pip install -e.*deserialization"):
+        check_cluster(Client(), "tcp://example:8786")
+
+    class NoWorkers(Client):
+        def wait_for_workers(self, n, timeout=None):
+            raise TimeoutError("no workers")
+
+    with pytest.raises(InputError, match=r"at least one worker"):
+        check_cluster(NoWorkers(), "tcp://example:8786", timeout=0.1)
+
+    class Good(Client):
+        def submit(self, fn, pure=False):
+            class F:
+                def result(self, timeout=None):
+                    return fn()
+            return F()
+
+    assert check_cluster(Good(), "tcp://example:8786") == 1

@@ -635,6 +635,39 @@ def _ignore_sigint(dask_worker=None):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _probe():
+    """Run on a worker: the project imports there (returns the engines it can build)."""
+    import engines as _engines
+
+    return _engines.available_engines()
+
+
+def check_cluster(client, address, timeout: float = 30.0) -> int:
+    """Check that an existing cluster can run the cases; returns its number of workers.
+
+    The scheduler must be able to unpickle the task graph and the workers to
+    import the project: both need this project installed in their environment
+    (``pip install -e .``) or on their ``PYTHONPATH``. Without that Dask would
+    fail every case with a deserialization error; this says so once, up front.
+    """
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (TimeoutError, OSError) as exc:
+        raise InputError("--scheduler", address, f"a scheduler with at least one worker "
+                         f"(none joined within {timeout:g} s)", one_line(exc)) from None
+    from validation import sweep as this
+
+    try:
+        names = client.submit(this._probe, pure=False).result(timeout=timeout)
+    except Exception as exc:  # noqa: BLE001 - whatever the remote side raised
+        raise InputError("--scheduler", address,
+                         "a cluster whose scheduler and workers can import this project "
+                         "(install it there: pip install -e <repository>, or put the "
+                         "repository on their PYTHONPATH)", one_line(exc)) from None
+    del names
+    return len(client.scheduler_info().get("workers", {}))
+
+
 class _Cluster:
     """A Dask client: on an existing scheduler, or on a new LocalCluster (closed at exit)."""
 
@@ -648,7 +681,11 @@ class _Cluster:
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError("--scheduler", scheduler, "the address of a running Dask "
                                  "scheduler", one_line(exc)) from None
-            n = len(self.client.scheduler_info().get("workers", {}))
+            try:
+                n = check_cluster(self.client, scheduler)
+            except BaseException:
+                self.client.close()
+                raise
             self.label = f"scheduler {scheduler} ({n} workers)"
         else:
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -703,9 +740,16 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
             changed += 1
         (invalid if isinstance(scenario, InputError) else todo).append((case, scenario))
 
+    cluster = None
+    if todo and not serial and client is None:
+        # connect (and check an existing cluster) before any file is written
+        n = workers or os.cpu_count() or 1
+        cluster = _Cluster(scheduler, None if scheduler else min(n, len(todo)))
     bar = tqdm(total=len(todo) + len(invalid), desc="sweep", unit="case", file=sys.stderr,
                dynamic_ncols=True, disable=not (todo or invalid))
     say = log or (lambda msg: bar.write(msg, file=sys.stderr))
+    if cluster is not None:
+        say(cluster.label)
     if skipped:
         say(f"{skipped} of {len(cases)} cases already finished in {_show(table.path)}: skipped")
     not_ok = {"failed": 0, "stopped": 0}
@@ -718,7 +762,6 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
             bar.set_postfix(not_ok)
         bar.update(1)
 
-    cluster = None
     try:
         for case, exc in invalid:
             outcome = {"status": "failed", "error": one_line(exc), "wall_s": 0.0}
@@ -728,14 +771,7 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
             if serial:
                 stream = _serial(spec, todo)
             else:
-                if client is None:
-                    n = workers or os.cpu_count() or 1
-                    cluster = _Cluster(scheduler, None if scheduler else min(n, len(todo)))
-                    say(cluster.label)
-                    use = cluster.client
-                else:
-                    use = client
-                stream = _dask(spec, todo, use)
+                stream = _dask(spec, todo, client if cluster is None else cluster.client)
             for case, outcome in stream:
                 record(case, outcome)
     finally:
