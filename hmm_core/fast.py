@@ -657,8 +657,8 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
 
 
 @njit(cache=True, parallel=True)
-def run_rows_batch(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body, topo, hull, kmax,
-                   ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
+def run_rows_batch(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body, topo,
+                   hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
     """:func:`run_rows` for a batch of cases in lock step (cases over the cores).
 
     Every array with a leading batch axis holds one case per index; a case
@@ -805,9 +805,9 @@ class FastSolver:
         r = 0
         status = ST_OK
         while r < rows and status == ST_OK:
-            status, r, step = run_rows(y, y0, r, min(r + chunk, rows), rows, k, dt, limits, self.body,
-                                 self.topo, self.hull, self.stages, self.par, self.values,
-                                 self.work, T, Y, COM, TQ, Q, V, acc)
+            status, r, step = run_rows(y, y0, r, min(r + chunk, rows), rows, k, dt, limits,
+                                       self.body, self.topo, self.hull, self.stages, self.par,
+                                       self.values, self.work, T, Y, COM, TQ, Q, V, acc)
             if progress is not None:
                 progress(r / rows)
         res = _result(system, name, T, Y, COM, TQ, Q, V, r)
