@@ -554,6 +554,26 @@ def _solve3(A, b, a, r, x):
         x[i] = acc / a[i, i]
 
 
+@njit(cache=True)
+def solve_spd3(A, b):
+    """``A x = b`` for a symmetric positive definite 3×3 ``A`` (Cholesky; only the upper
+    triangle is read). The base block of the mass matrix in the Pinocchio and MuJoCo engines."""
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[0, 1] / l00
+    l20 = A[0, 2] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[1, 2] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x = np.empty(3)
+    x[2] = y2 / l22
+    x[1] = (y1 - l21 * x[2]) / l11
+    x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
+    return x
+
+
 # ------------------------------------------------------------ compiled RK4 runs
 # status codes of a run (0: running or finished); the messages come from
 # hmm_core.integrate.check_state so that every engine words a stop alike

@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from hmm_core.errors import SimulationError
+from hmm_core.fast import solve_spd3
 from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.loads import BodyStates
 
@@ -83,24 +84,6 @@ def _compile(xml: str):
     """
     with _no_control_callback():
         return mujoco.MjModel.from_xml_string(xml)
-
-
-def _solve3(A, b):
-    """Solve the symmetric positive definite 3×3 system ``A x = b`` (Cholesky, Python floats)."""
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
-    l00 = math.sqrt(a00)
-    l10 = a01 / l00
-    l20 = a02 / l00
-    l11 = math.sqrt(a11 - l10 * l10)
-    l21 = (a12 - l20 * l10) / l11
-    l22 = math.sqrt(a22 - l20 * l20 - l21 * l21)
-    y0 = b[0] / l00
-    y1 = (b[1] - l10 * y0) / l11
-    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
-    x2 = y2 / l22
-    x1 = (y1 - l21 * x2) / l11
-    x0 = (y0 - l10 * x1 - l20 * x2) / l00
-    return x0, x1, x2
 
 
 class MuJoCoEngine:
@@ -309,7 +292,7 @@ class MuJoCoEngine:
         acc = self._acc
         acc[3:] = qdd[self.dof_joint]
         rhs = s[:3] - M[:3, 3:] @ acc[3:]
-        acc[:3] = _solve3(M[:3, :3].tolist(), rhs.tolist())
+        acc[:3] = solve_spd3(M[:3, :3], rhs)
         tau_mj = M[3:] @ acc - s[3:]
         tau = self._S @ tau_mj
         if tq_drop is not None:

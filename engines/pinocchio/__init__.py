@@ -53,6 +53,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from hmm_core.fast import solve_spd3
 from hmm_core.loads import BodyStates
 
 _TWO_PI = 2.0 * np.pi
@@ -215,7 +216,7 @@ class PinocchioEngine:
         if not self._crba_symmetric:
             M_bb = np.triu(M_bb) + np.triu(M_bb, 1).T
         r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
-        a_b = _solve3(M_bb, -r0[:3])                # the base is unactuated: τ_b = 0
+        a_b = solve_spd3(M_bb, -r0[:3])             # the base is unactuated: τ_b = 0
         tau_j = r0[3:] + a_b @ M[:3, 3:]            # M_jb a_b with M_jb = M_bjᵀ
         return q, v, a, states, force, torque, rows, a_b, tau_j
 
@@ -279,22 +280,3 @@ def _local_wrenches(T, origin, com, force, torque):
         rows[k, 5] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
                       - (com[k, 1] - origin[k, 1]) * fx)
     return rows
-
-
-@njit(cache=True)
-def _solve3(A, b):
-    """``A x = b`` for the symmetric positive definite 3×3 base block (Cholesky)."""
-    l00 = math.sqrt(A[0, 0])
-    l10 = A[0, 1] / l00
-    l20 = A[0, 2] / l00
-    l11 = math.sqrt(A[1, 1] - l10 * l10)
-    l21 = (A[1, 2] - l20 * l10) / l11
-    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
-    y0 = b[0] / l00
-    y1 = (b[1] - l10 * y0) / l11
-    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
-    x = np.empty(3)
-    x[2] = y2 / l22
-    x[1] = (y1 - l21 * x[2]) / l11
-    x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
-    return x
