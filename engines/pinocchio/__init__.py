@@ -151,9 +151,6 @@ class PinocchioEngine:
         for _ in range(pm.njoints):
             self._fext.append(pin.Force.Zero())
         self._fext_np = [self._fext[j].np for j in self._joints]   # writable views
-        # pin 3 filled only the upper triangle of crba's M, pin 4.1 fills both: check once
-        M = pin.crba(pm, self.pdata, np.linspace(0.1, 0.9, pm.nq))
-        self._crba_symmetric = bool(np.array_equal(M, M.T))
 
     # -- kinematics -------------------------------------------------------------------------
     def _configuration(self, t, base_state):
@@ -211,12 +208,11 @@ class PinocchioEngine:
         force, torque = self.loads.evaluate(t, states)
         rows = self._set_fext(states, T, force, torque)
         pm, d = self.pmodel, self.pdata
-        M = pin.crba(pm, d, q)                 # (n+2, n+2); its upper triangle is always valid
-        M_bb = M[:3, :3]
-        if not self._crba_symmetric:
-            M_bb = np.triu(M_bb) + np.triu(M_bb, 1).T
+        # crba's upper triangle is valid in every pin version (pin 3 filled only that);
+        # solve_spd3 and M_bj = M[:3, 3:] read only the upper triangle
+        M = pin.crba(pm, d, q)                 # (n+2, n+2)
         r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
-        a_b = solve_spd3(M_bb, -r0[:3])             # the base is unactuated: τ_b = 0
+        a_b = solve_spd3(M[:3, :3], -r0[:3])        # the base is unactuated: τ_b = 0
         tau_j = r0[3:] + a_b @ M[:3, 3:]            # M_jb a_b with M_jb = M_bjᵀ
         return q, v, a, states, force, torque, rows, a_b, tau_j
 
