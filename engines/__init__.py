@@ -12,9 +12,19 @@ The engine contract. An engine is an object built from a
 3. The joint motion comes from ``system.scenario.schedule``; the loads from
    ``system.loads.evaluate(t, BodyStates)``, with body states computed by the
    engine's *own* kinematics.
-4. Optionally ``simulate(progress=None) -> hmm_core.Result`` when the engine
+4. The loads' **auxiliary states** (``system.loads.aux_size`` of them: the base
+   hull's radiation memory with the ``[hydrodynamics]`` option, none otherwise):
+   ``accelerations(t, base_state, aux=None)`` takes them and hands them to
+   ``system.loads.evaluate(t, BodyStates, aux)`` (None: at rest); the integrator
+   carries them beside the base state (``hmm_core.integrate.state_rate``). With
+   the option, the base hull's **added mass** A∞ enters the base block of the
+   engine's own mass matrix (``system.loads.hydro.added_mass_base`` in base-origin
+   coordinates; the in-house Eq. 23 its ``plane_terms``). An engine that cannot
+   carry an option exactly refuses it when built, with a one-line
+   ``hmm_core.errors.NotApplicable`` (reports mark it n/a).
+5. Optionally ``simulate(progress=None) -> hmm_core.Result`` when the engine
    steps itself (``mujoco-native``); otherwise the common RK4 integrates it.
-5. No state between calls that changes the answer: the same inputs give the
+6. No state between calls that changes the answer: the same inputs give the
    same outputs.
 
 Engines are resolved by name through one registry (:data:`ENGINES`), imported

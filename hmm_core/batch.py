@@ -33,23 +33,28 @@ from .loads import Loads
 
 def _check(systems):
     if not systems:
-        raise InputError("<batch>", "systems", "at least one System", "an empty list")
+        raise InputError("simulate_batch", "systems", "at least one System", "an empty list")
     s0 = systems[0]
     body, topo, hull = s0.model.packed
     dt, k = s0.scenario.dt, s0.scenario.steps_per_output
     for i, s in enumerate(systems):
         if type(s.loads) is not Loads:
-            raise InputError("<batch>", f"systems[{i}].loads",
+            raise InputError("simulate_batch", f"systems[{i}].loads",
                              "the built-in hmm_core.loads.Loads (custom loads: run one by one)",
                              type(s.loads).__name__)
+        if s.loads.hydro is not None:
+            raise InputError("simulate_batch", f"systems[{i}].model.hydrodynamics",
+                             "a model without [hydrodynamics] (the batch kernel carries no "
+                             "added mass or radiation memory: run one by one)",
+                             s.model.source)
         if s is not s0 and s.model is not s0.model:
             b, tp, h = s.model.packed
             if not (np.array_equal(b, body) and np.array_equal(tp, topo)
                     and np.array_equal(h, hull)):
-                raise InputError("<batch>", f"systems[{i}].model",
+                raise InputError("simulate_batch", f"systems[{i}].model",
                                  f"the model of systems[0] ({s0.model.source})", s.model.source)
         if s.scenario.dt != dt or s.scenario.steps_per_output != k:
-            raise InputError("<batch>", f"systems[{i}].scenario.dt",
+            raise InputError("simulate_batch", f"systems[{i}].scenario.dt",
                              f"dt = {dt:g} s and output_dt = {k * dt:g} s as systems[0]",
                              f"dt = {s.scenario.dt:g} s, output_dt = {s.scenario.output_dt:g} s")
     return body, topo, hull, dt, k

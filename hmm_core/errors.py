@@ -71,6 +71,12 @@ class InputError(ValueError):
         super().__init__(text)
 
 
+class NotApplicable(InputError):
+    """An engine that cannot carry an option of the model or scenario exactly (e.g. native
+    stepping with the BEM hydrodynamics): it refuses in one line, and reports mark the run
+    ``n/a``, never silently wrong."""
+
+
 class SimulationError(RuntimeError):
     """A simulation that had to stop (non-finite or runaway state).
 

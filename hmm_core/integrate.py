@@ -116,6 +116,36 @@ class Result:
         return pd.DataFrame(self.columns())
 
 
+def full_state(loads, state) -> np.ndarray:
+    """The integrator's state ``[base (6), aux (m)]``: ``state`` is a base state (the loads'
+    auxiliary states then start at rest, ``loads.aux_initial()``) or already a full one."""
+    m = getattr(loads, "aux_size", 0)
+    a = np.asarray(state, dtype=float)
+    if m and a.shape == (6 + m,):
+        return np.ascontiguousarray(a, dtype=float).copy()
+    y = base_state(state, "initial_state").copy()
+    return np.concatenate((y, loads.aux_initial())) if m else y
+
+
+def state_rate(engine, loads):
+    """``f(t, y)`` of the common RK4 on full states ``y = [base (6), aux (m)]``:
+    ``[ẋ, ẏ, θ̇, base accelerations, aux rates]`` (the engine's ``accelerations`` gets the
+    auxiliary states, the loads give their rates)."""
+    acc = engine.accelerations
+    m = getattr(loads, "aux_size", 0)
+    if not m:
+        def f(t, s):
+            a, _ = acc(t, s)
+            return np.concatenate((s[3:], a))
+        return f
+
+    def f_aux(t, s):
+        b, z = s[:6], s[6:]
+        a, _ = acc(t, b, z)
+        return np.concatenate((s[3:6], a, loads.aux_rate(b, z)))
+    return f_aux
+
+
 def simulate(system, engine, initial_state=None, progress=None, name: str = "") -> Result:
     """Integrate ``engine`` over ``system``'s scenario with the common RK4.
 
@@ -123,9 +153,15 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
     ----------
     system : hmm_core.System
     engine : object with ``accelerations(t, base_state) -> (base_acc, joint_torques)``
-    initial_state : (6,) base state at t = 0; default ``system.initial_base_state``
+        (``accelerations(t, base_state, aux)`` when the loads carry auxiliary states)
+    initial_state : (6,) base state at t = 0, default ``system.initial_base_state``; with
+        auxiliary states (the base hull's radiation memory) also ``(6 + m,)``, the base
+        state and the states (default: at rest)
     progress : callable ``fraction -> None`` or None, called after every output row
     name : engine name recorded in the result
+
+    The auxiliary states are integrated with the base state (the same RK4 stages); the
+    rows record the base.
 
     Raises
     ------
@@ -134,29 +170,27 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
         ``partial`` holds the rows computed so far.
     """
     sc = system.scenario
+    loads = system.loads
+    m = getattr(loads, "aux_size", 0)
     acc = engine.accelerations
-    y = base_state(system.initial_base_state if initial_state is None else initial_state,
-                   "initial_state").copy()
-    y0 = y.copy()
+    y = full_state(loads, system.initial_base_state if initial_state is None else initial_state)
+    y0 = y[:6].copy()
     dt = sc.dt
     k = sc.steps_per_output
     rows = sc.n_rows
     res = Result(system.model.names, engine=name, scenario=sc.name, capacity=rows)
-
-    def f(t, s):
-        a, _ = acc(t, s)
-        return np.concatenate((s[3:], a))
+    f = state_rate(engine, loads)
 
     t = 0.0
     step = 0
     for r in range(rows):
         t = r * k * dt
-        a, tq = acc(t, y)
-        bad = check_state(y, y0, a, tq)
+        a, tq = acc(t, y[:6], y[6:]) if m else acc(t, y)
+        bad = check_state(y[:6], y0, a, tq)
         if bad:
             raise stopped(t, *bad, res)
         q = sc.schedule(t)[0]
-        res.append(t, y, system.base_com(y), tq, q, system.loads.wind_speed(t))
+        res.append(t, y[:6], system.base_com(y), tq, q, loads.wind_speed(t))
         if progress is not None:
             progress((r + 1) / rows)
         if r == rows - 1:

@@ -62,11 +62,23 @@ class Loads:
     wave_period : float
         ``τ_b`` (s).
     switches : LoadSwitches
+    hydro : hmm_core.cummins.BaseHydro or None
+        The base hull's time-domain hydrodynamics: its radiation memory and BEM wave
+        excitation are loads on body 1 (:meth:`evaluate` with ``aux``, the radiation
+        states); its added mass is the engines' (``added_mass_base``, ``plane_terms``).
+
+    The auxiliary state vector: ``aux_size`` states (the radiation memory; 0 without
+    hydrodynamics) that the integrator carries beside the base state, starting at
+    :meth:`aux_initial`, with rates :meth:`aux_rate`; every engine hands them to
+    :meth:`evaluate`.
     """
 
     def __init__(self, model: Model, wind=None, wave_amplitude: float = 0.0,
-                 wave_period: float = 1.0, switches: LoadSwitches = LoadSwitches()):
+                 wave_period: float = 1.0, switches: LoadSwitches = LoadSwitches(),
+                 hydro=None):
         self.model = model
+        self.hydro = hydro
+        self.aux_size = 0 if hydro is None else hydro.aux_size
         self.wind = wind
         self.wave_amplitude = float(wave_amplitude)
         self.wave_period = float(wave_period)
@@ -95,6 +107,29 @@ class Loads:
         new._packed = None
         return new
 
+    def aux_initial(self) -> np.ndarray:
+        """The auxiliary states at t = 0 (the radiation memory at rest: zeros)."""
+        return np.zeros(self.aux_size)
+
+    def aux_rate(self, base_state, aux) -> np.ndarray:
+        """The auxiliary states' rates at a base state ``[x, y, θ, ẋ, ẏ, θ̇]`` (world)."""
+        if self.hydro is None:
+            return np.zeros(0)
+        return self.hydro.aux_rate(base_state, aux)
+
+    def _aux(self, aux) -> np.ndarray:
+        """``aux`` checked (None: the memory at rest)."""
+        if aux is None:
+            return np.zeros(self.aux_size)
+        return float_array(aux, (self.aux_size,), "aux", "the loads' auxiliary states")
+
+    def _add_hydro(self, t, s: BodyStates, aux, force, torque):
+        fx, fy, tq = self.hydro.wrench(t, self._aux(aux), s.origin[0], s.angle[0], s.com[0],
+                                       waves_on=self.switches.waves)
+        force[0, 0] += fx
+        force[0, 1] += fy
+        torque[0] += tq
+
     def wind_speed(self, t: float) -> float:
         """Total wind speed at ``t`` (m/s); 0 with the wind off or absent."""
         if self.wind is None or not self.switches.wind:
@@ -107,7 +142,7 @@ class Loads:
             return 0.0
         return self.wave_amplitude * np.cos(2.0 * np.pi * t / self.wave_period)
 
-    def evaluate(self, t: float, s: BodyStates):
+    def evaluate(self, t: float, s: BodyStates, aux=None):
         """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m.
 
         The compiled kernel ``hmm_core.kernels.loads_into``; it computes exactly
@@ -124,9 +159,11 @@ class Loads:
                         float_array(s.com_vel, (n, 2), "states.com_vel"),
                         float_array(s.omega, (n,), "states.omega"), body, topo, hull, par,
                         values, force, torque, np.empty((2 * self.model.kmax + 2, 2)))
+        if self.hydro is not None:
+            self._add_hydro(t, s, aux, force, torque)
         return force, torque
 
-    def evaluate_reference(self, t: float, s: BodyStates):
+    def evaluate_reference(self, t: float, s: BodyStates, aux=None):
         """The plain numpy loads (the reference of :meth:`evaluate`)."""
         n = self.model.n
         sw = self.switches
@@ -163,6 +200,8 @@ class Loads:
                     torque[i] -= (0.5 * (y_lo + ymax) - com[1]) * fx
         if self.wave_amplitude != 0.0 and sw.waves:
             torque[0] += self.wave_torque(t)
+        if self.hydro is not None:
+            self._add_hydro(t, s, aux, force, torque)
         return force, torque
 
 

@@ -114,6 +114,8 @@ class Model:
     bodies: tuple
     environment: Environment = Environment()
     source: str = MODEL_IN_CODE
+    #: the ``[hydrodynamics]`` table (``hmm_core.cummins.HydroSpec``), None without
+    hydrodynamics: object = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -188,7 +190,7 @@ class Model:
             b = self.bodies[old]
             parent = -1 if b.parent < 0 else new_index[b.parent]
             bodies.append(replace(b, index=j, parent=parent))
-        return Model(tuple(bodies), self.environment, self.source)
+        return Model(tuple(bodies), self.environment, self.source, self.hydrodynamics)
 
     @property
     def name(self) -> str:
@@ -239,7 +241,8 @@ def _pack(model: Model):
 
 
 #: the keys of a model file, per table (docs/inputs.md documents each; a test checks it)
-MODEL_KEYS = ("environment", "body")
+MODEL_KEYS = ("environment", "body", "hydrodynamics")
+HYDRODYNAMICS_KEYS = ("database", "added_mass", "radiation", "fit_tolerance")
 ENVIRONMENT_KEYS = ("g", "rho_water", "rho_air")
 BODY_KEYS = ("name", "parent", "hinge", "mass", "com", "inertia", "hull", "length", "damping")
 
@@ -265,7 +268,24 @@ def load_model(path) -> Model:
     for i, t in enumerate(tables):
         bodies.append(_read_body(t, i, names, listed))
         names[bodies[-1].name] = i
-    return Model(tuple(bodies), env, str(path))
+    hydro = None
+    ht = root.table("hydrodynamics", keys=HYDRODYNAMICS_KEYS)
+    if ht is not None:
+        from .cummins import FIT_TOLERANCE, HydroSpec
+        from .tomlio import check_file
+
+        db = Path(ht.string("database")).expanduser()
+        db = db if db.is_absolute() else path.parent / db
+        try:
+            check_file(db, "a hydrodynamic database (.nc, written by validation/hydro.py)")
+        except InputError as exc:
+            raise ht.error("database", f"a hydrodynamic database file ({exc.message})",
+                           ht.raw("database")) from None
+        hydro = HydroSpec(database=db, added_mass=ht.boolean("added_mass", True),
+                          radiation=ht.boolean("radiation", True),
+                          fit_tolerance=ht.number("fit_tolerance", FIT_TOLERANCE, min=0.0,
+                                                  min_open=True, max=0.5))
+    return Model(tuple(bodies), env, str(path), hydrodynamics=hydro)
 
 
 def _read_body(t: Table, i: int, names: dict[str, int], listed=()) -> Body:

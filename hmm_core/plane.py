@@ -131,7 +131,7 @@ def solve(t, state, body, topo, hull, stages, par, values, d, out):
     kinematics(t, state, body, topo, stages, par, d)
     loads_into(t, d.origin, d.angle, d.com, d.com_vel, d.omega, body, topo, hull, par, values,
                d.force, d.torque, d.scratch)
-    dynamics(state, body, topo, d, out)
+    dynamics(state, body, topo, d, out, NO_ADDED_MASS)
 
 
 @njit(cache=True, error_model="numpy")
@@ -152,9 +152,10 @@ def kinematics_into(t, state, body, topo, stages, par, work):
 
 
 @njit(cache=True, error_model="numpy")
-def dynamics_into(state, body, topo, work, out):
-    """:func:`dynamics` on a work buffer (kinematics and loads filled in)."""
-    dynamics(state, body, topo, plane_data(work, body.shape[0]), out)
+def dynamics_into(state, body, topo, work, out, am):
+    """:func:`dynamics` on a work buffer (kinematics and loads filled in; ``am`` the added
+    mass, see :func:`dynamics`)."""
+    dynamics(state, body, topo, plane_data(work, body.shape[0]), out, am)
 
 
 @njit(cache=True, error_model="numpy")
@@ -214,9 +215,12 @@ def kinematics(t, state, body, topo, stages, par, d):
 
 
 @njit(cache=True, error_model="numpy")
-def dynamics(state, body, topo, d, out):
+def dynamics(state, body, topo, d, out, am):
     """Eq. 23 and the joint torques from ``d`` (kinematics and loads filled in) into ``out``:
-    ``out[:3] = [ẍ, ÿ, θ̈]`` of the base frame origin, ``out[3:] = τ_2 … τ_n`` (N·m)."""
+    ``out[:3] = [ẍ, ÿ, θ̈]`` of the base frame origin, ``out[3:] = τ_2 … τ_n`` (N·m).
+
+    ``am`` (12,): the base hull's added mass, ``[on, P_x, P_y, A∞ (row major)]`` with P in
+    body 1's frame (``hmm_core.cummins.BaseHydro.plane``); ``am[0] = 0``: none."""
     P, Hs, Jd, D = d.P, d.Hs, d.Jd, d.D
     origin, com, force, torque = d.origin, d.com, d.force, d.torque
     B, rhs, sa, sr, sx = d.B, d.rhs, d.a, d.r, d.x
@@ -257,6 +261,8 @@ def dynamics(state, body, topo, d, out):
     B[1, 0], B[1, 1], B[1, 2] = Myt, -mt, 0.0
     B[2, 0], B[2, 1], B[2, 2] = -Mxt, 0.0, -mt
     rhs[0], rhs[1], rhs[2] = l0, l1, l2
+    if am[0] != 0.0:
+        _added_mass(P, Hs, am, B, rhs)
     solve3(B, rhs, sa, sr, sx)
     al, ax, ay = sx[0], sx[1], sx[2]
     # H_0_1 = H*_0_1 + Ẇ_0_1; base origin acceleration P̈ = H_0_1 [x, y, 1] (Eq. 6)
@@ -280,3 +286,32 @@ def dynamics(state, body, topo, d, out):
         D[p, 2] += D[k, 2]
     for i in range(1, n):
         out[2 + i] = D[i, 0] - (origin[i, 0] * D[i, 2] - origin[i, 1] * D[i, 1])
+
+
+#: ``am`` of a solve without added mass
+NO_ADDED_MASS = np.zeros(12)
+
+
+@njit(cache=True, error_model="numpy")
+def _added_mass(P, Hs, am, B, rhs):
+    """The added mass ``−A∞ a_P`` in Eq. 23 (``hmm_core.cummins.BaseHydro.plane_terms``):
+    with ``a_P = a* + G u``, ``B −= Gᵀ A∞ G`` and ``rhs += Gᵀ A∞ a*``."""
+    c0, s0, ox, oy = P[0, 0], P[0, 1], P[0, 2], P[0, 3]
+    px = ox + c0 * am[1] - s0 * am[2]
+    py = oy + s0 * am[1] + c0 * am[2]
+    A, Bh, C, D = Hs[0, 0], Hs[0, 1], Hs[0, 2], Hs[0, 3]     # H*_0_1
+    a0 = A * px - Bh * py + C
+    a1 = Bh * px + A * py + D
+    # G = [[−py, 1, 0], [px, 0, 1], [1, 0, 0]]; GA = Gᵀ A∞ (3×3)
+    GA = np.empty((3, 3))
+    for j in range(3):
+        r0, r1, r2 = am[3 + j], am[6 + j], am[9 + j]           # column j of A∞
+        GA[0, j] = -py * r0 + px * r1 + r2
+        GA[1, j] = r0
+        GA[2, j] = r1
+    for i in range(3):
+        g0, g1, g2 = GA[i, 0], GA[i, 1], GA[i, 2]
+        B[i, 0] -= -py * g0 + px * g1 + g2
+        B[i, 1] -= g0
+        B[i, 2] -= g1
+        rhs[i] += g0 * a0 + g1 * a1

@@ -28,7 +28,9 @@ BEAUFORT = {0: 0.0, 1: 1.5, 2: 3.3, 3: 5.4, 4: 7.9, 5: 10.7, 6: 13.8, 7: 17.1,
 SCENARIO_KEYS = ("name", "t_end", "dt", "output_dt", "spreading", "waves", "wind")
 SPREADING_KEYS = ("form", "duration", "profile", "stage")
 STAGE_KEYS = ("joint", "start", "end", "delta_deg")
-WAVES_KEYS = ("height", "period", "GM")
+WAVES_KEYS = ("height", "period", "GM", "excitation")
+#: how the waves act: the paper's long-wave roll torque, or the BEM excitation (docs/hydro.md)
+EXCITATIONS = ("eq25", "bem")
 WIND_KEYS = ("beaufort", "mean_speed", "fluctuating")
 FLUCTUATING_KEYS = ("v10", "K", "dt", "order", "seed")
 
@@ -57,6 +59,9 @@ class Waves:
     height: float
     period: float
     GM: float | None = None  # m; None: the stowed equilibrium's GM
+    #: "eq25": the paper's roll torque on body 1; "bem": the BEM excitation of the base hull
+    #: (sway, heave, roll; needs the model's [hydrodynamics])
+    excitation: str = "eq25"
 
 
 @dataclass(frozen=True)
@@ -189,7 +194,8 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
     waves = None
     if wt is not None:
         waves = Waves(height=wt.number("height"), period=wt.number("period"),
-                      GM=wt.number("GM", None))
+                      GM=wt.number("GM", None),
+                      excitation=wt.string("excitation", "eq25", choices=EXCITATIONS))
 
     wind = None
     if wd is not None:
@@ -311,6 +317,17 @@ def check_scenario(sc: Scenario, model: Model) -> None:
         _range(path, "waves.period", w.period)
         if w.GM is not None:
             _range(path, "waves.GM", w.GM)
+        if w.excitation not in EXCITATIONS:
+            raise InputError(path, "waves.excitation", "one of " + ", ".join(map(repr, EXCITATIONS)),
+                             w.excitation)
+        if w.excitation == "bem" and getattr(model, "hydrodynamics", None) is None:
+            raise InputError(path, "waves.excitation", "'eq25' for a model without a "
+                             "[hydrodynamics] table ('bem' takes the wave excitation from the "
+                             f"model's BEM database; {Path(model.source).name} has none)",
+                             w.excitation)
+        if w.excitation == "bem" and w.GM is not None:
+            raise InputError(path, "waves.GM", "no GM with excitation = 'bem' (GM enters only "
+                             "the paper's Eq. 25 torque)", w.GM)
     wind = sc.wind
     if wind is not None:
         if wind.beaufort is not None and wind.beaufort not in BEAUFORT:

@@ -115,10 +115,13 @@ class HMMSolver:
                             com_vel=com_vel[:, :2].copy(), omega=W[:, 1, 0].copy())
         return M, W, Hs, states, (q, qd, qdd)
 
-    def evaluate(self, t: float, base_state) -> Evaluation:
+    def evaluate(self, t: float, base_state, aux=None) -> Evaluation:
+        """One solve at ``t``; ``aux``: the loads' auxiliary states (the base hull's radiation
+        memory, ``Loads.aux_size``; None: at rest)."""
         n = self.model.n
         M, W, Hs, states, (q, qd, qdd) = self.kinematics(t, base_state)
-        force, torque = self._evaluate_loads(t, states)
+        force, torque = (self._evaluate_loads(t, states) if aux is None
+                         else self._evaluate_loads(t, states, aux))
         J = np.empty((n, 4, 4))
         Phi = np.empty((n, 4, 4))
         for k in range(n):
@@ -130,8 +133,17 @@ class HMMSolver:
         lhs = hm.skew(np.einsum("kij,kjl->il", Hs, J)) - Phi.sum(axis=0)
         J_tot = J.sum(axis=0)
         B = np.column_stack([hm.action_components(hm.skew(-E @ J_tot)) for E in self._E])
+        rhs = hm.action_components(lhs)
+        hydro = getattr(self.loads, "hydro", None)
+        if hydro is not None and hydro.spec.added_mass:
+            # the added mass −A∞ a_P, linear in u: a_P = H_0_1 [P; 1] = a* + G u
+            P_w = M[0] @ np.array([hydro.P_body[0], hydro.P_body[1], 0.0, 1.0])
+            a_star = Hs[0] @ P_w
+            GAG, GAa = hydro.plane_terms(P_w[:2], [a_star[0], a_star[1], 0.0])
+            B = B - GAG
+            rhs = rhs + GAa
         try:
-            u = np.linalg.solve(B, hm.action_components(lhs))
+            u = np.linalg.solve(B, rhs)
         except np.linalg.LinAlgError:    # a non-finite or degenerate state: the run stops on it
             u = np.full(3, np.nan)
         Wdot = np.einsum("a,aij->ij", u, self._E)
@@ -150,7 +162,7 @@ class HMMSolver:
                           force=force, torque=torque, base_acc=base_acc, joint_torques=tau,
                           q=q, qd=qd, qdd=qdd)
 
-    def accelerations(self, t: float, base_state):
+    def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
-        e = self.evaluate(t, base_state)
+        e = self.evaluate(t, base_state, aux)
         return e.base_acc, e.joint_torques

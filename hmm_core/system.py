@@ -52,7 +52,19 @@ class System:
         waves = scenario.waves
         self.GM = self.equilibrium.GM if waves is None or waves.GM is None else waves.GM
         amp, period = 0.0, 1.0
-        if waves is not None and waves.height > 0.0:
+        #: the time-domain hydrodynamics of the base hull (hmm_core.cummins), None without
+        self.hydro = None
+        if model.hydrodynamics is not None:
+            from .cummins import BaseHydro
+
+            try:
+                self.hydro = BaseHydro(model.hydrodynamics, model, self.equilibrium, waves)
+            except InputError as exc:
+                if exc.key == "omega":
+                    raise InputError(scenario.source, "waves.period", exc.expected,
+                                     waves.period) from None
+                raise
+        if waves is not None and waves.height > 0.0 and waves.excitation == "eq25":
             lam = env.g * waves.period ** 2 / (2.0 * np.pi)
             alpha0 = np.pi * waves.height / lam
             amp = model.total_mass * env.g * self.GM * alpha0
@@ -72,7 +84,7 @@ class System:
                                  "wind.fluctuating.dt or lower wind.fluctuating.order") from None
         self.wind = wind
         self.loads = Loads(model, wind=wind, wave_amplitude=amp, wave_period=period,
-                           switches=switches)
+                           switches=switches, hydro=self.hydro)
         self.initial_base_state = np.array([0.0, self.equilibrium.y, self.equilibrium.theta,
                                             0.0, 0.0, 0.0])
 

@@ -176,6 +176,14 @@ class Table:
             raise self.error(name, f"a number <= {max:g}", v)
         return v
 
+    def boolean(self, name, default=_MISSING):
+        v = self.raw(name, default)
+        if v is default and default is not _MISSING:
+            return default
+        if not isinstance(v, bool):
+            raise self.error(name, "true or false", v)
+        return v
+
     def integer(self, name, default=_MISSING, *, min=None, max=None):
         v = self.raw(name, default)
         if v is default and default is not _MISSING:

@@ -189,7 +189,7 @@ def test_shipped_files_resolve_by_name_from_python():
     assert np.array_equal(a.initial_base_state, b.initial_base_state)
     with pytest.raises(InputError) as ei:
         System.from_files("paper_4bdy", "static-seq-15")
-    assert "did you mean 'paper_4body'?" in str(ei.value)
+    assert "did you mean 'paper_4body'" in str(ei.value)
     with pytest.raises(InputError) as ei:
         System.from_files("paper_4body", "static-seq-16")
     assert "'static-seq-15'" in str(ei.value)

@@ -78,9 +78,9 @@ except Exception as exc:  # e.g. OSError of a shared library, RuntimeError at im
     raise ImportError(f"pydrake failed to import: {type(exc).__name__}: {exc}") from exc
 
 from hmm_core import checks
-from hmm_core.errors import InputError, SimulationError
-from hmm_core.linalg import solve_spd3
+from hmm_core.errors import InputError, NotApplicable, SimulationError
 from hmm_core.integrate import Result, check_state, stopped
+from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
@@ -176,6 +176,8 @@ class DrakeEngine:
         self.model = model = system.model
         self.schedule = system.scenario.schedule
         self.loads = system.loads
+        hydro = getattr(system.loads, "hydro", None)
+        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
         self._init_plant(build_plant(model))
 
     def _init_plant(self, p: Plant):
@@ -263,24 +265,31 @@ class DrakeEngine:
         for add, k in self._add:
             add(ctx, SpatialForce(rows[k]), f)
 
-    def _dynamics(self, t, vdot):
+    def _dynamics(self, t, vdot, aux=None, base_state=None):
         """Loads, mass matrix, inverse dynamics and the hybrid solve on the set context;
-        fills ``_ab`` and ``_tau``; returns the loads ``(force, torque)``."""
+        fills ``_ab`` and ``_tau``; returns the loads ``(force, torque)``. ``aux``: the
+        loads' auxiliary states; ``base_state``: for the base hull's added mass."""
         states = self._states(self._u)
-        force, torque = self.loads.evaluate(t, states)
+        force, torque = (self.loads.evaluate(t, states) if aux is None
+                         else self.loads.evaluate(t, states, aux))
         self._set_forces(states, force, torque)
         plant, ctx = self.plant, self.context
         M = plant.CalcMassMatrix(ctx)
         r0 = plant.CalcInverseDynamics(ctx, vdot, self._forces)
-        _hybrid(M, r0, self.v_index, self._ab, self._tau)
+        if self._hydro is None:
+            _hybrid(M, r0, self.v_index, self._ab, self._tau, _NO_ADD, _NO_R)
+        else:                                     # the base hull's added mass (cummins)
+            M_add, r_add = self._hydro.added_mass_base(base_state)
+            _hybrid(M, r0, self.v_index, self._ab, self._tau, M_add, r_add)
         return force, torque
 
     # ------------------------------------------------------------------ public API
-    def accelerations(self, t: float, base_state):
-        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract)."""
+    def accelerations(self, t: float, base_state, aux=None):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract;
+        ``aux``: the loads' auxiliary states, None: at rest)."""
         q, qd, qdd = self.schedule(t)
         self._set(base_state, q, qd, qdd)
-        self._dynamics(t, self._vdot)
+        self._dynamics(t, self._vdot, aux, base_state)
         return self._ab.copy(), self._tau.copy()
 
     def body_states(self, t: float, base_state) -> BodyStates:
@@ -300,6 +309,8 @@ DEFAULT_INTEGRATOR = "runge_kutta5"
 DEFAULT_ACCURACY = 1e-13
 
 _NONFINITE = object()     # marker: a stage produced non-finite torques or forces
+_NO_ADD = np.zeros((3, 3))     # no added mass (the base block as Drake gives it)
+_NO_R = np.zeros(3)
 
 
 def default_rotor_inertia(model) -> float:
@@ -451,20 +462,27 @@ class DrakeNativeEngine(DrakeEngine):
     def __init__(self, system, integrator: str = DEFAULT_INTEGRATOR,
                  accuracy: float = DEFAULT_ACCURACY, max_step: float | None = None,
                  rotor_inertia: float | None = None, reset_joints: bool = True):
+        if getattr(system.loads, "hydro", None) is not None:
+            raise NotApplicable(system.model.source, "hydrodynamics", "a model without "
+                                "[hydrodynamics] for engine drake-native", message=(
+                                    "engine drake-native cannot carry the [hydrodynamics] "
+                                    "option exactly: the simulated plant has no place for a full "
+                                    "3x3 added mass on the base nor for the radiation memory "
+                                    "states; engine drake solves the same model per call"))
         super().__init__(system)
         if integrator not in INTEGRATORS or integrator not in GetIntegrationSchemes():
-            raise InputError("<api>", "integrator", "one of " + ", ".join(INTEGRATORS),
+            raise InputError("DrakeNativeEngine", "integrator", "one of " + ", ".join(INTEGRATORS),
                              integrator)
         accuracy = float(accuracy)
         if not (math.isfinite(accuracy) and 0.0 < accuracy < 1.0):
-            raise InputError("<api>", "accuracy", "a number in (0, 1)", accuracy)
+            raise InputError("DrakeNativeEngine", "accuracy", "a number in (0, 1)", accuracy)
         sc = system.scenario
         max_step = float(sc.output_dt if max_step is None else max_step)
         if not (math.isfinite(max_step) and max_step > 0.0):
-            raise InputError("<api>", "max_step", "a step > 0 s", max_step)
+            raise InputError("DrakeNativeEngine", "max_step", "a step > 0 s", max_step)
         rho = default_rotor_inertia(self.model) if rotor_inertia is None else float(rotor_inertia)
         if not (math.isfinite(rho) and rho > 0.0):
-            raise InputError("<api>", "rotor_inertia", "an inertia > 0 kg m^2", rotor_inertia)
+            raise InputError("DrakeNativeEngine", "rotor_inertia", "an inertia > 0 kg m^2", rotor_inertia)
         self.integrator_name = integrator
         self.accuracy = accuracy
         self.max_step = max_step
@@ -633,7 +651,7 @@ class DrakeNativeEngine(DrakeEngine):
         return res
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _assemble(base_state, q, qd, qdd, q_src, v_src, x, u, vdot):
     """Drake's ``x = [q; v]``, the model coordinates ``u`` and Drake's ``v̇``, into the buffers.
 
@@ -657,7 +675,7 @@ def _assemble(base_state, q, qd, qdd, q_src, v_src, x, u, vdot):
         vdot[i] = a[v_src[i]]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _world_states(T, S, path, u, com_body, origin, angle, com, com_vel, omega):
     """World body states from the poses ``T`` (n, 3, 4) and spatial velocities ``S`` (n, 6),
     into ``origin``, ``angle``, ``com``, ``com_vel``, ``omega``.
@@ -684,7 +702,7 @@ def _world_states(T, S, path, u, com_body, origin, angle, com, com_vel, omega):
         com_vel[k, 1] = S[k, 4] + w * rx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrenches(origin, com, force, torque, rows):
     """Rows ``[0, 0, τ + (c − o) × F, Fx, Fy, 0]`` (n, 6) into ``rows``: the loads about each
     frame origin, world axes."""
@@ -697,7 +715,7 @@ def _wrenches(origin, com, force, torque, rows):
         rows[k, 4] = fy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _com_wrenches(force, torque, rows):
     """Rows ``[0, 0, τ, Fx, Fy, 0]`` (n, 6) into ``rows``: the loads at each COM (torque about
     it), world axes."""
@@ -708,16 +726,17 @@ def _com_wrenches(force, torque, rows):
         rows[k, 4] = force[k, 1]
 
 
-@njit(cache=True)
-def _hybrid(M, r0, v_index, a_out, tau):
-    """``a_b = −M_bb⁻¹ r0_b``, ``τ_j = r0_j + M_jb a_b`` into ``a_out`` (3,) and ``tau``
-    (n − 1,), model joint order."""
+@njit(cache=True, error_model="numpy")
+def _hybrid(M, r0, v_index, a_out, tau, M_add, r_add):
+    """``a_b = (M_bb + M_add)⁻¹ (r_add − r0_b)``, ``τ_j = r0_j + M_jb a_b`` into ``a_out``
+    (3,) and ``tau`` (n − 1,), model joint order (``M_add``, ``r_add``: the base hull's added
+    mass in base coordinates, zero without)."""
     Mbb = np.empty((3, 3))
     rb = np.empty(3)
     for i in range(3):
-        rb[i] = -r0[v_index[i]]
+        rb[i] = r_add[i] - r0[v_index[i]]
         for j in range(3):
-            Mbb[i, j] = M[v_index[i], v_index[j]]
+            Mbb[i, j] = M[v_index[i], v_index[j]] + M_add[i, j]
     a_b = solve_spd3(Mbb, rb)
     for i in range(3):
         a_out[i] = a_b[i]

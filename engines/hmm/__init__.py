@@ -20,7 +20,7 @@ import numpy as np
 from hmm_core import checks, plane, stepping
 from hmm_core.batch import simulate_batch
 from hmm_core.errors import SimulationError
-from hmm_core.integrate import rk4_step
+from hmm_core.integrate import full_state, rk4_step, state_rate
 from hmm_core.integrate import simulate as _rk4_simulate
 from hmm_core.layout import C_PROFILE, C_SIZE
 from hmm_core.loads import BodyStates, Loads
@@ -51,7 +51,9 @@ class HMMEngine:
         self.system = system
         self.model = system.model
         self.loads = system.loads
-        self.fused = type(system.loads) is Loads
+        self.fused = type(system.loads) is Loads and system.loads.hydro is None
+        hydro = getattr(system.loads, "hydro", None)
+        self._am = plane.NO_ADDED_MASS if hydro is None else hydro.plane
         self.body, self.topo, self.hull = system.model.packed
         if self.fused:
             self.stages, self.par, self.values = system.packed_case()
@@ -64,8 +66,11 @@ class HMMEngine:
         if not self.fused:
             self.accelerations = self._accelerations_split
 
-    def accelerations(self, t: float, base_state):
-        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
+    def accelerations(self, t: float, base_state, aux=None):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m.
+
+        ``aux``: the loads' auxiliary states (``Loads.aux_size``; none here: this is the
+        fused path of the built-in loads without hydrodynamics)."""
         out = np.empty(self._nout)
         plane.accelerations_into(float(t), checks.base_state(base_state), self.body, self.topo,
                                  self.hull, self.stages, self.par, self.values, self.work, out)
@@ -76,27 +81,27 @@ class HMMEngine:
         return BodyStates(origin=d.origin.copy(), angle=d.angle.copy(), com=d.com.copy(),
                           com_vel=d.com_vel.copy(), omega=d.omega.copy())
 
-    def _accelerations_split(self, t: float, base_state):
+    def _accelerations_split(self, t: float, base_state, aux=None):
         state = checks.base_state(base_state)
         plane.kinematics_into(float(t), state, self.body, self.topo, self.stages, self.par,
                               self.work)
-        force, torque = self.loads.evaluate(t, self._states_of_work())
+        states = self._states_of_work()
+        force, torque = (self.loads.evaluate(t, states) if aux is None
+                         else self.loads.evaluate(t, states, aux))
         d = plane.plane_data(self.work, self.model.n)
         d.force[:] = force
         d.torque[:] = torque
         out = np.empty(self._nout)
-        plane.dynamics_into(state, self.body, self.topo, self.work, out)
+        plane.dynamics_into(state, self.body, self.topo, self.work, out, self._am)
         return out[:3], out[3:]
 
     def step(self, t: float, base_state, h: float):
-        """The base state after one RK4 step of ``h`` from ``(t, base_state)`` (6,)."""
-        y = checks.base_state(base_state)
+        """The state after one RK4 step of ``h`` from ``(t, base_state)``: (6,), or with the
+        loads' auxiliary states ``[base (6), aux (m)]`` in and out."""
         if not self.fused:
-            def f(tt, yy):
-                a, _ = self.accelerations(tt, yy)
-                return np.concatenate((yy[3:], a))
-
-            return rk4_step(f, t, y, h)
+            return rk4_step(state_rate(self, self.loads), t, full_state(self.loads, base_state),
+                            h)
+        y = checks.base_state(base_state)
         out = np.empty(6)
         stepping.rk4_step_into(float(t), y, float(h), self.body, self.topo, self.hull,
                                self.stages, self.par, self.values, self.work,

@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit
 
 from hmm_core import checks
-from hmm_core.errors import SimulationError
+from hmm_core.errors import NotApplicable, SimulationError
 from hmm_core.linalg import solve_spd3
 from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.loads import BodyStates
@@ -119,6 +119,8 @@ class MuJoCoEngine:
         self.model = system.model
         self.schedule = system.scenario.schedule
         self.loads = system.loads
+        hydro = getattr(system.loads, "hydro", None)
+        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
         model = self.model
         n = model.n
         self.layout = lay = layout(model)
@@ -276,15 +278,17 @@ class MuJoCoEngine:
             com_vel[k] = [vox - wk * (cy - oy), voy + wk * (cx - ox)]
 
     # ------------------------------------------------------------------ the hybrid solve
-    def _solve(self, t, d, q, qd, qdd):
+    def _solve(self, t, d, q, qd, qdd, aux=None):
         """Hybrid dynamics on ``d`` (position and velocity stages done, qfrc_applied = 0).
 
         Returns ``(acc (nv,), tau_mj (nv − 3,), extra (nv,) or None, joint_torques (n − 1,),
-        states)``; leaves ``xfrc_applied`` set to the loads.
+        states)``; leaves ``xfrc_applied`` set to the loads. ``aux``: the loads' auxiliary
+        states (the base hull's radiation memory; None: at rest).
         """
         m = self.mj_model
         states = self._states(d, q, qd)
-        force, torque = self.loads.evaluate(t, states)
+        force, torque = (self.loads.evaluate(t, states) if aux is None
+                         else self.loads.evaluate(t, states, aux))
         mi = self._mi
         xf = d.xfrc_applied
         xf[1:, 0:2] = force[mi]
@@ -304,7 +308,12 @@ class MuJoCoEngine:
         acc = self._acc
         acc[3:] = qdd[self.dof_joint]
         rhs = s[:3] - M[:3, 3:] @ acc[3:]
-        acc[:3] = solve_spd3(M[:3, :3], rhs)
+        if self._hydro is None:
+            acc[:3] = solve_spd3(M[:3, :3], rhs)
+        else:                                     # the base hull's added mass (cummins)
+            M_add, r_add = self._hydro.added_mass_base(np.concatenate((d.qpos[:3],
+                                                                       d.qvel[:3])))
+            acc[:3] = solve_spd3(M[:3, :3] + M_add, rhs + r_add)
         tau_mj = M[3:] @ acc - s[3:]
         tau = self._S @ tau_mj
         if tq_drop is not None:
@@ -341,13 +350,14 @@ class MuJoCoEngine:
         return extra, tq
 
     # ------------------------------------------------------------------ public API
-    def accelerations(self, t: float, base_state):
-        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract)."""
+    def accelerations(self, t: float, base_state, aux=None):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract;
+        ``aux``: the loads' auxiliary states, None: at rest)."""
         q, qd, qdd = self.schedule(t)
         d = self.mj_data
         self._set_state(d, base_state, q, qd)
         self._forward_pv(d)
-        acc, _, _, tau, _ = self._solve(t, d, q, qd, qdd)
+        acc, _, _, tau, _ = self._solve(t, d, q, qd, qdd, aux)
         return acc[:3], tau
 
     def body_states(self, t: float, base_state) -> BodyStates:
@@ -409,6 +419,13 @@ class MuJoCoNativeEngine(MuJoCoEngine):
     name = "mujoco-native"
 
     def __init__(self, system, reset_joints: bool = True):
+        if getattr(system.loads, "hydro", None) is not None:
+            raise NotApplicable(system.model.source, "hydrodynamics", "a model without "
+                                "[hydrodynamics] for engine mujoco-native", message=(
+                                    "engine mujoco-native cannot carry the [hydrodynamics] "
+                                    "option exactly: MuJoCo's own stepping has no full 3x3 added "
+                                    "mass (dof_armature is diagonal) and no radiation memory "
+                                    "states; engine mujoco solves the same model per call"))
         super().__init__(system)
         self.reset_joints = bool(reset_joints)
         self.step_data = mujoco.MjData(self.mj_model)

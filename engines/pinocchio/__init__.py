@@ -148,6 +148,8 @@ class PinocchioEngine:
         self.system = system
         self.schedule = system.scenario.schedule
         self.loads = system.loads
+        hydro = getattr(system.loads, "hydro", None)
+        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
         model = system.model
         n = model.n
         self.n = n
@@ -231,17 +233,22 @@ class PinocchioEngine:
         return rows
 
     # -- dynamics ---------------------------------------------------------------------------
-    def _core(self, t: float, base_state):
+    def _core(self, t: float, base_state, aux=None):
         q, v, a = self._configuration(t, base_state)
         states, T = self._states(q, v)
-        force, torque = self.loads.evaluate(t, states)
+        force, torque = (self.loads.evaluate(t, states) if aux is None
+                         else self.loads.evaluate(t, states, aux))
         rows = self._set_fext(states, T, force, torque)
         pm, d = self.pmodel, self.pdata
         # crba's upper triangle is valid in every pin version (pin 3 filled only that);
         # solve_spd3 and M_bj = M[:3, 3:] read only the upper triangle
         M = pin.crba(pm, d, q)                 # (n+2, n+2)
         r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
-        a_b = solve_spd3(M[:3, :3], -r0[:3])        # the base is unactuated: τ_b = 0
+        if self._hydro is None:
+            a_b = solve_spd3(M[:3, :3], -r0[:3])    # the base is unactuated: τ_b = 0
+        else:                                       # the base hull's added mass (cummins)
+            M_add, r_add = self._hydro.added_mass_base(base_state)
+            a_b = solve_spd3(M[:3, :3] + M_add, r_add - r0[:3])
         # M_jb a_b with M_jb = M_bjᵀ, taken back from Pinocchio's order to the listing order
         tau_j = (r0 + a_b @ M[:3, :])[self._vidx]
         return q, v, a, states, force, torque, rows, a_b, tau_j
@@ -257,9 +264,10 @@ class PinocchioEngine:
         return Solution(q=q, v=v, a=a, tau=tau, fext=fext, states=states, force=force,
                         torque=torque, base_acc=a_b, joint_torques=tau_j)
 
-    def accelerations(self, t: float, base_state):
-        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
-        r = self._core(t, base_state)
+    def accelerations(self, t: float, base_state, aux=None):
+        """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m; ``aux``: the
+        loads' auxiliary states (the base hull's radiation memory; None: at rest)."""
+        r = self._core(t, base_state, aux)
         return r[7], r[8]
 
 

@@ -1,0 +1,208 @@
+"""Hydrodynamics of the base hull in the time domain: Cummins' equation from a BEM database.
+
+With a ``[hydrodynamics]`` table in the model (docs/inputs.md), the base hull
+(body 1) gets, besides the exact nonlinear hydrostatics of docs/model.md §5:
+
+* the **infinite-frequency added mass** A∞: a force ``−A∞ a_P`` on body 1,
+  ``a_P = [ẍ_P, ÿ_P, θ̈]`` the acceleration of the reference point P (a point
+  of body 1: the base COM at the stowed equilibrium) in world axes. It
+  depends on the acceleration, so it is not a load: every engine adds it to
+  the base block of its own mass matrix in the hybrid solve
+  (:meth:`BaseHydro.added_mass_base` for base-origin coordinates, which
+  Pinocchio, MuJoCo and Drake use; :meth:`BaseHydro.plane_terms` for the
+  unknowns of the in-house Eq. 23, which ``hmm_core.plane.dynamics`` also
+  implements compiled);
+* the **radiation memory** ``−∫ K(t − s) u(s) ds`` with ``u = [ẋ_P, ẏ_P, θ̇]``,
+  through the stable state-space fit of K(t) (``hmm_core.radiation``):
+  states ``z`` with ``ż = A_r z + B_r u``, force ``−C_r z``. The states are an
+  **auxiliary state vector owned by the loads**: the integrator carries them
+  beside the base state (``Loads.aux_size``, ``Loads.aux_rate``) and every
+  engine hands them to the loads (``Loads.evaluate(t, states, aux)``);
+* with ``waves.excitation = "bem"`` in the scenario, the **wave excitation**
+  of a regular beam sea of height H and period τ,
+  ``F(t) = Re(F(ω) (H/2) e^{−iωt})``, ω = 2π/τ, Froude–Krylov plus diffraction
+  (instead of the paper's Eq. 25 torque).
+
+All three act on body 1 at P in world axes, as linear seakeeping does (small
+motions about the stowed equilibrium): with large roll during spreading they
+are the linear model's answer, not an exact one. The decks keep the
+quasi-static model (docs/hydro.md says what that leaves out).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+#: default error bound of the radiation fit (max |K_fit − K| per entry, fraction of its peak)
+FIT_TOLERANCE = 0.02
+
+
+@dataclass(frozen=True)
+class HydroSpec:
+    """The ``[hydrodynamics]`` table of a model (docs/inputs.md).
+
+    database      : the BEM database of body 1 (``validation/hydro.py`` writes it), a path
+    added_mass    : A∞ in the engines' mass matrices
+    radiation     : the radiation memory (state-space fit of K(t))
+    fit_tolerance : the fit's error bound, fraction of each kernel entry's peak
+    """
+
+    database: Path
+    added_mass: bool = True
+    radiation: bool = True
+    fit_tolerance: float = FIT_TOLERANCE
+
+
+_DATABASES: dict = {}
+_FITS: dict = {}
+
+
+def database(path):
+    """The :class:`hmm_core.hydro.HydroDatabase` of a file (read once per process)."""
+    from .hydro import load_hydro
+
+    p = Path(path).resolve()
+    key = (str(p), p.stat().st_mtime_ns if p.exists() else 0)
+    if key not in _DATABASES:
+        _DATABASES[key] = load_hydro(p)
+    return _DATABASES[key]
+
+
+def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
+                    dt: float = 0.02, tail_power: int = 3):
+    """The radiation state space of a database: K(t) from its symmetrised B(ω) (an ω⁻³
+    tail beyond the grid), sampled every ``dt`` to ``t_max`` s, fitted entry by entry within
+    ``tolerance`` (:func:`hmm_core.radiation.fit_state_space`). Made once per process."""
+    from . import radiation
+
+    key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power))
+    if key not in _FITS:
+        Bs = 0.5 * (db.B + np.transpose(db.B, (0, 2, 1)))
+        t = radiation.time_grid(t_max, dt)
+        K = radiation.kernel(db.omega, Bs, t, tail_power)
+        try:
+            _FITS[key] = radiation.fit_state_space(t, K, tolerance=tolerance, fit_dt=0.1)
+        except ValueError as exc:
+            raise InputError(db.source, "radiation", f"a kernel that a stable state space fits "
+                             f"within {tolerance:g} of its peak ({exc})") from None
+    return _FITS[key]
+
+
+class BaseHydro:
+    """The time-domain hydrodynamics of one system (model + scenario).
+
+    Attributes
+    ----------
+    P_body : (2,) the reference point in body 1's frame (m)
+    A_inf : (3, 3) symmetric added mass about P (kg, kg·m, kg·m²), zeros when switched off
+    A_r, B_r, C_r : the radiation state space ((m, m), (m, 3), (3, m)); m = 0 when off
+    omega : rad/s of the BEM wave excitation, ``Fa`` (3,) complex its amplitude (N, N, N·m)
+        per the scenario's wave (``a = H/2``); None without
+    """
+
+    def __init__(self, spec: HydroSpec, model, equilibrium, waves=None):
+        db = database(spec.database)
+        th = equilibrium.theta
+        c, s = math.cos(th), math.sin(th)
+        d = np.asarray(db.reference, dtype=float) - np.array([0.0, equilibrium.y])
+        self.P_body = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+        self.db = db
+        self.spec = spec
+        self.A_inf = (0.5 * (db.A_inf + db.A_inf.T) if spec.added_mass else np.zeros((3, 3)))
+        if spec.radiation:
+            fit = radiation_model(db, spec.fit_tolerance)
+            self.A_r, self.B_r, self.C_r = fit.A, fit.B, fit.C
+            self.fit = fit
+        else:
+            self.A_r, self.B_r, self.C_r = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0))
+            self.fit = None
+        self.omega = None
+        self.Fa = None
+        if waves is not None and getattr(waves, "excitation", "eq25") == "bem" \
+                and waves.height > 0.0:
+            w = 2.0 * math.pi / waves.period
+            if not db.omega[0] <= w <= db.omega[-1]:
+                raise InputError(db.source, "omega", f"a wave period whose frequency lies in "
+                                 f"the database's grid ({2 * math.pi / db.omega[-1]:.3g} to "
+                                 f"{2 * math.pi / db.omega[0]:.3g} s)", waves.period)
+            self.omega = w
+            self.Fa = db.interp(w)[2] * (0.5 * waves.height)
+        self.aux_size = self.A_r.shape[0]
+        # the packed form for the compiled plane solve: [on, P_x, P_y, A∞ (9)]
+        self.plane = np.zeros(12)
+        if spec.added_mass:
+            self.plane[0] = 1.0
+            self.plane[1:3] = self.P_body
+            self.plane[3:] = self.A_inf.ravel()
+
+    # ------------------------------------------------------------------ kinematics of P
+    def point(self, base_state) -> tuple:
+        """World position of P and ``r = P − O`` (O the base frame origin), from a base state."""
+        x, y, th = float(base_state[0]), float(base_state[1]), float(base_state[2])
+        c, s = math.cos(th), math.sin(th)
+        rx = c * self.P_body[0] - s * self.P_body[1]
+        ry = s * self.P_body[0] + c * self.P_body[1]
+        return (x + rx, y + ry), (rx, ry)
+
+    def velocity(self, base_state) -> np.ndarray:
+        """``u = [ẋ_P, ẏ_P, θ̇]`` (world axes) of a base state ``[x, y, θ, ẋ, ẏ, θ̇]``."""
+        _, (rx, ry) = self.point(base_state)
+        w = float(base_state[5])
+        return np.array([base_state[3] - w * ry, base_state[4] + w * rx, w])
+
+    # ------------------------------------------------------------------ the loads part
+    def aux_rate(self, base_state, aux) -> np.ndarray:
+        """``ż = A_r z + B_r u``: the radiation states' rates."""
+        if self.aux_size == 0:
+            return np.zeros(0)
+        return self.A_r @ aux + self.B_r @ self.velocity(base_state)
+
+    def generalized_force(self, t: float, aux, waves_on: bool = True) -> np.ndarray:
+        """The radiation memory and wave excitation on (sway, heave, roll) at P (N, N, N·m)."""
+        f = np.zeros(3)
+        if self.aux_size:
+            f -= self.C_r @ aux
+        if self.Fa is not None and waves_on:
+            f += (self.Fa * np.exp(-1j * self.omega * t)).real
+        return f
+
+    def wrench(self, t: float, aux, origin, angle, com, waves_on: bool = True):
+        """``(fx, fy, torque about the COM)`` on body 1 of :meth:`generalized_force`, given
+        body 1's world frame origin, angle and COM (the engine's own kinematics)."""
+        f = self.generalized_force(t, aux, waves_on)
+        c, s = math.cos(angle), math.sin(angle)
+        px = origin[0] + c * self.P_body[0] - s * self.P_body[1]
+        py = origin[1] + s * self.P_body[0] + c * self.P_body[1]
+        tq = f[2] + (px - com[0]) * f[1] - (py - com[1]) * f[0]
+        return f[0], f[1], tq
+
+    # ------------------------------------------------------------------ the mass part
+    def added_mass_base(self, base_state):
+        """The added mass in base-origin coordinates ``q_b = (x, y, θ)``: ``(M_add (3, 3),
+        r_add (3,))`` with ``M_add = Jᵀ A∞ J``, ``r_add = −Jᵀ A∞ c``, where
+        ``a_P = J q̈_b + c``, ``J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]``,
+        ``c = −θ̇² [r_x, r_y, 0]``. The hybrid solve becomes
+        ``(M_bb + M_add) q̈_b = Q_b + r_add`` (the generalized force ``−Jᵀ A∞ a_P``)."""
+        _, (rx, ry) = self.point(base_state)
+        w = float(base_state[5])
+        J = np.array([[1.0, 0.0, -ry], [0.0, 1.0, rx], [0.0, 0.0, 1.0]])
+        cvec = np.array([-w * w * rx, -w * w * ry, 0.0])
+        JA = J.T @ self.A_inf
+        return JA @ J, -(JA @ cvec)
+
+    def plane_terms(self, P_world, a_star):
+        """The added mass in the unknowns ``u = (α, a_x, a_y)`` of Eq. 23 (``Ẇ_0_1``):
+        ``(Gᵀ A∞ G, Gᵀ A∞ a*)``, to subtract from Eq. 23's matrix and add to its right
+        side. ``a_P = a* + G u`` with ``a*`` the acceleration of P when ``Ẇ_0_1 = 0``
+        (``H*_0_1 [P; 1]``, and 0 for θ̈) and ``G = [[−P_y, 1, 0], [P_x, 0, 1], [1, 0, 0]]``
+        (P in world coordinates); the wrench ``−A∞ a_P`` at P has the action components
+        ``(c_z, f_x, f_y) = Gᵀ (−A∞ a_P)`` about the world origin."""
+        px, py = float(P_world[0]), float(P_world[1])
+        G = np.array([[-py, 1.0, 0.0], [px, 0.0, 1.0], [1.0, 0.0, 0.0]])
+        GA = G.T @ self.A_inf
+        return GA @ G, GA @ np.asarray(a_star, dtype=float)
