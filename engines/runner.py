@@ -32,7 +32,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-from hmm_core.errors import InputError, SimulationError
+from hmm_core.errors import InputError, NotApplicable, SimulationError
 
 #: cases per batch at most (more cases of one group are split into several batches)
 MAX_BATCH = 256
@@ -63,11 +63,12 @@ class Case:
 class Outcome:
     """What became of a case.
 
-    status  : ``ok``, ``stopped`` or ``error``
+    status  : ``ok``, ``stopped``, ``error`` or ``n/a`` (the engine cannot carry an option of
+              the model or scenario exactly and refused it: ``hmm_core.errors.NotApplicable``)
     result  : the rows (``hmm_core.integrate.Result``; for ``stopped`` the rows before the
               stop), or None; ``None`` as well when a ``reduce`` function consumed them
     stop    : for ``stopped``: ``{"t": s, "quantity": …, "message": …}``
-    error   : for ``error``: one line; ``kind`` ``input`` or ``internal``
+    error   : for ``error`` and ``n/a``: one line; ``kind`` ``input``, ``internal`` or ``n/a``
     trace   : the traceback of an internal error
     wall    : seconds the case took (a batch's time shared among its cases)
     value   : what ``reduce`` returned (None without one)
@@ -155,6 +156,9 @@ def system_of(case: Case, models: dict | None = None):
 # --------------------------------------------------------------------------- running
 
 def _outcome_of_error(case: Case, exc: BaseException, t0: float) -> Outcome:
+    if isinstance(exc, NotApplicable):
+        return Outcome(case.key, case.engine, "n/a", error=str(exc), kind="n/a",
+                       wall=time.perf_counter() - t0)
     if isinstance(exc, InputError):
         return Outcome(case.key, case.engine, "error", error=str(exc), kind="input",
                        wall=time.perf_counter() - t0)
@@ -278,6 +282,12 @@ def _same_step(case: Case):
     return (data.get("dt", 0.005), data.get("output_dt", 0.05))
 
 
+def _has_hydro(m) -> bool:
+    """True for a model (object) with the ``[hydrodynamics]`` option: the batch kernel does
+    not carry it, so such cases run alone (a model given by path is checked when built)."""
+    return getattr(m, "hydrodynamics", None) is not None
+
+
 def plan(cases: list[Case], batch: bool = True, workers: int = 1, reduce=None) -> list[Task]:
     """The tasks of ``cases``: ``hmm`` cases grouped into batches (one model, dt and output
     step; at most :data:`MAX_BATCH` cases, and one batch per worker of a group big enough
@@ -286,7 +296,7 @@ def plan(cases: list[Case], batch: bool = True, workers: int = 1, reduce=None) -
     groups: dict = {}
     order = {id(c): i for i, c in enumerate(cases)}
     for c in cases:
-        if batch and c.engine == "hmm":
+        if batch and c.engine == "hmm" and not _has_hydro(c.model):
             mkey = id(c.model) if not isinstance(c.model, (str, Path)) else str(c.model)
             groups.setdefault((mkey, _same_step(c)), []).append(c)
         else:

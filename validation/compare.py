@@ -41,7 +41,7 @@ from engines.runner import (Case, Processes, Serial, build_engine, cores, one_li
                             run_cases)
 from hmm_core import System  # noqa: E402
 from hmm_core.batch import simulate_batch  # noqa: E402
-from hmm_core.errors import InputError, SimulationError  # noqa: E402
+from hmm_core.errors import InputError, NotApplicable, SimulationError  # noqa: E402
 from hmm_core.model import load_model  # noqa: E402
 from hmm_core.scenario import load_scenario  # noqa: E402
 from hmm_core.shipped import describe  # noqa: E402
@@ -359,12 +359,15 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
     before = _cache_misses()
     t0 = time.perf_counter()
     for e in plan.names:
-        eng = build_engine(e, short)
+        try:
+            eng = build_engine(e, short)
+        except NotApplicable:        # the engine refuses an option: each run says so (n/a)
+            continue
         try:
             engines.run(short, eng)
         except SimulationError:
             pass
-    if "hmm" in plan.names:                  # the batch kernel of the in-house engine too: on
+    if "hmm" in plan.names and system.model.hydrodynamics is None:   # the batch kernel of the in-house engine too: on
         # one thread for worker processes (a started thread pool would make forking unsafe)
         simulate_batch([short, short], threads=jobs <= 1)
     wall = time.perf_counter() - t0
@@ -380,6 +383,8 @@ def _summary_line(name, engine, outcome, path) -> str:
     wall = outcome["wall"]
     if outcome["status"] == "error":
         return f"{name:24s} {engine:13s} ERROR: {outcome['error']}  ({wall:.1f} s)"
+    if outcome["status"] == "n/a":
+        return f"{name:24s} {engine:13s} n/a: {outcome['error']}"
     frame = outcome["frame"]
     p = peaks(frame)
     torques = "  ".join(f"{c} {v:8.1f}" for c, v in p.items() if c.startswith("M"))

@@ -109,7 +109,7 @@ def fmt_t(t) -> str:
     return f"{t:.3f}".rstrip("0").rstrip(".")
 
 
-STATUSES = ("ok", "stopped", "interrupted", "error")
+STATUSES = ("ok", "stopped", "interrupted", "error", "n/a")
 
 
 def _normalise(r: ScenarioRuns):
@@ -134,6 +134,13 @@ def _normalise(r: ScenarioRuns):
     for e, v in r.errors.items():
         errors[e] = v
     return status, stops, errors
+
+
+def _split_na(status, errors):
+    """``(errors, na)``: the messages of runs that failed, and of engines that refused an
+    option they cannot carry exactly (status ``n/a``: marked, never a failure)."""
+    na = {e: errors.get(e, "not applicable") for e, st in status.items() if st == "n/a"}
+    return {e: m for e, m in errors.items() if e not in na}, na
 
 
 def output_step(frames) -> float | None:
@@ -171,6 +178,7 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
     alone, or at another time or for another reason: ``FAIL``.
     """
     status, stops, errors = _normalise(r)
+    errors, na = _split_na(status, errors)
     frames = {e: f for e, f in r.frames.items() if f is not None and len(f)}
     step = output_step(frames)
     stop_t = {e: _stop_time(e, r.frames, stops, step) for e, st in status.items() if st == "stopped"}
@@ -183,6 +191,7 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
     sc = {"name": r.name, "duration": r.duration,
           "spreading": list(r.spreading) if r.spreading else None, "source": r.source,
           "engines": list(status), "status": status, "stops": stops, "errors": errors,
+          "na": na,
           "span": {"rows": n_rows, "t_end": span, "output_step": step},
           "peaks": {e: peak_table(f) for e, f in r.frames.items() if f is not None},
           "pairs": [], "truncation": r.truncation}
@@ -263,6 +272,8 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
             summary += (f"; stopped at t = {fmt_t(stop_t[only])} s ({stops[only]['reason']})")
     else:
         summary = f"{verdict}: " + "; ".join(reasons)
+    if na:
+        summary += f"; n/a: {_names(na)} (refused an option it cannot carry exactly)"
     sc["verdict"], sc["summary"], sc["reasons"] = verdict, summary, reasons
     sc["stop_problem"] = stop_problem
     return sc
@@ -332,6 +343,10 @@ def analyse(runs: list[ScenarioRuns], context: "ReportContext | None" = None) ->
         kind = "pass"
     if by["ONE ENGINE"] and n_cmp:
         verdict += f"; {len(by['ONE ENGINE'])} scenario(s) ran on one engine only"
+    na = sorted({e for s in S for e in s.get("na", {})})
+    if na:
+        verdict += (f"; n/a: {_names(na)} (cannot carry an option of the model or scenario "
+                    "exactly, so not run)")
     interrupted = bool(context is not None and context.interrupted) or bool(by["INTERRUPTED"])
     if interrupted:
         verdict = "INTERRUPTED: this report covers the runs that finished; " + verdict
@@ -770,6 +785,8 @@ def _overview(data, anchors) -> list:
             note.append(f"{e} stopped at t = {fmt_t(v['t'])} s ({v['reason']})")
         for e, m in s["errors"].items():
             note.append(f"{e}: error")
+        for e in s.get("na", {}):
+            note.append(f"{e}: n/a")
         for e, st in s["status"].items():
             if st == "interrupted":
                 note.append(f"{e}: interrupted")
@@ -868,6 +885,8 @@ def _scenario(s, anchors, figs) -> list:
                       + (f": {v['message']}" if v.get("message") else "")])
     for e, m in s["errors"].items():
         notes.append([Strong(e), f" error: {m}"])
+    for e, m in s.get("na", {}).items():
+        notes.append([Strong(e), f" n/a (not run; never compared): {m}"])
     for e, st in s["status"].items():
         if st == "interrupted":
             notes.append([Strong(e), " interrupted before the end (the rows it computed are "

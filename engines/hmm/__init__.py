@@ -62,6 +62,8 @@ class HMMEngine:
             self.par, self.values = np.zeros(C_SIZE), np.zeros(1)
             self.par[C_PROFILE] = system.scenario.schedule.profile_code
         self.work = plane.work_buffer(system.model.n, system.model.kmax)
+        #: named views of the work buffer, made once (boxing them costs tens of µs a call)
+        self._d = plane.plane_data(self.work, system.model.n)
         self._nout = 3 + system.model.n - 1
         if not self.fused:
             self.accelerations = self._accelerations_split
@@ -77,7 +79,7 @@ class HMMEngine:
         return out[:3], out[3:]
 
     def _states_of_work(self) -> BodyStates:
-        d = plane.plane_data(self.work, self.model.n)
+        d = self._d
         return BodyStates(origin=d.origin.copy(), angle=d.angle.copy(), com=d.com.copy(),
                           com_vel=d.com_vel.copy(), omega=d.omega.copy())
 
@@ -88,7 +90,7 @@ class HMMEngine:
         states = self._states_of_work()
         force, torque = (self.loads.evaluate(t, states) if aux is None
                          else self.loads.evaluate(t, states, aux))
-        d = plane.plane_data(self.work, self.model.n)
+        d = self._d
         d.force[:] = force
         d.torque[:] = torque
         out = np.empty(self._nout)
