@@ -140,6 +140,18 @@ class BaseHydro:
             self.plane[1:3] = self.P_body
             self.plane[3:] = self.A_inf.ravel()
 
+    def packed(self, waves_on: bool = True) -> np.ndarray:
+        """The compiled form (``hmm_core.plane.hydro_into``): ``[P_x, P_y (body 1's frame),
+        Re F (3), Im F (3), ω, waves on]`` (F the wave excitation amplitude; zeros without)."""
+        hp = np.zeros(10)
+        hp[0:2] = self.P_body
+        if self.Fa is not None:
+            hp[2:5] = self.Fa.real
+            hp[5:8] = self.Fa.imag
+            hp[8] = self.omega
+            hp[9] = 1.0 if waves_on else 0.0
+        return hp
+
     # ------------------------------------------------------------------ kinematics of P
     def point(self, base_state) -> tuple:
         """World position of P and ``r = P − O`` (O the base frame origin), from a base state."""

@@ -315,3 +315,74 @@ def _added_mass(P, Hs, am, B, rhs):
         B[i, 1] -= g0
         B[i, 2] -= g1
         rhs[i] += g0 * a0 + g1 * a1
+
+
+# ------------------------------------------------------- the base hull's hydrodynamics
+#: the packed hydrodynamics of :func:`hydro_into` (``hmm_core.cummins.BaseHydro.packed``):
+#: ``[P_x, P_y (body 1's frame), Re F (3), Im F (3), ω, waves on (0/1)]``
+HY_SIZE = 10
+NO_HYDRO = np.zeros(HY_SIZE)
+
+
+@njit(cache=True, error_model="numpy")
+def hydro_into(t, state, hp, Cr, d):
+    """The radiation memory ``−C_r z`` and the BEM wave excitation ``Re(F e^{−iωt})`` at the
+    reference point P of body 1, added to body 1's load in ``d`` (force at the COM, torque
+    about it). ``state`` is the full state ``[base (6), z (m)]``: exactly
+    ``hmm_core.cummins.BaseHydro.wrench``."""
+    m = Cr.shape[1]
+    f0, f1, f2 = 0.0, 0.0, 0.0
+    for j in range(m):
+        z = state[6 + j]
+        f0 -= Cr[0, j] * z
+        f1 -= Cr[1, j] * z
+        f2 -= Cr[2, j] * z
+    if hp[9] != 0.0:
+        c, s = math.cos(hp[8] * t), math.sin(hp[8] * t)
+        # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
+        f0 += hp[2] * c + hp[5] * s
+        f1 += hp[3] * c + hp[6] * s
+        f2 += hp[4] * c + hp[7] * s
+    c0, s0 = math.cos(state[2]), math.sin(state[2])
+    px = state[0] + c0 * hp[0] - s0 * hp[1]
+    py = state[1] + s0 * hp[0] + c0 * hp[1]
+    d.force[0, 0] += f0
+    d.force[0, 1] += f1
+    d.torque[0] += f2 + (px - d.com[0, 0]) * f1 - (py - d.com[0, 1]) * f0
+
+
+@njit(cache=True, error_model="numpy")
+def aux_rate_into(state, hp, Ar, Br, out):
+    """``ż = A_r z + B_r u`` into ``out`` (m,), ``u = [ẋ_P, ẏ_P, θ̇]`` of P (world), from the
+    full state ``[base (6), z (m)]``: ``hmm_core.cummins.BaseHydro.aux_rate``."""
+    m = Ar.shape[0]
+    c0, s0 = math.cos(state[2]), math.sin(state[2])
+    rx = c0 * hp[0] - s0 * hp[1]
+    ry = s0 * hp[0] + c0 * hp[1]
+    w = state[5]
+    u0, u1 = state[3] - w * ry, state[4] + w * rx
+    for i in range(m):
+        acc = Br[i, 0] * u0 + Br[i, 1] * u1 + Br[i, 2] * w
+        for j in range(m):
+            acc += Ar[i, j] * state[6 + j]
+        out[i] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def solve_hydro(t, state, body, topo, hull, stages, par, values, am, hp, Cr, d, out):
+    """:func:`solve` with the base hull's hydrodynamics: the common loads, then the radiation
+    memory and BEM excitation (:func:`hydro_into`), then Eq. 23 with the added mass ``am``."""
+    kinematics(t, state, body, topo, stages, par, d)
+    loads_into(t, d.origin, d.angle, d.com, d.com_vel, d.omega, body, topo, hull, par, values,
+               d.force, d.torque, d.scratch)
+    hydro_into(t, state, hp, Cr, d)
+    dynamics(state, body, topo, d, out, am)
+
+
+@njit(cache=True, error_model="numpy")
+def accelerations_hydro_into(t, state, body, topo, hull, stages, par, values, am, hp, Cr, work,
+                             out):
+    """:func:`accelerations_into` with the hydrodynamics; ``state`` the full state
+    ``[base (6), radiation states (m)]``."""
+    solve_hydro(t, state, body, topo, hull, stages, par, values, am, hp, Cr,
+                plane_data(work, body.shape[0]), out)

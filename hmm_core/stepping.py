@@ -13,7 +13,7 @@ from numba import njit, prange
 
 from .kernels import schedule_into, wind_speed
 from .layout import B_CX, B_CY, C_PROFILE, ST_BAD_ROW, ST_BAD_STEP, ST_OK
-from .plane import plane_data, solve, work_buffer
+from .plane import aux_rate_into, plane_data, solve, solve_hydro, work_buffer
 
 
 
@@ -147,3 +147,82 @@ def run_rows_batch_serial(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, 
     for b in range(Yb.shape[0]):
         _batch_case(b, Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body,
                     topo, hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC)
+
+
+# ------------------------------------------------------- with the base hull's hydrodynamics
+
+@njit(cache=True, error_model="numpy")
+def _deriv_h(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, dy):
+    solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
+    dy[0], dy[1], dy[2] = y[3], y[4], y[5]
+    dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
+    aux_rate_into(y, hp, Ar, Br, dy[6:])
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_h(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, K, out):
+    """:func:`_rk4` on the full state ``[base (6), radiation states (m)]``."""
+    k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
+    N = y.shape[0]
+    _deriv_h(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k1)
+    for j in range(N):
+        ys[j] = y[j] + 0.5 * h * k1[j]
+    _deriv_h(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
+             k2)
+    for j in range(N):
+        ys[j] = y[j] + 0.5 * h * k2[j]
+    _deriv_h(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
+             k3)
+    for j in range(N):
+        ys[j] = y[j] + h * k3[j]
+    _deriv_h(t + h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k4)
+    for j in range(N):
+        out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_step_hydro_into(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
+                        work, acc, out):
+    """One RK4 step of the full state with the hydrodynamics, into ``out`` (6 + m,)."""
+    K = np.empty((5, y.shape[0]))
+    _rk4_h(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
+           plane_data(work, body.shape[0]), acc, K, out)
+
+
+@njit(cache=True, error_model="numpy")
+def run_rows_hydro(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values,
+                   am, hp, Ar, Br, Cr, work, T, Y, COM, TQ, Q, V, acc):
+    """:func:`run_rows` with the base hull's hydrodynamics: ``y`` (6 + m,) is the full state
+    (the radiation states integrated with the base, the same RK4 stages); rows record the
+    base. The steps, rows and stop rules of ``hmm_core.integrate.simulate``."""
+    n = body.shape[0]
+    K = np.empty((5, y.shape[0]))
+    d = plane_data(work, n)
+    q, qd, qdd = d.q, d.qd, d.qdd
+    for r in range(r0, r1):
+        step = r * k
+        t = step * dt
+        solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
+        if _row_bad(y[:6], y0, acc, limits[0], limits[1], limits[2]):
+            return ST_BAD_ROW, r, step
+        T[r] = t
+        for j in range(6):
+            Y[r, j] = y[j]
+        c, s = math.cos(y[2]), math.sin(y[2])
+        COM[r, 0] = y[0] + c * body[0, B_CX] - s * body[0, B_CY]
+        COM[r, 1] = y[1] + s * body[0, B_CX] + c * body[0, B_CY]
+        for j in range(n - 1):
+            TQ[r, j] = acc[3 + j]
+        schedule_into(t, stages, int(par[C_PROFILE]), q, qd, qdd)
+        for j in range(n):
+            Q[r, j] = q[j]
+        V[r] = wind_speed(t, par, values)
+        if r == rows - 1:
+            return ST_OK, r + 1, step
+        for m in range(k):
+            _rk4_h((step + m) * dt, y, dt, body, topo, hull, stages, par, values, am, hp, Ar, Br,
+                   Cr, d, acc, K, y)
+            for j in range(y.shape[0]):
+                if not math.isfinite(y[j]):
+                    return ST_BAD_STEP, r + 1, step + m + 1
+    return ST_OK, r1, r1 * k

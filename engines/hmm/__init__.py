@@ -20,9 +20,10 @@ import numpy as np
 from hmm_core import checks, plane, stepping
 from hmm_core.batch import simulate_batch
 from hmm_core.errors import SimulationError
-from hmm_core.integrate import full_state, rk4_step, state_rate
+from hmm_core.integrate import (compiled_rows, compiled_stop, full_state, rk4_step,
+                                runaway_limits, state_rate)
 from hmm_core.integrate import simulate as _rk4_simulate
-from hmm_core.layout import C_PROFILE, C_SIZE
+from hmm_core.layout import C_PROFILE, C_SIZE, ST_OK
 from hmm_core.loads import BodyStates, Loads
 from hmm_core.schedule import Schedule
 from hmm_core.solver import HMMSolver
@@ -51,11 +52,21 @@ class HMMEngine:
         self.system = system
         self.model = system.model
         self.loads = system.loads
-        self.fused = type(system.loads) is Loads and system.loads.hydro is None
+        builtin = type(system.loads) is Loads
         hydro = getattr(system.loads, "hydro", None)
+        self.fused = builtin and hydro is None
+        #: the built-in loads with the base hull's hydrodynamics: compiled too
+        #: (``plane.solve_hydro``, ``stepping.run_rows_hydro``)
+        self.fused_hydro = builtin and hydro is not None
         self._am = plane.NO_ADDED_MASS if hydro is None else hydro.plane
+        if self.fused_hydro:
+            self._hp = hydro.packed(system.loads.switches.waves)
+            self._Ar = np.ascontiguousarray(hydro.A_r, dtype=float)
+            self._Br = np.ascontiguousarray(hydro.B_r, dtype=float)
+            self._Cr = np.ascontiguousarray(hydro.C_r, dtype=float)
+            self._m = hydro.aux_size
         self.body, self.topo, self.hull = system.model.packed
-        if self.fused:
+        if self.fused or self.fused_hydro:
             self.stages, self.par, self.values = system.packed_case()
         else:
             self.stages = system.scenario.schedule.packed
@@ -65,7 +76,9 @@ class HMMEngine:
         #: named views of the work buffer, made once (boxing them costs tens of µs a call)
         self._d = plane.plane_data(self.work, system.model.n)
         self._nout = 3 + system.model.n - 1
-        if not self.fused:
+        if self.fused_hydro:
+            self.accelerations = self._accelerations_hydro
+        elif not self.fused:
             self.accelerations = self._accelerations_split
 
     def accelerations(self, t: float, base_state, aux=None):
@@ -77,6 +90,51 @@ class HMMEngine:
         plane.accelerations_into(float(t), checks.base_state(base_state), self.body, self.topo,
                                  self.hull, self.stages, self.par, self.values, self.work, out)
         return out[:3], out[3:]
+
+    def _full(self, base_state, aux):
+        y = np.empty(6 + self._m)
+        y[:6] = checks.base_state(base_state)
+        if self._m:
+            y[6:] = 0.0 if aux is None else checks.float_array(
+                aux, (self._m,), "aux", "the loads' auxiliary states")
+        return y
+
+    def _accelerations_hydro(self, t: float, base_state, aux=None):
+        """The compiled solve with the base hull's hydrodynamics (``plane.solve_hydro``)."""
+        out = np.empty(self._nout)
+        plane.accelerations_hydro_into(float(t), self._full(base_state, aux), self.body,
+                                       self.topo, self.hull, self.stages, self.par, self.values,
+                                       self._am, self._hp, self._Cr, self.work, out)
+        return out[:3], out[3:]
+
+    def _simulate_hydro(self, progress=None, initial_state=None):
+        """The compiled RK4 of the full state (``stepping.run_rows_hydro``), row chunks for
+        progress; the steps, rows and stop rules of the common RK4."""
+        system = self.system
+        sc = system.scenario
+        n = system.model.n
+        y = full_state(self.loads, system.initial_base_state if initial_state is None
+                       else initial_state)
+        y0 = y[:6].copy()
+        R, k = sc.n_rows, sc.steps_per_output
+        T, Y, COM = np.zeros(R), np.zeros((R, 6)), np.zeros((R, 2))
+        TQ, Q, V = np.zeros((R, n - 1)), np.zeros((R, n)), np.zeros(R)
+        acc = np.zeros(self._nout)
+        limits = runaway_limits()
+        chunk = R if progress is None else max(1, -(-R // 100))
+        r = 0
+        status, step = ST_OK, 0
+        while r < R and status == ST_OK:
+            status, r, step = stepping.run_rows_hydro(
+                y, y0, r, min(r + chunk, R), R, k, sc.dt, limits, self.body, self.topo,
+                self.hull, self.stages, self.par, self.values, self._am, self._hp, self._Ar,
+                self._Br, self._Cr, self.work, T, Y, COM, TQ, Q, V, acc)
+            if progress is not None:
+                progress(r / R)
+        res = compiled_rows(system, self.name, T, Y, COM, TQ, Q, V, r)
+        if status != ST_OK:
+            raise compiled_stop(int(status), r, int(step), k, sc.dt, y[:6], y0, acc, res)
+        return res
 
     def _states_of_work(self) -> BodyStates:
         d = self._d
@@ -100,6 +158,14 @@ class HMMEngine:
     def step(self, t: float, base_state, h: float):
         """The state after one RK4 step of ``h`` from ``(t, base_state)``: (6,), or with the
         loads' auxiliary states ``[base (6), aux (m)]`` in and out."""
+        if self.fused_hydro:
+            y = full_state(self.loads, base_state)
+            out = np.empty_like(y)
+            stepping.rk4_step_hydro_into(float(t), y, float(h), self.body, self.topo, self.hull,
+                                         self.stages, self.par, self.values, self._am, self._hp,
+                                         self._Ar, self._Br, self._Cr, self.work,
+                                         np.empty(self._nout), out)
+            return out
         if not self.fused:
             return rk4_step(state_rate(self, self.loads), t, full_state(self.loads, base_state),
                             h)
@@ -129,6 +195,8 @@ class HMMEngine:
         runaway or non-finite state, like the common RK4.
         """
         system = self.system
+        if self.fused_hydro:
+            return self._simulate_hydro(progress, initial_state)
         if not self.fused:
             return _rk4_simulate(system, self, initial_state=initial_state, progress=progress,
                                  name=self.name)
