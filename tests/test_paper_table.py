@@ -130,3 +130,36 @@ def test_signed_where_the_paper_gives_a_sign():
     # every row says how it was compared
     assert {r["compared"] for r in rows.values()} == {"signed", "magnitude", "test"}
     assert all(r["compared"] == "test" for r in rows.values() if r["unit"] == "")
+
+
+def test_bem_column_merges_by_item_and_says_what_changes():
+    rows = paper.reproduction(_synthetic())
+    F = _synthetic()
+    # the BEM results: every static sway peak 20 % smaller, the T=15 static cases missing
+    bem = {k: v.assign(sway=v["sway"] * 0.8) for k, v in F.items() if not k.endswith("-15")}
+    both = paper.with_bem(rows, paper.reproduction(bem))
+    assert [r["item"] for r in both] == [r["item"] for r in rows]
+    by = {r["item"]: r for r in both}
+    r = by["static sequential T=30s: sway peak"]
+    assert r["ours_bem"] == pytest.approx(0.8 * r["ours"], rel=1e-12)
+    assert by["static sequential T=15s: sway peak"]["ours_bem"] == "—"
+    text = paper.bem_changes(both)
+    static = next(t for t in text if t.startswith("static water"))
+    assert "median 0.90" in static or "median 0.80" in static or "median 1.00" in static
+    assert any("items held with BEM" in t for t in text)
+    md = paper.to_markdown(both)
+    assert "ours with BEM" in md and md.count("\n|") == len(rows) + 2
+    # the plain table is unchanged by the option
+    assert "ours with BEM" not in paper.to_markdown(rows)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--bem"], "--bem: expected --suite paper"),
+    (["--suite", "paper", "--bem", "paper_4body"], "[hydrodynamics]"),
+])
+def test_bem_option_needs_the_suite_and_a_hydrodynamic_model(argv, words, capsys):
+    from validation import compare
+
+    assert compare.main(argv + ["--out", "/nonexistent/never-written"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err

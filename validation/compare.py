@@ -22,6 +22,7 @@ SIGTERM: the finished runs' tables and a report of them are kept).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import signal
 import sys
@@ -58,7 +59,9 @@ EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3,
 ERROR_LOG = "error.log"
 #: relative cost of one RK4 step per engine (docs/bench.md, the paper's model; used only to
 #: start the longest runs first so that the cores stay busy until the end)
-COST = {"hmm": 0.07, "hmm-reference": 10.0}
+COST = {"hmm": 0.07, "hmm-reference": 10.0, "hmm-bem": 0.5}
+#: the engine of --bem's column (the in-house solver: the fastest with the option)
+BEM_ENGINE = "hmm"
 
 
 def prog_name() -> str:
@@ -80,6 +83,8 @@ examples:
   {prog} --engines all                    every engine, hmm-reference included
   {prog} --model my_model.toml --scenario my_case.toml
   {prog} --suite paper                    every case of the paper + the reproduction table
+  {prog} --suite paper --bem              ... with a column of the same cases with BEM hydrodynamics
+  {prog} --model paper_4body_bem --scenario static-seq-15   the BEM option (native steppers n/a)
   {prog} --list-scenarios                 the shipped scenarios (names for --scenario)
 
 default set of scenarios: {default_set}
@@ -129,6 +134,13 @@ def parse_args(argv=None):
     ap.add_argument("--suite", choices=["paper"],
                     help="run a named suite: 'paper' = every case of the paper (53 scenarios) "
                          "plus the paper-reproduction table")
+    ap.add_argument("--bem", nargs="?", const="paper_4body_bem", default=None,
+                    metavar="MODEL",
+                    help="with --suite paper: also run every case on MODEL (default "
+                         "paper_4body_bem: the paper's model with the base hull's BEM "
+                         "hydrodynamics), its wave cases with waves.excitation = 'bem', on "
+                         "engine hmm, and add an 'ours with BEM' column to the "
+                         "paper-reproduction table")
     ap.add_argument("--update-reference", action="store_true",
                     help="with --suite paper: also rewrite the regression test's reference "
                          "validation/reference/paper_reproduction.csv (only on purpose)")
@@ -267,6 +279,9 @@ class Plan:
     systems: list
     tasks: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    #: --bem: the systems of the BEM column (one per scenario, engine hmm), and its model
+    bem_systems: list = field(default_factory=list)
+    bem_model: Path | None = None
 
 
 def _engine_names(text: str) -> tuple[list[str], list[str]]:
@@ -320,13 +335,29 @@ def make_plan(args) -> Plan:
             notes.append(f"scenario {shown} is written to the folder {f!r} (a safe, unique "
                          "folder name)")
     systems = [System(model, sc) for sc in scenarios]      # input errors now, not in a worker
+    bem_systems, bem_path = [], None
+    if args.bem is not None:
+        if args.suite != "paper":
+            raise OptionError("--bem", "--suite paper with it")
+        bem_path = resolve_model(args.bem, "--bem")
+        bem_model = load_model(bem_path)
+        if bem_model.hydrodynamics is None:
+            raise OptionError("--bem", "a model with a [hydrodynamics] table (e.g. "
+                              "paper_4body_bem)", args.bem)
+        for p in paths:
+            sc = load_scenario(p, bem_model)
+            if sc.waves is not None:
+                sc = dataclasses.replace(sc, waves=dataclasses.replace(
+                    sc.waves, excitation="bem", GM=None))
+            bem_systems.append(System(bem_model, sc))
     tasks = []
     for k, (p, sc) in enumerate(zip(paths, scenarios)):
         steps = sc.t_end / sc.dt
         for e in names:
             tasks.append(Task(len(tasks), k, e, str(model_path), str(p),
                               steps * COST.get(e, 1.0)))
-    return Plan(model_path, names, paths, scenarios, folders, systems, tasks, notes)
+    return Plan(model_path, names, paths, scenarios, folders, systems, tasks, notes,
+                bem_systems, bem_path)
 
 
 def _cache_misses() -> int:
@@ -370,6 +401,9 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
     if "hmm" in plan.names and system.model.hydrodynamics is None:   # the batch kernel of the in-house engine too: on
         # one thread for worker processes (a started thread pool would make forking unsafe)
         simulate_batch([short, short], threads=jobs <= 1)
+    for bs in plan.bem_systems[:1]:          # --bem: the hydrodynamic kernels too
+        b_short = bs.with_scenario(t_end=bs.scenario.output_dt)
+        engines.run(b_short, build_engine(BEM_ENGINE, b_short))
     wall = time.perf_counter() - t0
     if _cache_misses() > before:
         return (f"first run on this machine: {wall:.0f} s compiling the numba kernels "
@@ -580,9 +614,32 @@ def _run(args, plan: Plan, out: Path) -> int:
               f"on {jobs} worker processes", file=sys.stderr)
     cases = [Case(plan.systems[t.k].model, plan.systems[t.k].scenario, t.engine, key=t.index,
                   cost=t.cost) for t in tasks]
+    bem_frames: dict = {}
+    n_main = len(cases)
+    for k, bs in enumerate(plan.bem_systems):          # --bem: engine hmm on the BEM model
+        cases.append(Case(bs.model, bs.scenario, BEM_ENGINE, key=n_main + k,
+                          cost=bs.scenario.t_end / bs.scenario.dt * COST.get("hmm-bem", 1.0)))
+
+    def on_outcome(i, o):
+        if i < n_main:
+            record(tasks[i], _outcome_dict(o))
+            return
+        k = i - n_main
+        name = plan.folders[k]
+        d = _outcome_dict(o)
+        if d["frame"] is not None:
+            write_csv_atomic(d["frame"], out / "bem" / f"{name}.csv")
+            if d["status"] == "ok":
+                bem_frames[name] = d["frame"]
+        if d["status"] != "ok":
+            msg = d["error"] or (d["stop"] or {}).get("message", "")
+            notes.append(f"--bem: {name} on {BEM_ENGINE}: {d['status']}: {msg} (left out of "
+                         "the BEM column)")
+        progress.say(f"{name:24s} {BEM_ENGINE + ' (BEM)':13s} {d['status']} in {d['wall']:.1f} s")
+
     executor = Processes(jobs) if jobs > 1 else Serial(progress=lambda c, f: progress.fraction(f))
     try:
-        run_cases(cases, executor, on_outcome=lambda i, o: record(tasks[i], _outcome_dict(o)))
+        run_cases(cases, executor, on_outcome=on_outcome)
     except Interrupted:
         interrupted = True
     finally:
@@ -592,6 +649,7 @@ def _run(args, plan: Plan, out: Path) -> int:
             print(line(i))
     wall = time.perf_counter() - t_start
     args.timing = {"set-up": t_start - args.t_main, "runs": wall, "jobs": jobs}
+    args.bem_frames = bem_frames
     try:
         return _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
     except Interrupted:
@@ -658,6 +716,9 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
     rows = None
     if args.suite == "paper":
         rows = paper.reproduction({r.name: r.frames[ref] for r in ordered if ref in r.frames})
+        if plan.bem_systems:
+            rows = paper.with_bem(rows, paper.reproduction(getattr(args, "bem_frames", {})))
+            context.reproduction_bem = f"{plan.bem_model.name} on engine {BEM_ENGINE}"
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
@@ -675,7 +736,8 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
     if rows is not None:
         import pandas as pd
 
-        write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), out / "paper_reproduction.csv")
+        write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS_BEM if plan.bem_systems
+                                      else paper.COLUMNS), out / "paper_reproduction.csv")
         write_text_atomic(out / "paper_reproduction.md", paper.to_markdown(rows))
         if args.update_reference and not interrupted:
             ref_path = REFERENCE_DIR / "paper_reproduction.csv"

@@ -231,14 +231,83 @@ def _conclusions_all(F, rows):
     return rows
 
 
-def to_markdown(rows) -> str:
-    L = ["# Paper reproduction", "", RULE_TEXT, "", SIGN_TEXT, "",
-         "| item | paper | ours | unit | compared | held |", "|---|---|---|---|---|---|"]
+#: the columns of a table with the BEM hydrodynamics beside (:func:`with_bem`)
+COLUMNS_BEM = COLUMNS + ["ours_bem", "held_bem"]
+
+#: what the BEM column is (the report and paper_reproduction.md)
+BEM_TEXT = ("Ours with BEM: the same cases on the model with the base hull's boundary-element "
+            "hydrodynamics (the infinite-frequency added mass A∞ in the mass matrix, the radiation "
+            "memory, and in the wave cases the BEM excitation in sway, heave and roll instead of "
+            "the paper's Eq. 25 roll torque; docs/hydro.md), judged by the same rule. The paper "
+            "itself has none of this.")
+
+
+def with_bem(rows, bem_rows) -> list[dict]:
+    """``rows`` with the columns ``ours_bem`` and ``held_bem`` from ``bem_rows`` (the same
+    items on the model with the BEM hydrodynamics; an item missing there is ``—``)."""
+    by = {r["item"]: r for r in bem_rows}
+    out = []
     for r in rows:
-        ours = f"{r['ours']:.4g}" if isinstance(r["ours"], float) else r["ours"]
-        cells = [str(c).replace("|", "\\|") for c in (r["item"], r["paper"], ours, r["unit"],
-                                                       r.get("compared", ""), r["held"])]
-        L.append("| " + " | ".join(cells) + " |")
+        b = by.get(r["item"])
+        out.append({**r, "ours_bem": b["ours"] if b else "—", "held_bem": b["held"] if b else "—"})
+    return out
+
+
+def _group(item: str) -> str:
+    for key, name in (("static", "static water"), ("wave", "regular waves"),
+                      ("pulse", "pulse wind"), ("Table 4", "pulse wind"),
+                      ("Table 3", "mean wind"), ("wind", "mean wind")):
+        if key in item:
+            return name
+    return "other"
+
+
+def bem_changes(rows) -> list[str]:
+    """Sentences on what the BEM hydrodynamics change, from a table made by :func:`with_bem`:
+    per group of items the median and range of |ours with BEM| / |ours| over the numbers (not
+    the paper's zeros), and the items whose verdict changed."""
+    ratios: dict = {}
+    flips = []
+    for r in rows:
+        a, b = r.get("ours"), r.get("ours_bem")
+        # ratios of the numbers the paper gives as non-zero (its zeros: ratios of round-off)
+        if (isinstance(a, float) and isinstance(b, float) and isinstance(r.get("paper"), float)
+                and r["paper"] != 0.0 and abs(a) > 0.0):
+            ratios.setdefault(_group(r["item"]), []).append(abs(b) / abs(a))
+        if r.get("held_bem") not in (None, "—") and r["held_bem"] != r["held"]:
+            flips.append(f"{r['item']} ({r['held']} → {r['held_bem']})")
+    out = []
+    for g, v in ratios.items():
+        v = np.asarray(v)
+        out.append(f"{g}: |ours with BEM| / |ours| median {np.median(v):.2f} "
+                   f"(from {v.min():.2f} to {v.max():.2f}, {len(v)} numbers)")
+    held = sum(r.get("held_bem") == "held" for r in rows)
+    out.append(f"{held} of {len(rows)} items held with BEM (without: "
+               f"{sum(r['held'] == 'held' for r in rows)})"
+               + ("; verdicts that change: " + "; ".join(flips) if flips else
+                  "; no verdict changes"))
+    return out
+
+
+def _cell(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def to_markdown(rows) -> str:
+    bem = any("ours_bem" in r for r in rows)
+    L = ["# Paper reproduction", "", RULE_TEXT, "", SIGN_TEXT, ""]
+    if bem:
+        L += [BEM_TEXT, "", "What changes with BEM:", ""] + [f"* {t}" for t in bem_changes(rows)]
+        L += ["", "| item | paper | ours | unit | compared | held | ours with BEM | held with BEM |",
+              "|---|---|---|---|---|---|---|---|"]
+    else:
+        L += ["| item | paper | ours | unit | compared | held |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        cells = [r["item"], r["paper"], _cell(r["ours"]), r["unit"], r.get("compared", ""),
+                 r["held"]]
+        if bem:
+            cells += [_cell(r.get("ours_bem", "—")), r.get("held_bem", "—")]
+        L.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
     n = sum(r["held"] == "held" for r in rows)
     L += ["", f"{n} of {len(rows)} items held.", ""]
     return "\n".join(L)

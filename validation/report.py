@@ -68,6 +68,7 @@ class ReportContext:
     notes: list[str] = field(default_factory=list)     # extra lines (e.g. the compile note)
     interrupted: bool = False              # Ctrl-C / SIGTERM: the report covers what finished
     reproduction_engine: str | None = None  # the engine whose tables the reproduction used
+    reproduction_bem: str | None = None     # the model of the "ours with BEM" column (--bem)
 
 
 def spreading_interval(scenario) -> tuple[float, float] | None:
@@ -822,15 +823,28 @@ def _reproduction(ctx) -> list:
                "the paper gives, and each of its conclusions tested on our results)."]),
          Para(paper.RULE_TEXT),
          Para(paper.SIGN_TEXT)]
+    bem = any("ours_bem" in r for r in rows)
+    if bem:
+        B.append(Para(paper.BEM_TEXT + (f" Model: {ctx.reproduction_bem}."
+                                        if getattr(ctx, "reproduction_bem", None) else "")))
+        B.append(Bullets([[t] for t in paper.bem_changes(rows)]))
     T = []
     for r in rows:
         ours = r["ours"]
         ours = f"{ours:.4g}" if isinstance(ours, float) else str(ours)
         paper_v = r["paper"]
         paper_v = f"{paper_v:g}" if isinstance(paper_v, float) else str(paper_v)
-        T.append([r["item"], paper_v, ours, r["unit"], r.get("compared", ""),
-                  Mark(VERDICT_KIND.get(r["held"], "neutral"), r["held"])])
-    B.append(Table(["item", "paper", "ours", "unit", "compared", "held"], T,
+        row = [r["item"], paper_v, ours, r["unit"], r.get("compared", ""),
+               Mark(VERDICT_KIND.get(r["held"], "neutral"), r["held"])]
+        if bem:
+            ob = r.get("ours_bem", "—")
+            row += [f"{ob:.4g}" if isinstance(ob, float) else str(ob),
+                    Mark(VERDICT_KIND.get(r.get("held_bem"), "neutral"), r.get("held_bem", "—"))]
+        T.append(row)
+    head = ["item", "paper", "ours", "unit", "compared", "held"]
+    if bem:
+        head += ["ours with BEM", "held with BEM"]
+    B.append(Table(head, T,
                    "compared: signed = our value with its sign against the paper's; magnitude = "
                    "|ours| against |paper| (the paper gives no sign); test = a conclusion checked "
                    "on our results.", "reproduction"))
