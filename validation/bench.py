@@ -82,8 +82,10 @@ import numpy as np  # noqa: E402
 import engines  # noqa: E402
 from hmm_core import System  # noqa: E402
 from hmm_core.errors import InputError, SimulationError  # noqa: E402
+from hmm_core.errors import NotApplicable as EngineNotApplicable  # noqa: E402
 from hmm_core.integrate import rk4_step  # noqa: E402
-from validation import OptionError, PAPER_MODEL, SCENARIO_DIR, resolve_scenario  # noqa: E402
+from validation import (OptionError, PAPER_MODEL, SCENARIO_DIR, resolve_model,  # noqa: E402
+                        resolve_scenario)
 from validation.files import write_atomic, write_csv_atomic, write_text_atomic  # noqa: E402
 
 #: default scenario of the per-call measures: the paper model with every load on
@@ -492,9 +494,21 @@ def _build_and_warm(names, system, points, calls, run_t_end=None):
             warm_up(eng, points, calls, system if run_t_end is not None else None, n,
                     run_t_end or 0.0)
             inst[n] = eng
+        except EngineNotApplicable as exc:      # refuses an option of the model: n/a
+            errors[n] = NA_PREFIX + str(exc)
         except Exception as exc:
             errors[n] = f"{type(exc).__name__}: {exc}"
     return inst, errors
+
+
+#: a build error that is an engine's refusal of an option (reported n/a, not a failure)
+NA_PREFIX = "n/a: "
+
+
+def _build_status(note: str) -> dict:
+    if note.startswith(NA_PREFIX):
+        return {"status": "n/a", "note": note[len(NA_PREFIX):]}
+    return {"status": "error", "note": note}
 
 
 def _time_rows(names, pre, batches, rounds, bar) -> list:
@@ -541,7 +555,7 @@ def run_engines_section(opts: Options) -> SectionResult:
                     "status": "ok", "note": ""}
             pre[n] = base
             if n in build_errors:
-                base.update(status="error", note=build_errors[n])
+                base.update(**_build_status(build_errors[n]))
                 continue
             try:
                 b = m.prepare(bench, n, inst[n])
@@ -600,7 +614,7 @@ def run_scaling_section(opts: Options) -> SectionResult:
                  "ratio": math.nan, "status": "ok", "note": ""}
             pre[n] = r
             if n in build_errors:
-                r.update(status="error", note=build_errors[n])
+                r.update(**_build_status(build_errors[n]))
                 continue
             try:
                 b = _prepare_accelerations(bench, n, inst[n])
@@ -1139,7 +1153,9 @@ def parse_args(argv=None) -> Options:
     ap.add_argument("--sections", default=",".join(s.name for s in SECTIONS),
                     help="comma-separated sections to run: "
                          + ", ".join(f"{s.name} ({s.help})" for s in SECTIONS))
-    ap.add_argument("--model", default=str(PAPER_MODEL), help="model TOML (default the paper's)")
+    ap.add_argument("--model", default=str(PAPER_MODEL),
+                    help="model TOML or shipped name (default the paper's; paper_4body_bem: the "
+                         "BEM hydrodynamics option, per call with its radiation states)")
     ap.add_argument("--scenario", default=str(ALL_LOADS),
                     help="scenario of the per-call measures (default all-loads-T15)")
     ap.add_argument("--run-scenario", default=RUN_SCENARIO,
@@ -1173,7 +1189,7 @@ def parse_args(argv=None) -> Options:
     if bad or not sections:
         raise OptionError("--sections", "comma-separated names of "
                           + ", ".join(known), a.sections)
-    opts = Options(engines=names, out=Path(a.out), model=Path(a.model),
+    opts = Options(engines=names, out=Path(a.out), model=resolve_model(a.model),
                    scenario=resolve_scenario(a.scenario), run_scenario=a.run_scenario,
                    sections=sections)
     if a.quick:
