@@ -38,24 +38,7 @@ import numpy as np
 
 from .errors import InputError
 
-#: default error bound of the radiation fit (max |K_fit − K| per entry, fraction of its peak)
-FIT_TOLERANCE = 0.02
-
-
-@dataclass(frozen=True)
-class HydroSpec:
-    """The ``[hydrodynamics]`` table of a model (docs/inputs.md).
-
-    database      : the BEM database of body 1 (``validation/hydro.py`` writes it), a path
-    added_mass    : A∞ in the engines' mass matrices
-    radiation     : the radiation memory (state-space fit of K(t))
-    fit_tolerance : the fit's error bound, fraction of each kernel entry's peak
-    """
-
-    database: Path
-    added_mass: bool = True
-    radiation: bool = True
-    fit_tolerance: float = FIT_TOLERANCE
+from .hydrospec import FIT_TOLERANCE, HydroSpec  # noqa: F401 (re-exported)
 
 
 _DATABASES: dict = {}

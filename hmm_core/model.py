@@ -271,7 +271,7 @@ def load_model(path) -> Model:
     hydro = None
     ht = root.table("hydrodynamics", keys=HYDRODYNAMICS_KEYS)
     if ht is not None:
-        from .cummins import FIT_TOLERANCE, HydroSpec
+        from .hydrospec import FIT_TOLERANCE, HydroSpec
         from .tomlio import check_file
 
         db = Path(ht.string("database")).expanduser()

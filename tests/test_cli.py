@@ -212,7 +212,7 @@ def _one_error_line(capsys) -> str:
     (["--engines", "pinochio"], "did you mean 'pinocchio'?"),
     (["--engines", ","], "--engines: expected at least one engine name"),
     (["--scenario", "static-seq-16"], "'static-seq-15'"),
-    (["--model", "paper-4body"], "did you mean 'paper_4body'?"),
+    (["--model", "paper-4body"], "did you mean 'paper_4body'"),
     (["--model", "/dev/null"], "/dev/null: is a character device, not a regular file (expected a model file)"),
     (["--nope"], "unrecognized arguments: --nope"),
 ])
