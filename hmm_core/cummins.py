@@ -65,15 +65,74 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
 
     key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power))
     if key not in _FITS:
-        Bs = 0.5 * (db.B + np.transpose(db.B, (0, 2, 1)))
-        t = radiation.time_grid(t_max, dt)
-        K = radiation.kernel(db.omega, Bs, t, tail_power)
-        try:
-            _FITS[key] = radiation.fit_state_space(t, K, tolerance=tolerance, fit_dt=0.1)
-        except ValueError as exc:
-            raise InputError(db.source, "radiation", f"a kernel that a stable state space fits "
-                             f"within {tolerance:g} of its peak ({exc})") from None
+        disk = _fit_cache_path(db, key)
+        fit = _read_fit(disk)
+        if fit is None:
+            Bs = 0.5 * (db.B + np.transpose(db.B, (0, 2, 1)))
+            t = radiation.time_grid(t_max, dt)
+            K = radiation.kernel(db.omega, Bs, t, tail_power)
+            try:
+                fit = radiation.fit_state_space(t, K, tolerance=tolerance, fit_dt=0.1)
+            except ValueError as exc:
+                raise InputError(db.source, "radiation", f"a kernel that a stable state space "
+                                 f"fits within {tolerance:g} of its peak ({exc})") from None
+            _write_fit(disk, fit)
+        _FITS[key] = fit
     return _FITS[key]
+
+
+def fit_cache_dir() -> Path:
+    """Where fits are kept between runs (``$XDG_CACHE_HOME`` or ``~/.cache``, then
+    ``floating-multibody/radiation``): a fit takes seconds, every process needs it."""
+    import os
+
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "floating-multibody" / "radiation"
+
+
+def _fit_cache_path(db, key) -> Path | None:
+    """The cache file of a fit: keyed by the database's bytes, the fit's settings and the
+    source of the fitting code (a change of either makes a new fit)."""
+    import hashlib
+
+    from . import radiation
+
+    try:
+        h = hashlib.sha256(Path(db.source).read_bytes())
+        h.update(Path(radiation.__file__).read_bytes())
+        h.update(repr(key[1:]).encode())
+        return fit_cache_dir() / f"{h.hexdigest()[:32]}.pkl"
+    except OSError:
+        return None
+
+
+def _read_fit(path):
+    import pickle
+
+    if path is None or not path.is_file():
+        return None
+    try:
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    except Exception:  # noqa: BLE001 - a damaged cache file is recomputed
+        return None
+
+
+def _write_fit(path, fit) -> None:
+    import os
+    import pickle
+    import tempfile
+
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(fit, fh)
+        os.replace(tmp, path)
+    except OSError:          # a read-only home: the fit is simply made again next time
+        pass
 
 
 class BaseHydro:

@@ -313,3 +313,23 @@ def test_random_models_with_hydrodynamics_agree_per_call(data):
             et = rel_diff(got[x][1], got[w][1], 1e-6)
             assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et)
     assert math.isfinite(float(np.sum(got["hmm"][0])))
+
+
+def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch):
+    from hmm_core import cummins
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(cummins, "_FITS", {})
+    db = cummins.database(DATABASE)
+    fresh = cummins.radiation_model(db)
+    files = list((tmp_path / "floating-multibody" / "radiation").glob("*.pkl"))
+    assert len(files) == 1
+    monkeypatch.setattr(cummins, "_FITS", {})
+    again = cummins.radiation_model(db)
+    assert again is not fresh
+    for name in ("A", "B", "C"):
+        assert np.array_equal(getattr(again, name), getattr(fresh, name))
+    files[0].write_bytes(b"damaged")                    # a damaged file is made again
+    monkeypatch.setattr(cummins, "_FITS", {})
+    third = cummins.radiation_model(db)
+    assert np.array_equal(third.A, fresh.A)
