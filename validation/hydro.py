@@ -984,8 +984,53 @@ def frequency_domain_report(model: Model, db, out_dir, coarse=None) -> str:
         plot_convergence(coarse, db, out / "hydro_convergence.png")
         md.append("\nFigure: `hydro_convergence.png`.\n")
     text = "".join(md)
-    write_text_atomic(out / "report.md", text)
+    write_text_atomic(out / "report.md", _keep_time_domain_section(out / "report.md", text, db))
     return text
+
+
+#: the markers of the time-domain section of report.md (validation/hydro_timedomain.py
+#: writes it; frequency_domain_report keeps it when it is of the same database)
+TD_BEGIN = "<!-- time-domain section: validation/hydro_timedomain.py, database {key} -->"
+TD_END = "<!-- end of the time-domain section -->"
+
+
+def split_time_domain_section(text: str):
+    """``(text without the time-domain section, the section with its markers or None, its
+    database key or None)``."""
+    start = text.find(TD_BEGIN.split("{")[0].rsplit(", database", 1)[0])
+    if start < 0:
+        return text, None, None
+    end = text.find(TD_END, start)
+    end = len(text) if end < 0 else end + len(TD_END)
+    first = text[start:text.find("\n", start)]
+    key = first.split("database ", 1)[1].rsplit(" -->", 1)[0] if "database " in first else None
+    rest = text[:start].rstrip("\n") + "\n" + text[end:].lstrip("\n")
+    return rest, text[start:end], key
+
+
+def merge_time_domain_section(text: str, section: str, key: str) -> str:
+    """``text`` (report.md) with its time-domain section replaced by ``section`` (or
+    ``section`` appended), between the markers, for the database of cache key ``key``."""
+    head = split_time_domain_section(text)[0].rstrip("\n")
+    return f"{head}\n\n{TD_BEGIN.format(key=key)}\n{section.rstrip()}\n{TD_END}\n"
+
+
+def _keep_time_domain_section(path, text: str, db) -> str:
+    """``text`` followed by the time-domain section of the report.md being replaced when that
+    section is of the same database (its cache key); one of another database is dropped,
+    with a note."""
+    path = Path(path)
+    if not path.exists():
+        return text
+    _, section, key = split_time_domain_section(path.read_text())
+    if section is None:
+        return text
+    if key != str(db.attrs.get("cache_key", Path(db.source).name)):
+        print(f"note: {path}: its time-domain section was of another database ({key}); "
+              "dropped: rerun validation/hydro_timedomain.py --report", file=sys.stderr)
+        return text
+    return text.rstrip("\n") + "\n\n" + section.rstrip("\n") + (
+        "" if section.endswith(TD_END) else "\n" + TD_END) + "\n"
 
 
 # --------------------------------------------------------------------------- command line

@@ -1,0 +1,153 @@
+"""Time domain against the frequency domain (docs/hydro.md, "Time domain against the
+frequency domain"; validation/hydro_timedomain.py).
+
+The stowed paper system with the BEM hydrodynamics of its base hull (Cummins: A∞ in the mass
+matrix, the fitted radiation memory, the BEM wave excitation), engine ``hmm`` on the common
+RK4, against the linear frequency-domain model from the same database.
+
+What the command found (docs/hydro/report.md) and so what is asserted here:
+
+* the time-domain runs reproduce the RAO of their own linearisation (A∞ and the fitted
+  kernel K) to 0.5 % at every period and dof: asserted within the 2 % requirement;
+* against the RAO from the stored A(ω), B(ω) (``hmm_core.hydro.rao``) heave is within 2 %
+  at every period and sway at all but 6.5 s, where the radiation fit adds 3.6 % (asserted at
+  4 and 10 s); roll is **not** within 2 % at 4–12 s (4–16 %): the radiation fit to 2 % of
+  the kernel's peak moves the low-frequency A(ω) by up to 4 % of its peak, and symmetrising
+  A and B (all the time domain can carry) moves roll by 1.5–12 %; roll is that sensitive
+  because its excitation about P is a near-cancellation of the sway force's arm and the
+  sway–roll inertia coupling. Asserted instead: a fit to 0.3 % brings the fit's share of the
+  roll RAO under 2 % at these periods (frequency domain only);
+* roll free decay: within 2 % of the natural period; heave (ζ ≈ 0.2, A and B varying fast
+  with ω): 7–9 % shorter than the natural period, and within 2 % of the frequency domain's
+  own free decay (the inverse transform of the BEM transfer function).
+
+dt = 0.01 s here (the command: 0.005 s). Doubling the step changes the amplitudes by about
+1e-7 (report.md, "Integration step": 0.005 → 0.01 s at 6.5 s; 0.01 → 0.02 s at 4 s), far
+under the 2 %; the free decays' periods change by 1e-4 (6.3850 s here, 6.3857 s at 0.005 s).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from validation import hydro_timedomain as htd
+
+ROOT = Path(__file__).resolve().parent.parent
+MODEL = ROOT / "models" / "paper_4body_bem.toml"
+PERIODS = (4.0, 6.5, 10.0)       # 6.5 s: next to the roll resonance (6.37 s)
+TOL = htd.TOLERANCE              # 2 %
+
+
+@pytest.fixture(scope="module")
+def check():
+    # two processes, as the command; about 30 s on 2 cores
+    return htd.run_check(MODEL, periods=PERIODS, dt=0.01, jobs=2, progress=False,
+                         from_rest=None, dt_check=None,
+                         decay_t_end={"heave": 15.0, "roll": 45.0})
+
+
+def _rows(check, **match):
+    return [r for r in check["rao"] if all(r[k] == v for k, v in match.items())]
+
+
+def test_the_runs_reach_the_steady_state(check):
+    # the misfit of the sinusoid (with its 2nd harmonic and the sway trend) over the last
+    # six periods: a transient left would show here
+    for r in check["rao"]:
+        assert r["residual"] < 0.02, r
+    # started from the steady state, sway does not drift (its mean velocity, m/s)
+    for r in _rows(check, dof="sway"):
+        assert abs(r["drift"]) < 1e-4 * 2.0 * math.pi / r["period"], r
+
+
+def test_rao_matches_the_time_domain_models_linearisation(check):
+    assert len(check["rao"]) == 3 * len(PERIODS)
+    for r in check["rao"]:
+        assert abs(r["td_vs_lin"]) <= TOL, r
+        assert not r["floored"], r              # no amplitude is small enough for the floor
+
+
+def test_rao_against_the_bem_rao_heave_and_sway(check):
+    for r in _rows(check, dof="heave"):
+        assert abs(r["error"]) <= TOL, r
+        assert r["ok"]
+    for T in (4.0, 10.0):
+        (r,) = _rows(check, dof="sway", period=T)
+        assert abs(r["error"]) <= TOL, r
+
+
+def test_a_tighter_radiation_fit_removes_the_fits_share_of_the_roll_gap(check):
+    # the roll gap against the BEM RAO is the linear model's (symmetrised A, B and the fitted
+    # kernel; the integration adds under 0.5 %, asserted above); a fit to 0.3 % of each
+    # kernel entry's peak takes the fit's share under the 2 % (frequency domain only)
+    for r in _rows(check, dof="roll"):
+        assert abs(r["error"] - r["sym"] - r["fit"]) < 0.005, r
+        assert abs(r["fit_tight"]) <= TOL, r
+
+
+def test_free_decay_periods(check):
+    rows = {r["dof"]: r for r in check["decay"]}
+    roll, heave = rows["roll"], rows["heave"]
+    # roll: the undamped estimate and the damped period within 2 % of the natural period
+    assert abs(roll["err_u"]) <= TOL, roll
+    assert abs(roll["err_d"]) <= TOL, roll
+    assert roll["ok"]
+    assert 0.03 < roll["zeta"] < 0.06, roll     # hull damping: lightly damped
+    assert roll["n_peaks"] >= 10
+    # heave: within 2 % of the frequency domain's own free decay (same measurement)
+    assert abs(heave["err_vs_fd_decay"]) <= TOL, heave
+    assert heave["max_diff_vs_fd_decay"] < 0.02, heave    # of the 50 mm offset
+    # and the time domain's decay is its linearisation's pole (within 2 %)
+    for r in (roll, heave):
+        assert r["T_d"] == pytest.approx(r["pole_T_d"], rel=TOL), r
+    # the natural period (A(ω) at the real frequency where the reactance vanishes) is not
+    # what this heavily damped mode oscillates at: both decays are 6-10 % shorter
+    assert heave["zeta"] > 0.15
+    assert -0.10 < heave["err_d"] < -0.05 and -0.10 < heave["fd_T_d"] / heave["T_fd"] - 1 < -0.05
+
+
+def test_fit_sinusoid_recovers_a_known_signal():
+    t = np.arange(0.0, 60.0, 0.05)
+    w = 2.0 * math.pi / 6.0
+    Y = 0.3 - 0.4j
+    y = (Y * np.exp(-1j * w * t)).real + 0.01 * np.cos(2 * w * t + 0.3) + 0.2 + 1e-3 * t \
+        - 2e-6 * t ** 2
+    fit = htd.fit_sinusoid(t, y, w, trend=2)
+    assert abs(fit["Y"] - Y) < 1e-10
+    assert abs(abs(fit["Y2"]) - 0.01) < 1e-10
+    assert fit["residual"] < 1e-10
+    # without the trend terms the misfit shows
+    assert htd.fit_sinusoid(t, y, w, trend=0)["residual"] > 1e-2
+
+
+def test_decay_analysis_of_a_damped_sinusoid():
+    Tn, zeta = 3.0, 0.1
+    wn = 2.0 * math.pi / Tn
+    wd = wn * math.sqrt(1.0 - zeta ** 2)
+    t = np.arange(0.0, 40.0, 0.005)
+    x = np.exp(-zeta * wn * t) * np.cos(wd * t)
+    a = htd.decay_analysis(t, x)
+    assert a["T_d"] == pytest.approx(2.0 * math.pi / wd, rel=1e-5)
+    assert a["zeta"] == pytest.approx(zeta, rel=1e-4)
+    assert a["T_undamped"] == pytest.approx(Tn, rel=1e-4)
+
+
+def test_steady_initial_state_puts_P_on_the_linear_solution():
+    system = htd.make_system(MODEL, htd.scenario_data(6.5, t_end=1.0, dt=0.01))
+    lin = htd.linear_model(system)
+    w = 2.0 * math.pi / 6.5
+    a = 0.025
+    y = htd.steady_initial_state(system, lin, w, a)
+    assert y.shape == (6 + system.hydro.aux_size,)
+    X = lin.rao_time_domain_model(w)[0] * a
+    u = htd.point_motion(system, y[None, :6])[0]
+    assert np.allclose(u, X.real, atol=1e-12)
+    assert np.allclose(system.hydro.velocity(y[:6]), (-1j * w * X).real, atol=1e-12)
+    # radiation states: the steady solution of ż = A_r z + B_r u, so the memory force is
+    # −Re(H(ω) U) of the fitted kernel's frequency response
+    H = lin.radiation_response(w)[0]
+    assert np.allclose(-system.hydro.C_r @ y[6:], -(H @ (-1j * w * X)).real,
+                       atol=1e-9 * np.abs(H @ X).max())
