@@ -21,9 +21,10 @@ What the command found (docs/hydro/report.md) and so what is asserted here:
   with ω): 7–9 % shorter than the natural period, and within 2 % of the frequency domain's
   own free decay (the inverse transform of the BEM transfer function).
 
-dt = 0.01 s here (the command: 0.005 s). Doubling the step changes the amplitudes by about
-1e-7 (report.md, "Integration step": 0.005 → 0.01 s at 6.5 s; 0.01 → 0.02 s at 4 s), far
-under the 2 %; the free decays' periods change by 1e-4 (6.3850 s here, 6.3857 s at 0.005 s).
+dt = 0.01 s here (the command: 0.005 s): doubling the step from 0.005 to 0.01 s changes the
+RAO amplitudes at 6.5 s by 5e-10 (report.md, "Integration step"), far under the 2 %; the
+free decays here (dt 0.01 s, 15 s and 45 s long) give T_d within 1e-4 of the command's
+(0.005 s, 30 s and 80 s: 2.6811 and 6.3857 s).
 """
 from __future__ import annotations
 
@@ -100,9 +101,10 @@ def test_free_decay_periods(check):
     # heave: within 2 % of the frequency domain's own free decay (same measurement)
     assert abs(heave["err_vs_fd_decay"]) <= TOL, heave
     assert heave["max_diff_vs_fd_decay"] < 0.02, heave    # of the 50 mm offset
-    # and the time domain's decay is its linearisation's pole (within 2 %)
-    for r in (roll, heave):
-        assert r["T_d"] == pytest.approx(r["pole_T_d"], rel=TOL), r
+    # roll, one lightly damped mode, decays as its linearisation's pole (heave is not one
+    # damped mode: its peaks do not fall geometrically, so no such check there)
+    assert roll["T_d"] == pytest.approx(roll["pole_T_d"], rel=1e-3), roll
+    assert roll["zeta"] == pytest.approx(roll["pole_zeta"], rel=0.02), roll
     # the natural period (A(ω) at the real frequency where the reactance vanishes) is not
     # what this heavily damped mode oscillates at: both decays are 6-10 % shorter
     assert heave["zeta"] > 0.15
@@ -151,3 +153,25 @@ def test_steady_initial_state_puts_P_on_the_linear_solution():
     H = lin.radiation_response(w)[0]
     assert np.allclose(-system.hydro.C_r @ y[6:], -(H @ (-1j * w * X)).real,
                        atol=1e-9 * np.abs(H @ X).max())
+
+
+def test_the_report_section_is_replaced_and_kept_for_the_same_database(tmp_path, capsys):
+    from types import SimpleNamespace
+
+    from validation import hydro as vh
+
+    text = vh.merge_time_domain_section("# Frequency-domain checks\n\nbody\n", "## TD\nold\n",
+                                        "key1")
+    again = vh.merge_time_domain_section(text, "## TD\nnew\n", "key1")
+    assert again.count("## TD") == 1 and "new" in again and "old" not in again
+    rest, section, key = vh.split_time_domain_section(again)
+    assert rest.strip() == "# Frequency-domain checks\n\nbody" and key == "key1"
+    # validation/hydro.py rewriting report.md keeps the section of the same database only
+    path = tmp_path / "report.md"
+    path.write_text(again)
+    same = SimpleNamespace(attrs={"cache_key": "key1"}, source="x.nc")
+    other = SimpleNamespace(attrs={"cache_key": "key2"}, source="x.nc")
+    kept = vh._keep_time_domain_section(path, "# rewritten\n", same)
+    assert kept.startswith("# rewritten\n") and kept.endswith(section + "\n")
+    assert vh._keep_time_domain_section(path, "# rewritten\n", other) == "# rewritten\n"
+    assert "dropped" in capsys.readouterr().err

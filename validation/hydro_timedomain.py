@@ -313,11 +313,11 @@ def decay_analysis(t, x) -> dict:
     half = np.polyfit(k, tz, 1)[0]
     Td = 2.0 * half
     j = np.arange(len(tp))
-    slope = np.polyfit(j, np.log(np.abs(vp)), 1)[0]
+    slope, intercept = np.polyfit(j, np.log(np.abs(vp)), 1)
     delta = -2.0 * slope
     zeta = delta / math.sqrt(4.0 * math.pi ** 2 + delta ** 2)
     return {"T_d": Td, "delta": delta, "zeta": zeta, "T_undamped": Td * math.sqrt(1.0 - zeta ** 2),
-            "crossings": tz, "peak_t": tp, "peak_x": vp,
+            "crossings": tz, "peak_t": tp, "peak_x": vp, "log_peak0": intercept,
             "half_periods": np.diff(tz), "n_peaks": len(tp)}
 
 
@@ -573,7 +573,7 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=round(total), desc=f"time-domain runs ({len(todo)}, {jobs} processes)",
+        bar = tqdm(total=total, desc=f"time-domain runs ({len(todo)}, {jobs} processes)",
                    unit=" s simulated", file=sys.stderr, leave=False,
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f}{unit} [{elapsed}<{remaining}]")
     results = [None] * len(todo)
@@ -782,7 +782,7 @@ def section_markdown(check: dict) -> str:
           f"sway, a constant in heave and roll) fitted to the last {FIT_PERIODS} periods of "
           f"the reference point P = ({lin.P[0]:.4f}, {lin.P[1]:.4f}) m. Frequency domain: "
           f"`rao(db, M, C, ω, extra_damping=model_damping_matrix(...))` times H/2. Error: "
-          f"(TD − FD) / max(FD, floor), floor {FLOOR_FRACTION:.0%} of the dof's largest FD "
+          f"(TD − FD) / max(FD, floor), floor {100 * FLOOR_FRACTION:g} % of the dof's largest FD "
           f"amplitude over these periods (it applies nowhere: in beam seas no dof vanishes "
           f"by symmetry). Wall time {check['wall']:.0f} s ({check['cpu']:.0f} s of runs).\n\n"]
     md.append("### RAO: steady-state amplitudes\n\n")
@@ -835,7 +835,7 @@ def section_markdown(check: dict) -> str:
         md.append("\n### Free decay\n\nFrom rest at an offset of the equilibrium (P raised, or "
                   "the system rolled about P), no waves. T_d: twice the least-squares slope of "
                   "the zero crossings; ζ from the logarithmic decrement of the peaks (those "
-                  f"above {DECAY_FLOOR:.0%} of the first); frequency domain: "
+                  f"above {100 * DECAY_FLOOR:g} % of the first); frequency domain: "
                   "`natural_periods(...)[dof][\"A_omega\"]` (undamped, A(ω) at the mode's "
                   "own frequency). The 2 % applies to the undamped estimate T_d √(1 − ζ²), the "
                   "quantity the natural period is.\n\n"
@@ -875,7 +875,7 @@ def plot_rao_td(check: dict, path) -> None:
     lo, hi = 2.0 * np.pi / lin.db.omega[-1], 2.0 * np.pi / lin.db.omega[0]
     T = np.linspace(max(2.5, lo), min(13.0, hi), 400)
     w = 2.0 * np.pi / T
-    X, Xl = lin.rao(w), lin.rao_time_domain_model(w)
+    X, Xs, Xl = lin.rao(w), lin.rao_symmetric(w), lin.rao_time_domain_model(w)
     fig, ax = plt.subplots(2, 3, figsize=(15, 7.5), sharex=True, layout="constrained",
                            gridspec_kw={"height_ratios": [2.2, 1.0]})
     units = ("m/m", "m/m", "deg/m")
@@ -884,6 +884,8 @@ def plot_rao_td(check: dict, path) -> None:
         top, bot = ax[0, i], ax[1, i]
         top.plot(T, np.abs(X[:, i]) * sc, c="C0", label="frequency domain: BEM A(ω), B(ω) "
                  "+ hull damping")
+        top.plot(T, np.abs(Xs[:, i]) * sc, c="C2", ls=":", lw=1.5,
+                 label="the same, symmetric parts of A(ω), B(ω)")
         top.plot(T, np.abs(Xl[:, i]) * sc, c="C1", ls="--", lw=1.2,
                  label="time-domain model linearised (A∞ + fitted K)")
         mine = [r for r in rows if r["dof"] == dof]
@@ -909,7 +911,7 @@ def plot_rao_td(check: dict, path) -> None:
         bot.set_xlabel("wave period (s)")
         bot.set_ylabel("error (%)")
         bot.grid(alpha=0.3)
-        bot.legend(fontsize=7)
+        bot.legend(fontsize=7, loc="best")
     fig.suptitle("Stowed system in regular beam waves: time domain (engine hmm, Cummins) "
                  "against the linear RAO, about P (base COM at the stowed equilibrium)")
     _savefig(fig, path)
@@ -939,15 +941,17 @@ def plot_decay(check: dict, path) -> None:
         a.plot(an["peak_t"], an["peak_x"] * sc, "o", c="C3", ms=4, mfc="none",
                label="peaks used for ζ")
         te = run["t"][run["t"] >= an["peak_t"][0]]
-        env = abs(an["peak_x"][0]) * np.exp(-(an["delta"] / an["T_d"]) * (te - an["peak_t"][0]))
-        a.plot(te, env * sc, c="C3", lw=0.6, alpha=0.7, label="envelope of that ζ")
+        env = np.exp(an["log_peak0"] - (an["delta"] / an["T_d"]) * (te - an["peak_t"][0]))
+        a.plot(te, env * sc, c="C3", lw=0.6, alpha=0.7,
+               label="envelope of that ζ (least squares on ln|peak|)")
         a.plot(te, -env * sc, c="C3", lw=0.6, alpha=0.7)
         a.axhline(0.0, c="k", lw=0.5)
         a.set_xlim(0.0, min(run["t"][-1], an["peak_t"][-1] + 2 * an["T_d"]))
         a.set_xlabel("t (s)")
         a.set_ylabel(f"{dof} of P ({unit})")
         a.set_title(f"{dof}: T_d = {r['T_d']:.3f} s, ζ = {r['zeta']:.3f}, T_d√(1−ζ²) = "
-                    f"{r['T_u']:.3f} s; FD natural period {r['T_fd']:.3f} s", fontsize=9)
+                    f"{r['T_u']:.3f} s; FD natural period (undamped, A(ω_n)) "
+                    f"{r['T_fd']:.3f} s", fontsize=9)
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.suptitle("Free decays of the stowed system from an offset (no waves)")
