@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 #: default error bound of the radiation fit (max |K_fit − K| per entry, fraction of its peak)
-FIT_TOLERANCE = 0.02
+FIT_TOLERANCE = 0.003
 
 
 @dataclass(frozen=True)

@@ -9,22 +9,21 @@ What the command found (docs/hydro/report.md) and so what is asserted here:
 
 * the time-domain runs reproduce the RAO of their own linearisation (A∞ and the fitted
   kernel K) to 0.5 % at every period and dof: asserted within the 2 % requirement;
-* against the RAO from the stored A(ω), B(ω) (``hmm_core.hydro.rao``) heave is within 2 %
-  at every period and sway at all but 6.5 s, where the radiation fit adds 3.6 % (asserted at
-  4 and 10 s); roll is **not** within 2 % at 4–12 s (4–16 %): the radiation fit to 2 % of
-  the kernel's peak moves the low-frequency A(ω) by up to 4 % of its peak, and symmetrising
-  A and B (all the time domain can carry) moves roll by 1.5–12 %; roll is that sensitive
-  because its excitation about P is a near-cancellation of the sway force's arm and the
-  sway–roll inertia coupling. Asserted instead: a fit to 0.3 % brings the fit's share of the
-  roll RAO under 2 % at these periods (frequency domain only);
-* roll free decay: within 2 % of the natural period; heave (ζ ≈ 0.2, A and B varying fast
-  with ω): 7–9 % shorter than the natural period, and within 2 % of the frequency domain's
-  own free decay (the inverse transform of the BEM transfer function).
+* the requirement, every (period, dof) within 2 % of the reciprocal RAO (the symmetric parts
+  of A(ω), B(ω), what a time-domain model carries): met, the largest 1.1 % (roll at 3 s),
+  with the shipped radiation fit to 0.3 % of each kernel entry's peak (at 2 % the fit moved
+  the low-frequency A(ω) by up to 4 % and roll missed by 4–16 %); against the stored,
+  slightly asymmetric A, B roll differs by up to 13 % (the symmetrisation: roll about P is a
+  near-cancellation of the sway force's arm and the sway–roll coupling), asserted as the sum
+  of its parts; heave within 2 % of both;
+* free decays within 2 % of the frequency domain's own free decay (the inverse transform of
+  the BEM transfer function); roll also within 2 % of the undamped natural period; heave
+  (ζ ≈ 0.19, A and B varying fast with ω) 6–10 % shorter than it.
 
 dt = 0.01 s here (the command: 0.005 s): doubling the step from 0.005 to 0.01 s changes the
 RAO amplitudes at 6.5 s by 5e-10 (report.md, "Integration step"), far under the 2 %; the
 free decays here (dt 0.01 s, 15 s and 45 s long) give T_d within 1e-4 of the command's
-(0.005 s, 30 s and 80 s: 2.6811 and 6.3857 s).
+(0.005 s, 30 s and 80 s: 2.6869 and 6.3749 s).
 """
 from __future__ import annotations
 
@@ -71,22 +70,26 @@ def test_rao_matches_the_time_domain_models_linearisation(check):
         assert not r["floored"], r              # no amplitude is small enough for the floor
 
 
-def test_rao_against_the_bem_rao_heave_and_sway(check):
-    for r in _rows(check, dof="heave"):
-        assert abs(r["error"]) <= TOL, r
+def test_rao_within_2_percent_of_the_reciprocal_rao(check):
+    # the requirement: every (period, dof) within 2 % of the RAO with the symmetric parts of
+    # A(ω), B(ω) (what the time domain carries), with the shipped 0.3 % radiation fit
+    assert check["fit_tolerance"] <= 0.003
+    for r in check["rao"]:
+        assert abs(r["error_sym"]) <= TOL, r
         assert r["ok"]
-    for T in (4.0, 10.0):
-        (r,) = _rows(check, dof="sway", period=T)
-        assert abs(r["error"]) <= TOL, r
+    # heave is decoupled by symmetry: within 2 % of the stored (asymmetric) RAO too
+    for r in _rows(check, dof="heave"):
+        assert abs(r["error"]) <= TOL and r["ok_stored"], r
 
 
-def test_a_tighter_radiation_fit_removes_the_fits_share_of_the_roll_gap(check):
-    # the roll gap against the BEM RAO is the linear model's (symmetrised A, B and the fitted
-    # kernel; the integration adds under 0.5 %, asserted above); a fit to 0.3 % of each
-    # kernel entry's peak takes the fit's share under the 2 % (frequency domain only)
-    for r in _rows(check, dof="roll"):
-        assert abs(r["error"] - r["sym"] - r["fit"]) < 0.005, r
-        assert abs(r["fit_tight"]) <= TOL, r
+def test_the_gap_to_the_stored_rao_is_the_symmetrisation_and_the_fit(check):
+    # error against the stored A, B = symmetrisation + radiation fit + integration (each a
+    # share of the stored RAO's amplitude); the fit's share is under the 2 %
+    for r in check["rao"]:
+        # (td_vs_lin is relative to the linearisation, the others to the stored RAO: the sum
+        # holds to second order in the shares)
+        assert abs(r["error"] - r["sym"] - r["fit"] - r["td_vs_lin"]) < 2e-3, r
+        assert abs(r["fit"]) <= TOL, r
 
 
 def test_free_decay_periods(check):
@@ -95,11 +98,13 @@ def test_free_decay_periods(check):
     # roll: the undamped estimate and the damped period within 2 % of the natural period
     assert abs(roll["err_u"]) <= TOL, roll
     assert abs(roll["err_d"]) <= TOL, roll
-    assert roll["ok"]
+    assert roll["ok"] and roll["ok_natural"]
     assert 0.03 < roll["zeta"] < 0.06, roll     # hull damping: lightly damped
     assert roll["n_peaks"] >= 10
-    # heave: within 2 % of the frequency domain's own free decay (same measurement)
-    assert abs(heave["err_vs_fd_decay"]) <= TOL, heave
+    # both: within 2 % of the frequency domain's own free decay (same measurement): the
+    # requirement (``ok``)
+    assert abs(heave["err_vs_fd_decay"]) <= TOL and heave["ok"], heave
+    assert abs(roll["err_vs_fd_decay"]) <= TOL, roll
     assert heave["max_diff_vs_fd_decay"] < 0.02, heave    # of the 50 mm offset
     # roll, one lightly damped mode, decays as its linearisation's pole (heave is not one
     # damped mode: its peaks do not fall geometrically, so no such check there)

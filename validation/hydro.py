@@ -866,9 +866,10 @@ def plot_kernel(db, t, K, fit, A_kk, path):
 
 
 def _kernel_section(fit, og) -> str:
-    md = [f"Total order {fit.order}; bound max|K_fit − K| ≤ {fit.tolerance:.0%} of each "
-          "entry's peak.\n\n| entry | order | peak of K | max error / peak | Ogilvie max|ΔA| / "
-          "max|A| |\n|---|---|---|---|---|\n"]
+    md = [f"Total order {fit.order} (a coupling entry's block serves both of its entries, "
+          f"so it counts twice); bound: max over t of the fit's error ≤ {fit.tolerance:.1%} of "
+          "each entry's peak.\n\n| entry | order | peak of K | max error / peak | Ogilvie: "
+          "max ΔA / max A |\n|---|---|---|---|---|\n"]
     for e in fit.entries:
         if e.i <= e.j:
             md.append(f"| {_entry_name(e.i, e.j)} | {e.order} | {e.peak:.4g} | "
