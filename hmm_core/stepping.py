@@ -68,6 +68,25 @@ def _row_bad(y, y0, acc, lim_roll, lim_heave, lim_sway):
 
 
 @njit(cache=True, error_model="numpy")
+def _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V):
+    """Output row ``r`` at ``t``: the base state (first 6 entries of ``y``), the base COM,
+    the joint torques (``acc[3:]``), the joint angles and the wind speed."""
+    n = body.shape[0]
+    T[r] = t
+    for j in range(6):
+        Y[r, j] = y[j]
+    c, s = math.cos(y[2]), math.sin(y[2])
+    COM[r, 0] = y[0] + c * body[0, B_CX] - s * body[0, B_CY]
+    COM[r, 1] = y[1] + s * body[0, B_CX] + c * body[0, B_CY]
+    for j in range(n - 1):
+        TQ[r, j] = acc[3 + j]
+    schedule_into(t, stages, int(par[C_PROFILE]), d.q, d.qd, d.qdd)
+    for j in range(n):
+        Q[r, j] = d.q[j]
+    V[r] = wind_speed(t, par, values)
+
+
+@njit(cache=True, error_model="numpy")
 def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values, work,
              T, Y, COM, TQ, Q, V, acc):
     """Advance one case from output row ``r0`` to ``r1`` (exclusive) with RK4.
@@ -82,25 +101,13 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
     n = body.shape[0]
     K = np.empty((5, 6))
     d = plane_data(work, n)
-    q, qd, qdd = d.q, d.qd, d.qdd
     for r in range(r0, r1):
         step = r * k
         t = step * dt
         solve(t, y, body, topo, hull, stages, par, values, d, acc)
         if _row_bad(y, y0, acc, limits[0], limits[1], limits[2]):
             return ST_BAD_ROW, r, step
-        T[r] = t
-        for j in range(6):
-            Y[r, j] = y[j]
-        c, s = math.cos(y[2]), math.sin(y[2])
-        COM[r, 0] = y[0] + c * body[0, B_CX] - s * body[0, B_CY]
-        COM[r, 1] = y[1] + s * body[0, B_CX] + c * body[0, B_CY]
-        for j in range(n - 1):
-            TQ[r, j] = acc[3 + j]
-        schedule_into(t, stages, int(par[C_PROFILE]), q, qd, qdd)
-        for j in range(n):
-            Q[r, j] = q[j]
-        V[r] = wind_speed(t, par, values)
+        _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V)
         if r == rows - 1:
             return ST_OK, r + 1, step
         for m in range(k):
@@ -198,25 +205,13 @@ def run_rows_hydro(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages,
     n = body.shape[0]
     K = np.empty((5, y.shape[0]))
     d = plane_data(work, n)
-    q, qd, qdd = d.q, d.qd, d.qdd
     for r in range(r0, r1):
         step = r * k
         t = step * dt
         solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
         if _row_bad(y[:6], y0, acc, limits[0], limits[1], limits[2]):
             return ST_BAD_ROW, r, step
-        T[r] = t
-        for j in range(6):
-            Y[r, j] = y[j]
-        c, s = math.cos(y[2]), math.sin(y[2])
-        COM[r, 0] = y[0] + c * body[0, B_CX] - s * body[0, B_CY]
-        COM[r, 1] = y[1] + s * body[0, B_CX] + c * body[0, B_CY]
-        for j in range(n - 1):
-            TQ[r, j] = acc[3 + j]
-        schedule_into(t, stages, int(par[C_PROFILE]), q, qd, qdd)
-        for j in range(n):
-            Q[r, j] = q[j]
-        V[r] = wind_speed(t, par, values)
+        _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V)
         if r == rows - 1:
             return ST_OK, r + 1, step
         for m in range(k):
