@@ -260,3 +260,23 @@ class BaseHydro:
         G = np.array([[-py, 1.0, 0.0], [px, 0.0, 1.0], [1.0, 0.0, 0.0]])
         GA = G.T @ self.A_inf
         return GA @ G, GA @ np.asarray(a_star, dtype=float)
+
+
+def added_mass_of(loads):
+    """The :class:`BaseHydro` of ``loads`` when its added mass is on (an engine adds it to
+    its mass matrix), else None."""
+    hydro = getattr(loads, "hydro", None)
+    return hydro if hydro is not None and hydro.spec.added_mass else None
+
+
+def refuse_hydrodynamics(system, engine: str, why: str) -> None:
+    """Raise the one-line :class:`hmm_core.errors.NotApplicable` of an engine that cannot
+    carry the ``[hydrodynamics]`` option exactly (``why``: what it lacks), if the system has
+    it."""
+    from .errors import NotApplicable
+
+    if getattr(system.loads, "hydro", None) is not None:
+        raise NotApplicable(system.model.source, "hydrodynamics", "a model without "
+                            f"[hydrodynamics] for engine {engine}", message=(
+                                f"engine {engine} cannot carry the [hydrodynamics] option "
+                                f"exactly: {why}"))

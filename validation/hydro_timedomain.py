@@ -340,9 +340,6 @@ def rao_case(model, period: float, height: float = DEFAULT_HEIGHT, dt: float = D
     "drift" (the mean sway velocity over the window, m/s), "wall" (s), "steps", "t",
     "motion" (the rows' P motion, :func:`point_motion`)}``.
     """
-    import engines
-    from hmm_core.integrate import simulate
-
     T = float(period)
     n = (SETTLE_PERIODS + fit_periods) if start == "steady" else (periods or FROM_REST_PERIODS)
     t_end = n * T
@@ -355,11 +352,7 @@ def rao_case(model, period: float, height: float = DEFAULT_HEIGHT, dt: float = D
         y0 = steady_initial_state(system, linear_model(system), omega, a)
     elif start != "rest":
         raise ValueError(f"start must be 'steady' or 'rest', got {start!r}")
-    engine = engines.get_engine("hmm", system)
-    t0 = time.perf_counter()
-    res = simulate(system, engine, initial_state=y0, progress=progress, name="hmm")
-    wall = time.perf_counter() - t0
-    u = point_motion(system, res.base)
+    res, wall, u = _run(system, y0, progress)
     sel = res.t >= res.t[-1] - fit_periods * T - 1e-9
     X = np.zeros(3, dtype=complex)
     resid = np.zeros(3)
@@ -377,6 +370,17 @@ def rao_case(model, period: float, height: float = DEFAULT_HEIGHT, dt: float = D
             "wall": wall, "steps": int(round(t_end / dt)), "t": res.t, "motion": u}
 
 
+def _run(system, y0, progress):
+    """Engine ``hmm`` on the common RK4 from ``y0``: ``(result, wall s, motion of P)``."""
+    import engines
+    from hmm_core.integrate import simulate
+
+    t0 = time.perf_counter()
+    res = simulate(system, engines.get_engine("hmm", system), initial_state=y0,
+                   progress=progress, name="hmm")
+    return res, time.perf_counter() - t0, point_motion(system, res.base)
+
+
 def free_decay_case(model, dof: str, offset: float | None = None, t_end: float | None = None,
                     dt: float = DEFAULT_DT, output_dt: float = DECAY_OUTPUT_DT,
                     progress=None) -> dict:
@@ -385,9 +389,6 @@ def free_decay_case(model, dof: str, offset: float | None = None, t_end: float |
 
     Returns ``{"dof", "offset", "t", "x" (the dof's motion about the equilibrium: m or rad),
     "analysis" (:func:`decay_analysis`), "wall"}``."""
-    import engines
-    from hmm_core.integrate import simulate
-
     spec = DECAY[dof]
     offset = spec["offset"] if offset is None else float(offset)
     t_end = spec["t_end"] if t_end is None else float(t_end)
@@ -401,11 +402,7 @@ def free_decay_case(model, dof: str, offset: float | None = None, t_end: float |
         y0 = base_state_of_point(system, zero, offset, zero, 0.0)
     else:
         raise ValueError(f"dof must be 'heave' or 'roll', got {dof!r}")
-    engine = engines.get_engine("hmm", system)
-    t0 = time.perf_counter()
-    res = simulate(system, engine, initial_state=y0, progress=progress, name="hmm")
-    wall = time.perf_counter() - t0
-    u = point_motion(system, res.base)
+    res, wall, u = _run(system, y0, progress)
     x = u[:, DOFS.index(dof)]
     return {"dof": dof, "offset": offset, "t": res.t.copy(), "x": x, "motion": u,
             "analysis": decay_analysis(res.t, x), "wall": wall, "dt": dt, "t_end": t_end}

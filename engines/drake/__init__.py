@@ -78,7 +78,8 @@ except Exception as exc:  # e.g. OSError of a shared library, RuntimeError at im
     raise ImportError(f"pydrake failed to import: {type(exc).__name__}: {exc}") from exc
 
 from hmm_core import checks
-from hmm_core.errors import InputError, NotApplicable, SimulationError
+from hmm_core.cummins import added_mass_of, refuse_hydrodynamics
+from hmm_core.errors import InputError, SimulationError
 from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
@@ -176,8 +177,7 @@ class DrakeEngine:
         self.model = model = system.model
         self.schedule = system.scenario.schedule
         self.loads = system.loads
-        hydro = getattr(system.loads, "hydro", None)
-        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
+        self._hydro = added_mass_of(system.loads)
         self._init_plant(build_plant(model))
 
     def _init_plant(self, p: Plant):
@@ -462,13 +462,9 @@ class DrakeNativeEngine(DrakeEngine):
     def __init__(self, system, integrator: str = DEFAULT_INTEGRATOR,
                  accuracy: float = DEFAULT_ACCURACY, max_step: float | None = None,
                  rotor_inertia: float | None = None, reset_joints: bool = True):
-        if getattr(system.loads, "hydro", None) is not None:
-            raise NotApplicable(system.model.source, "hydrodynamics", "a model without "
-                                "[hydrodynamics] for engine drake-native", message=(
-                                    "engine drake-native cannot carry the [hydrodynamics] "
-                                    "option exactly: the simulated plant has no place for a full "
-                                    "3x3 added mass on the base nor for the radiation memory "
-                                    "states; engine drake solves the same model per call"))
+        refuse_hydrodynamics(system, "drake-native", (
+            "the simulated plant has no place for a full 3x3 added mass on the base nor "
+            "for the radiation memory states; engine drake solves the same model per call"))
         super().__init__(system)
         if integrator not in INTEGRATORS or integrator not in GetIntegrationSchemes():
             raise InputError("DrakeNativeEngine", "integrator", "one of " + ", ".join(INTEGRATORS),

@@ -42,7 +42,8 @@ import numpy as np
 from numba import njit
 
 from hmm_core import checks
-from hmm_core.errors import NotApplicable, SimulationError
+from hmm_core.cummins import added_mass_of, refuse_hydrodynamics
+from hmm_core.errors import SimulationError
 from hmm_core.linalg import solve_spd3
 from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.loads import BodyStates
@@ -119,8 +120,7 @@ class MuJoCoEngine:
         self.model = system.model
         self.schedule = system.scenario.schedule
         self.loads = system.loads
-        hydro = getattr(system.loads, "hydro", None)
-        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
+        self._hydro = added_mass_of(system.loads)
         model = self.model
         n = model.n
         self.layout = lay = layout(model)
@@ -419,13 +419,9 @@ class MuJoCoNativeEngine(MuJoCoEngine):
     name = "mujoco-native"
 
     def __init__(self, system, reset_joints: bool = True):
-        if getattr(system.loads, "hydro", None) is not None:
-            raise NotApplicable(system.model.source, "hydrodynamics", "a model without "
-                                "[hydrodynamics] for engine mujoco-native", message=(
-                                    "engine mujoco-native cannot carry the [hydrodynamics] "
-                                    "option exactly: MuJoCo's own stepping has no full 3x3 added "
-                                    "mass (dof_armature is diagonal) and no radiation memory "
-                                    "states; engine mujoco solves the same model per call"))
+        refuse_hydrodynamics(system, "mujoco-native", (
+            "MuJoCo's own stepping has no full 3x3 added mass (dof_armature is diagonal) "
+            "and no radiation memory states; engine mujoco solves the same model per call"))
         super().__init__(system)
         self.reset_joints = bool(reset_joints)
         self.step_data = mujoco.MjData(self.mj_model)

@@ -61,6 +61,7 @@ import pinocchio as pin
 from numba import njit
 
 from hmm_core import checks
+from hmm_core.cummins import added_mass_of
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
@@ -148,8 +149,7 @@ class PinocchioEngine:
         self.system = system
         self.schedule = system.scenario.schedule
         self.loads = system.loads
-        hydro = getattr(system.loads, "hydro", None)
-        self._hydro = hydro if hydro is not None and hydro.spec.added_mass else None
+        self._hydro = added_mass_of(system.loads)
         model = system.model
         n = model.n
         self.n = n
