@@ -27,7 +27,7 @@ def float_array(x, shape: tuple, name: str, what: str = "") -> np.ndarray:
     complex, string or object array, or anything numpy cannot turn into real numbers.
     """
     if (type(x) is np.ndarray and x.shape == shape and x.dtype == _F64
-            and x.flags.c_contiguous):
+            and x.flags.c_contiguous and x.flags.writeable):
         return x                                   # the common case: a few comparisons
     want = "×".join(str(s) for s in shape) or "scalar"
     expected = f"{name}: expected a real array of shape ({want})" + (f", {what}" if what else "")
@@ -39,11 +39,15 @@ def float_array(x, shape: tuple, name: str, what: str = "") -> np.ndarray:
         raise ValueError(f"{expected}, got {_describe(a)}")
     if a.shape != tuple(shape):
         raise ValueError(f"{expected}, got {_describe(a)}")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    # a read-only array is copied: the compiled kernels take writable arrays only (a
+    # read-only one would be another type to them, compiled anew)
+    return a if a.flags.writeable else a.copy()
 
 
 def base_state(x, name: str = "base_state") -> np.ndarray:
     """A base state: 6 real numbers ``[x, y, θ, ẋ, ẏ, θ̇]`` as a float64 array."""
-    if type(x) is np.ndarray and x.shape == _SIX and x.dtype == _F64 and x.flags.c_contiguous:
+    if (type(x) is np.ndarray and x.shape == _SIX and x.dtype == _F64 and x.flags.c_contiguous
+            and x.flags.writeable):
         return x
     return float_array(x, _SIX, name, BASE_STATE)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .checks import base_state
 from .errors import SimulationError
@@ -181,6 +182,11 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
     res = Result(system.model.names, engine=name, scenario=sc.name, capacity=rows)
     f = state_rate(engine, loads)
 
+    rate = getattr(engine, "rate_into", None)
+    if rate is not None:                  # the engine's unchecked right side, in place
+        K = np.zeros((5, len(y)))
+        y_next = np.empty_like(y)
+
     t = 0.0
     step = 0
     for r in range(rows):
@@ -196,11 +202,54 @@ def simulate(system, engine, initial_state=None, progress=None, name: str = "") 
         if r == rows - 1:
             break
         for _ in range(k):
-            y = rk4_step(f, step * dt, y, dt)
+            if rate is None:
+                y = rk4_step(f, step * dt, y, dt)
+                finite = np.all(np.isfinite(y))
+            else:
+                finite = rk4_step_into(rate, step * dt, y, dt, K, y_next)
+                y, y_next = y_next, y
             step += 1
-            if not np.all(np.isfinite(y)):
+            if not finite:
                 raise stopped(step * dt, "base state", "base state is non-finite", res)
     return res
+
+
+def rk4_step_into(rate, t: float, y, h: float, K, out) -> bool:
+    """:func:`rk4_step` on an engine's in-place right side ``rate(t, y, dy)`` (the optional
+    ``rate_into`` of the engine contract): ``K`` (5, len(y)) work rows, the new state into
+    ``out``; the same arithmetic as :func:`rk4_step`. Returns whether ``out`` is finite."""
+    k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
+    rate(t, y, k1)
+    _stage(y, 0.5 * h, k1, ys)
+    rate(t + 0.5 * h, ys, k2)
+    _stage(y, 0.5 * h, k2, ys)
+    rate(t + 0.5 * h, ys, k3)
+    _stage(y, h, k3, ys)
+    rate(t + h, ys, k4)
+    return _combine(y, h, K, out)
+
+
+@njit("void(float64[::1], float64, float64[::1], float64[::1])", cache=True,
+      error_model="numpy")
+def _stage(y, c, k, out):
+    """``out = y + c k`` (an RK4 stage state, as numpy's ``y + c * k``)."""
+    for i in range(y.shape[0]):
+        out[i] = y[i] + c * k[i]
+
+
+@njit("boolean(float64[::1], float64, float64[:, ::1], float64[::1])", cache=True,
+      error_model="numpy")
+def _combine(y, h, K, out):
+    """``out = y + (h/6)(k1 + 2 k2 + 2 k3 + k4)`` (the order of :func:`rk4_step`); whether
+    every entry is finite."""
+    c = h / 6.0
+    finite = True
+    for i in range(y.shape[0]):
+        v = y[i] + c * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+        out[i] = v
+        if not math.isfinite(v):
+            finite = False
+    return finite
 
 
 def check_state(y, y0, a, tq):

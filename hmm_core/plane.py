@@ -329,26 +329,36 @@ def hydro_into(t, state, hp, Cr, d):
     """The radiation memory ``−C_r z`` and the BEM wave excitation ``Re(F e^{−iωt})`` at the
     reference point P of body 1, added to body 1's load in ``d`` (force at the COM, torque
     about it). ``state`` is the full state ``[base (6), z (m)]``: exactly
-    ``hmm_core.cummins.BaseHydro.wrench``."""
+    ``hmm_core.cummins.BaseHydro.wrench`` (:func:`hydro_wrench_into` on the base state)."""
+    hydro_wrench_into(t, state[6:], hp, Cr, state[0], state[1], state[2], d.com[0, 0],
+                      d.com[0, 1], d.force, d.torque)
+
+
+@njit(cache=True, error_model="numpy")
+def hydro_wrench_into(t, z, hp, Cr, ox, oy, angle, cx, cy, force, torque):
+    """The base hull's radiation memory ``−C_r z`` and BEM wave excitation at P, added to
+    body 1's force at its COM ``(cx, cy)`` and torque about it, given body 1's frame origin
+    ``(ox, oy)`` and angle (world): the one compiled form of
+    ``hmm_core.cummins.BaseHydro.wrench``, used by every engine."""
     m = Cr.shape[1]
     f0, f1, f2 = 0.0, 0.0, 0.0
     for j in range(m):
-        z = state[6 + j]
-        f0 -= Cr[0, j] * z
-        f1 -= Cr[1, j] * z
-        f2 -= Cr[2, j] * z
+        zj = z[j]
+        f0 -= Cr[0, j] * zj
+        f1 -= Cr[1, j] * zj
+        f2 -= Cr[2, j] * zj
     if hp[9] != 0.0:
         c, s = math.cos(hp[8] * t), math.sin(hp[8] * t)
         # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
         f0 += hp[2] * c + hp[5] * s
         f1 += hp[3] * c + hp[6] * s
         f2 += hp[4] * c + hp[7] * s
-    c0, s0 = math.cos(state[2]), math.sin(state[2])
-    px = state[0] + c0 * hp[0] - s0 * hp[1]
-    py = state[1] + s0 * hp[0] + c0 * hp[1]
-    d.force[0, 0] += f0
-    d.force[0, 1] += f1
-    d.torque[0] += f2 + (px - d.com[0, 0]) * f1 - (py - d.com[0, 1]) * f0
+    c0, s0 = math.cos(angle), math.sin(angle)
+    px = ox + c0 * hp[0] - s0 * hp[1]
+    py = oy + s0 * hp[0] + c0 * hp[1]
+    force[0, 0] += f0
+    force[0, 1] += f1
+    torque[0] += f2 + (px - cx) * f1 - (py - cy) * f0
 
 
 @njit(cache=True, error_model="numpy")

@@ -46,7 +46,32 @@ from hmm_core.cummins import added_mass_of, refuse_hydrodynamics
 from hmm_core.errors import SimulationError
 from hmm_core.linalg import solve_spd3
 from hmm_core.integrate import Result, check_state, stopped
+from hmm_core.layout import B_CX, B_CY, B_HX, B_HY
 from hmm_core.loads import BodyStates
+
+from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
+                            f2, f2i, fill_case, i1, lean_loads, slots)
+
+#: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
+#: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
+#: ``d.cvel`` (nbody, 6), ``d.subtree_com`` (nbody, 3), ``d.xfrc_applied`` (nbody, 6),
+#: ``d.qfrc_smooth``, ``d.qfrc_applied`` (nv,); our MFULL (nv, nv) for ``mj_fullM``,
+#: CFIX (nv, nv) the point-mass and armature terms removed from M, ACC (nv,) the solve's
+#: accelerations, MI (nb,) model body per MuJoCo body 1…, CHAIN (nb, w) qpos entries of each
+#: body's angle (−1 padded), SRC (nv − 3,) model joint per hinge dof, ROOT (1,) the root body;
+#: the massless bodies (no MuJoCo body, parents first): ``d.xanchor`` (njnt, 3), AUXB (na, 4)
+#: ``[model body, 0 merged | 1 dropped, MuJoCo joint, its dof]``, AUXCA / AUXCD (na, w) the
+#: model joints ≥ 1 on its chain and their first dofs (−1 padded), EXTRA (nv,) the
+#: generalized forces of their loads, DROPTQ (n − 1,) the torques of dropped bodies, SEFF (nv,)
+#: ``qfrc_smooth + EXTRA``.
+MjSlot = slots("MjSlot", ("QPOS", "QVEL", "XMAT", "XPOS", "XIPOS", "CVEL", "SUBCOM", "XFRC",
+                          "QSMOOTH", "QAPPLIED", "XANCHOR", "MFULL", "CFIX", "ACC", "MI",
+                          "CHAIN", "SRC", "ROOT", "AUXB", "AUXCA", "AUXCD", "EXTRA", "DROPTQ",
+                          "SEFF"))
+_MJ_ARRAYS = (("QPOS", "qpos"), ("QVEL", "qvel"), ("XMAT", "xmat"), ("XPOS", "xpos"),
+              ("XIPOS", "xipos"), ("CVEL", "cvel"), ("SUBCOM", "subtree_com"),
+              ("XFRC", "xfrc_applied"), ("QSMOOTH", "qfrc_smooth"),
+              ("QAPPLIED", "qfrc_applied"), ("XANCHOR", "xanchor"))
 
 __all__ = ["MuJoCoEngine", "MuJoCoNativeEngine", "MJCFError", "mjcf_from_model"]
 
@@ -213,6 +238,55 @@ class MuJoCoEngine:
             self._chain_qpos_arr[r, :len(c)] = c
         self._mi = np.ascontiguousarray(self._mi, dtype=np.int64)
         assert np.array_equal(self._bid, np.arange(1, len(lay.bodies) + 1))
+        #: the compiled calls for the built-in loads (loads of one's own: the general path)
+        self.lean = lean_loads(system)
+        self._m = int(getattr(system.loads, "aux_size", 0))
+        self._y = np.zeros(6 + self._m)
+        if self.lean:
+            self._tab = self._table(d, self._M)       # keeps every array of the table alive
+            self._rows = self._tab.rows
+        else:
+            self.accelerations = self._accelerations_general
+            self.rate_into = None
+
+    def _table(self, d, M) -> Table:
+        """The compiled calls' table (:data:`MjSlot`) on the MjData ``d``, ``M`` (nv, nv) the
+        buffer of its ``mj_fullM``."""
+        S = MjSlot
+        tab = Table(S)
+        fill_case(tab, self.system)
+        for slot, attr in _MJ_ARRAYS:
+            a = getattr(d, attr)
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise RuntimeError(f"engine mujoco: d.{attr} of this mujoco "
+                                   f"({mujoco.__version__}) is not a contiguous float64 array")
+            tab.put(S[slot], a, owner=d, shape=(a.shape[0], a.shape[1] if a.ndim == 2 else 1))
+        tab.put(S.MFULL, M)
+        tab.put(S.CFIX, np.zeros((self.nv, self.nv)) if self._C is None
+                else np.ascontiguousarray(self._C))
+        tab.new(S.ACC, (self.nv,))
+        tab.put(S.MI, self._mi)
+        tab.put(S.CHAIN, self._chain_qpos_arr)
+        tab.put(S.SRC, np.ascontiguousarray(self.dof_joint, dtype=np.int64))
+        tab.put(S.ROOT, np.array([self._root], dtype=np.int64))
+        aux = self._aux
+        width = max([1] + [len(self._chain_dofs[k]) for k in aux])
+        auxb = np.full((len(aux), 4), -1, dtype=np.int64)
+        ca = np.full((len(aux), width), -1, dtype=np.int64)
+        cd = np.full((len(aux), width), -1, dtype=np.int64)
+        for r, k in enumerate(aux):
+            merged = k in self._first_dof
+            auxb[r] = (k, 0 if merged else 1, self._mj_joint_of.get(k, -1),
+                       self._first_dof.get(k, -1))
+            for c, (a, dof) in enumerate(self._chain_dofs[k]):
+                ca[r, c], cd[r, c] = a, dof
+        tab.put(S.AUXB, auxb.reshape(len(aux), 4))
+        tab.put(S.AUXCA, ca)
+        tab.put(S.AUXCD, cd)
+        tab.new(S.EXTRA, (self.nv,))
+        tab.new(S.DROPTQ, (max(self.model.n - 1, 1),))
+        tab.new(S.SEFF, (self.nv,))
+        return tab
 
     # ------------------------------------------------------------------ state setting
     def _set_state(self, d, base_state, q, qd):
@@ -352,7 +426,42 @@ class MuJoCoEngine:
     # ------------------------------------------------------------------ public API
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract;
-        ``aux``: the loads' auxiliary states, None: at rest)."""
+        ``aux``: the loads' auxiliary states, None: at rest).
+
+        The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
+        around ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM``)."""
+        if self._m:
+            y = self._y
+            y[:6] = checks.base_state(base_state)
+            y[6:] = 0.0 if aux is None else checks.float_array(
+                aux, (self._m,), "aux", "the loads' auxiliary states")
+        else:
+            y = checks.base_state(base_state)
+        out = np.empty(self.model.n + 2)
+        self._evaluate(float(t), y, out, 0)
+        return out[:3], out[3:]
+
+    def _evaluate(self, t, y, out, rate):
+        """One solve on the per-call MjData, unchecked (``y`` the full state (6 + m,)):
+        ``rate = 0``: ``out`` ← ``[base_acc, joint_torques]``; ``rate = 1``: ``out`` ←
+        ``[ẋ, ẏ, θ̇, base_acc, aux rates]``."""
+        m, d, rows = self.mj_model, self.mj_data, self._rows
+        _configure(t, y, rows)
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        _loads_to_xfrc(t, y, rows)
+        mujoco.mj_fwdAcceleration(m, d)
+        mujoco.mj_fullM(m, d, self._M)
+        _hybrid(y, rows, out, rate)
+
+    def rate_into(self, t, y, dy):
+        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
+        self._evaluate(t, y, dy, 1)
+
+    def _accelerations_general(self, t: float, base_state, aux=None):
+        """The same answer with loads of one's own or massless bodies: states and loads in
+        Python (:meth:`_solve`)."""
         q, qd, qdd = self.schedule(t)
         d = self.mj_data
         self._set_state(d, base_state, q, qd)
@@ -425,6 +534,11 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         super().__init__(system)
         self.reset_joints = bool(reset_joints)
         self.step_data = mujoco.MjData(self.mj_model)
+        if self.lean:
+            self._step_M = np.zeros((self.nv, self.nv))
+            self._step_tab = self._table(self.step_data, self._step_M)
+            self._step_rows = self._step_tab.rows
+            self._stage = self._stage_lean
 
     def _stage(self, d):
         t = d.time
@@ -432,6 +546,17 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         d.qfrc_applied[:] = 0.0
         acc, tau_mj, extra, _, _ = self._solve(t, d, q, qd, qdd)
         d.qfrc_applied[:] = self._applied(acc, tau_mj, extra)
+
+    def _stage_lean(self, d):
+        """One RK4 stage's controls on the stepping MjData (positions and velocities done by
+        ``mj_step``): the loads into ``xfrc_applied``, the hybrid solve, and the torques that
+        give the prescribed ``q̈`` into ``qfrc_applied`` (three compiled calls)."""
+        t = d.time
+        rows = self._step_rows
+        _stage_loads(t, self._y, rows)
+        mujoco.mj_fwdAcceleration(self.mj_model, d)
+        mujoco.mj_fullM(self.mj_model, d, self._step_M)
+        _stage_applied(self._y, rows)
 
     def _row(self, t, d):
         """Torques at the stepped state (MuJoCo's qpos/qvel, on the per-call MjData)."""
@@ -522,7 +647,10 @@ class MuJoCoNativeEngine(MuJoCoEngine):
                 dd.qfrc_applied[:] = 0.0
                 dd.xfrc_applied[:] = 0.0
 
-        warn0 = [d.warning[w].number for w in _BAD_WARNINGS]
+        wn = d.warning.number                    # a view: MuJoCo's warning counters
+        w0, w1, w2 = _BAD_WARNINGS
+        warn_sum = int(wn[w0]) + int(wn[w1]) + int(wn[w2])
+        lean, reset = self.lean, bool(self.reset_joints)
         mujoco.set_mjcb_control(control)
         try:
             step = 0
@@ -549,13 +677,17 @@ class MuJoCoNativeEngine(MuJoCoEngine):
                                                   partial=res)
                         raise failure[0]
                     d.time = ts
-                    if self.reset_joints:
-                        q, qd, _ = sched(ts)
-                        d.qpos[3:] = q[src]
-                        d.qvel[3:] = qd[src]
-                    warned = [d.warning[w].number for w in _BAD_WARNINGS] != warn0
-                    if warned or not (np.all(np.isfinite(d.qpos[:3]))
-                                      and np.all(np.isfinite(d.qvel[:3]))):
+                    if lean:
+                        finite = _after_step(ts, self._step_rows, reset)
+                    else:
+                        if reset:
+                            q, qd, _ = sched(ts)
+                            d.qpos[3:] = q[src]
+                            d.qvel[3:] = qd[src]
+                        finite = (np.all(np.isfinite(d.qpos[:3]))
+                                  and np.all(np.isfinite(d.qvel[:3])))
+                    warned = (int(wn[w0]) + int(wn[w1]) + int(wn[w2])) != warn_sum
+                    if warned or not finite:
                         raise SimulationError(
                             f"simulation stopped at t = {ts:.4f} s: base state is non-finite"
                             + (" (MuJoCo reported a bad qpos/qvel/qacc)" if warned else ""),
@@ -597,3 +729,268 @@ def _body_states(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, n):
         com_vel[k, 0] = vx - w * (cy - ry)
         com_vel[k, 1] = vy + w * (cx - rx)
     return origin, angle, com, com_vel, omega
+
+
+# ------------------------------------------------------------------ the compiled calls
+@njit(cache=True, error_model="numpy")
+def _configure(t, y, tab):
+    """The schedule at ``t``; ``qpos``, ``qvel`` from the base state ``y[:6]`` and the
+    prescribed joints; ``qfrc_applied = 0``."""
+    S = MjSlot
+    case_schedule(t, tab)
+    qs, qds = f1(tab, S.QS), f1(tab, S.QDS)
+    qpos, qvel, src = f1(tab, S.QPOS), f1(tab, S.QVEL), i1(tab, S.SRC)
+    for i in range(3):
+        qpos[i] = y[i]
+        qvel[i] = y[3 + i]
+    for i in range(src.shape[0]):
+        qpos[3 + i] = qs[src[i]]
+        qvel[3 + i] = qds[src[i]]
+    f1(tab, S.QAPPLIED)[:] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _states_loads_xfrc(t, y, tab):
+    """Body states from MuJoCo's kinematics (as :func:`_body_states`), the common loads on
+    them, and the loads into ``xfrc_applied`` (world axes, force at the COM)."""
+    S = MjSlot
+    xmat, xpos, xipos, cvel = f2(tab, S.XMAT), f2(tab, S.XPOS), f2(tab, S.XIPOS), f2(tab, S.CVEL)
+    qpos, mi, chain = f1(tab, S.QPOS), i1(tab, S.MI), f2i(tab, S.CHAIN)
+    root = f2(tab, S.SUBCOM)[i1(tab, S.ROOT)[0]]
+    origin, angle, com = f2(tab, S.ORIGIN), f1(tab, S.ANGLE), f2(tab, S.COM)
+    com_vel, omega = f2(tab, S.COM_VEL), f1(tab, S.OMEGA)
+    rx, ry = root[0], root[1]
+    for r in range(mi.shape[0]):
+        k = mi[r]
+        b = r + 1
+        ref = 0.0
+        for j in chain[r]:
+            if j >= 0:
+                ref += qpos[j]
+        dl = math.atan2(xmat[b, 3], xmat[b, 0]) - ref
+        angle[k] = ref + (dl - _TWO_PI * np.round(dl / _TWO_PI))
+        origin[k, 0], origin[k, 1] = xpos[b, 0], xpos[b, 1]
+        cx, cy = xipos[b, 0], xipos[b, 1]
+        com[k, 0], com[k, 1] = cx, cy
+        w, vx, vy = cvel[b, 2], cvel[b, 3], cvel[b, 4]
+        omega[k] = w
+        com_vel[k, 0] = vx - w * (cy - ry)
+        com_vel[k, 1] = vy + w * (cx - rx)
+    auxb = f2i(tab, S.AUXB)
+    if auxb.shape[0]:
+        _aux_states(tab, auxb, origin, angle, com, com_vel, omega)
+    case_loads(t, y, tab)
+    force, torque, xf = f2(tab, S.FORCE), f1(tab, S.TORQUE), f2(tab, S.XFRC)
+    if auxb.shape[0]:
+        _aux_forces(tab, auxb, origin, com, force, torque)
+    for r in range(mi.shape[0]):
+        k = mi[r]
+        xf[r + 1, 0] = force[k, 0]
+        xf[r + 1, 1] = force[k, 1]
+        xf[r + 1, 2] = 0.0
+        xf[r + 1, 3] = 0.0
+        xf[r + 1, 4] = 0.0
+        xf[r + 1, 5] = torque[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _aux_states(tab, auxb, origin, angle, com, com_vel, omega):
+    """States of the massless bodies, parents first (as :meth:`MuJoCoEngine._aux_states`):
+    a merged body's hinge is a MuJoCo joint (``xanchor``, its qpos and qvel), a dropped one
+    is placed by the schedule."""
+    S = MjSlot
+    body, topo = f2(tab, S.BODY), i1(tab, S.TOPO)
+    xanchor, qpos, qvel = f2(tab, S.XANCHOR), f1(tab, S.QPOS), f1(tab, S.QVEL)
+    qs, qds = f1(tab, S.QS), f1(tab, S.QDS)
+    for r in range(auxb.shape[0]):
+        k = auxb[r, 0]
+        p = topo[k]
+        ap = angle[p]
+        if auxb[r, 1] == 0:
+            ox, oy = xanchor[auxb[r, 2], 0], xanchor[auxb[r, 2], 1]
+            qk, qdk = qpos[auxb[r, 3]], qvel[auxb[r, 3]]
+        else:
+            hx, hy = body[k, B_HX], body[k, B_HY]
+            cp, sp = math.cos(ap), math.sin(ap)
+            ox = origin[p, 0] + cp * hx - sp * hy
+            oy = origin[p, 1] + sp * hx + cp * hy
+            qk, qdk = qs[k], qds[k]
+        ak = ap + qk
+        wp = omega[p]
+        wk = wp + qdk
+        cpx, cpy = com[p, 0], com[p, 1]
+        vox = com_vel[p, 0] - wp * (oy - cpy)           # the parent's point at the hinge
+        voy = com_vel[p, 1] + wp * (ox - cpx)
+        lx, ly = body[k, B_CX], body[k, B_CY]
+        ck, sk = math.cos(ak), math.sin(ak)
+        cx = ox + ck * lx - sk * ly
+        cy = oy + sk * lx + ck * ly
+        origin[k, 0], origin[k, 1] = ox, oy
+        angle[k] = ak
+        omega[k] = wk
+        com[k, 0], com[k, 1] = cx, cy
+        com_vel[k, 0] = vox - wk * (cy - oy)
+        com_vel[k, 1] = voy + wk * (cx - ox)
+
+
+@njit(cache=True, error_model="numpy")
+def _aux_forces(tab, auxb, origin, com, force, torque):
+    """EXTRA ← the generalized forces of the loads on massless bodies (their chains' dofs),
+    DROPTQ ← the torques of dropped bodies (the moment of their subtree's loads), as
+    :meth:`MuJoCoEngine._aux_forces`."""
+    S = MjSlot
+    extra, droptq = f1(tab, S.EXTRA), f1(tab, S.DROPTQ)
+    ca, cd, topo = f2i(tab, S.AUXCA), f2i(tab, S.AUXCD), i1(tab, S.TOPO)
+    extra[:] = 0.0
+    droptq[:] = 0.0
+    n = force.shape[0]
+    for r in range(auxb.shape[0]):
+        k = auxb[r, 0]
+        fx, fy, tz = force[k, 0], force[k, 1], torque[k]
+        if fx == 0.0 and fy == 0.0 and tz == 0.0:
+            continue
+        cx, cy = com[k, 0], com[k, 1]
+        extra[0] += fx
+        extra[1] += fy
+        extra[2] += tz + (cx - origin[0, 0]) * fy - (cy - origin[0, 1]) * fx
+        for c in range(ca.shape[1]):
+            a = ca[r, c]
+            if a < 0:
+                break
+            extra[cd[r, c]] += tz + (cx - origin[a, 0]) * fy - (cy - origin[a, 1]) * fx
+    for r in range(auxb.shape[0]):
+        k = auxb[r, 0]
+        if auxb[r, 1] != 1:
+            continue
+        ox, oy = origin[k, 0], origin[k, 1]
+        acc = 0.0
+        for i in range(k, n):                 # the subtree of k: bodies with k as ancestor
+            a = i
+            while a > k:
+                a = topo[a]
+            if a == k:
+                acc += (torque[i] + (com[i, 0] - ox) * force[i, 1]
+                        - (com[i, 1] - oy) * force[i, 0])
+        droptq[k - 1] = -acc
+
+
+@njit(cache=True, error_model="numpy")
+def _loads_to_xfrc(t, y, tab):
+    """:func:`_states_loads_xfrc` after :func:`_configure` (the per-call path)."""
+    _states_loads_xfrc(t, y, tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_acc(tab):
+    """The hybrid solve on ``qfrc_smooth`` and ``mj_fullM``'s M (less CFIX): ACC ←
+    ``[a_b, q̈ per dof]`` with ``a_b = (M_bb [+ M_add])⁻¹ (s_b − M_bj q̈ [+ r_add])``."""
+    S = MjSlot
+    s, M, C, acc = f1(tab, S.SEFF), f2(tab, S.MFULL), f2(tab, S.CFIX), f1(tab, S.ACC)
+    qdds, src, qpos, qvel = f1(tab, S.QDDS), i1(tab, S.SRC), f1(tab, S.QPOS), f1(tab, S.QVEL)
+    nv = acc.shape[0]
+    smooth = f1(tab, S.QSMOOTH)
+    if f2i(tab, S.AUXB).shape[0]:
+        extra = f1(tab, S.EXTRA)
+        for i in range(nv):
+            s[i] = smooth[i] + extra[i]
+    else:
+        for i in range(nv):
+            s[i] = smooth[i]
+    for i in range(nv):
+        for j in range(nv):
+            M[i, j] -= C[i, j]
+    for i in range(src.shape[0]):
+        acc[3 + i] = qdds[src[i]]
+    b = np.empty(3)
+    for i in range(3):
+        r = 0.0
+        for j in range(3, nv):
+            r += M[i, j] * acc[j]
+        b[i] = s[i] - r
+    base_solve(M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2], b[0], b[1], b[2], tab,
+               qpos[0:3], qvel[0:3], acc[0:3])
+
+
+@njit(cache=True, error_model="numpy")
+def _hybrid(y, tab, out, rate):
+    """:func:`_solve_acc`, then ``rate = 0``: ``out`` ← ``[a_b, τ_2 … τ_n]`` with
+    ``τ = S (M_j· acc − s_j)`` (the dofs of each model joint summed); ``rate = 1``: ``out``
+    ← ``[ẋ, ẏ, θ̇, a_b, aux rates]``."""
+    S = MjSlot
+    _solve_acc(tab)
+    acc = f1(tab, S.ACC)
+    if rate:
+        for i in range(3):
+            out[i] = y[3 + i]
+            out[3 + i] = acc[i]
+        case_aux_rate(y, tab, out)
+        return
+    s, M, src = f1(tab, S.SEFF), f2(tab, S.MFULL), i1(tab, S.SRC)
+    nv = acc.shape[0]
+    for i in range(3):
+        out[i] = acc[i]
+    for i in range(3, out.shape[0]):
+        out[i] = 0.0
+    for d in range(src.shape[0]):
+        r = 0.0
+        for j in range(nv):
+            r += M[3 + d, j] * acc[j]
+        out[2 + src[d]] += r - s[3 + d]
+    auxb = f2i(tab, S.AUXB)
+    if auxb.shape[0]:
+        droptq = f1(tab, S.DROPTQ)
+        for r in range(auxb.shape[0]):
+            if auxb[r, 1] == 1:
+                k = auxb[r, 0]
+                out[2 + k] += droptq[k - 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_loads(t, y, tab):
+    """Native stepping, one RK4 stage: the schedule at the stage time, ``qfrc_applied = 0``,
+    the states (MuJoCo's stage kinematics) and the loads into ``xfrc_applied``."""
+    case_schedule(t, tab)
+    f1(tab, MjSlot.QAPPLIED)[:] = 0.0
+    _states_loads_xfrc(t, y, tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_applied(y, tab):
+    """Native stepping, one RK4 stage: the hybrid solve, then ``qfrc_applied`` ←
+    ``CFIX acc + [0, 0, 0, τ per dof]`` (what makes MuJoCo's forward dynamics give the
+    prescribed ``q̈``; as :meth:`MuJoCoEngine._applied`)."""
+    S = MjSlot
+    _solve_acc(tab)
+    acc, s, M, C = f1(tab, S.ACC), f1(tab, S.SEFF), f2(tab, S.MFULL), f2(tab, S.CFIX)
+    f = f1(tab, S.QAPPLIED)
+    nv = acc.shape[0]
+    aux = f2i(tab, S.AUXB).shape[0] > 0
+    extra = f1(tab, S.EXTRA)
+    for i in range(nv):
+        r = 0.0
+        for j in range(nv):
+            r += C[i, j] * acc[j]
+        f[i] = extra[i] + r if aux else r
+    for d in range(3, nv):
+        r = 0.0
+        for j in range(nv):
+            r += M[d, j] * acc[j]
+        f[d] += r - s[d]
+
+
+@njit(cache=True, error_model="numpy")
+def _after_step(ts, tab, reset):
+    """Native stepping, after a step to ``ts``: the joints back on the schedule (``reset``);
+    whether the base ``qpos``, ``qvel`` are finite."""
+    S = MjSlot
+    qpos, qvel = f1(tab, S.QPOS), f1(tab, S.QVEL)
+    if reset:
+        case_schedule(ts, tab)
+        qs, qds, src = f1(tab, S.QS), f1(tab, S.QDS), i1(tab, S.SRC)
+        for i in range(src.shape[0]):
+            qpos[3 + i] = qs[src[i]]
+            qvel[3 + i] = qds[src[i]]
+    for i in range(3):
+        if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
+            return False
+    return True

@@ -65,6 +65,20 @@ from hmm_core.cummins import added_mass_of
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
+from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
+                            f2, fill_case, i1, lean_loads, slots)
+
+#: The table of the compiled calls (engines.common): the shared slots, then
+#: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
+#: VEL (J, 6) ``data.v`` storage ``[v, ω]`` (LOCAL), FEXT (J, 6) the ``fext`` storage
+#: ``[f, n]`` (LOCAL), M (nv, nv) ``data.M`` (column-major, so ``M[j, i]`` is M(i, j)),
+#: TAU (nv,) ``data.tau``, Q V A (nv,) the arguments of forwardKinematics and rnea,
+#: JOINTS (n,) joint id per body, PATH (n, nq) angle references, DFS (n−1,) model joint
+#: per Pinocchio dof 3…, VIDX (n−1,) Pinocchio dof per model joint, COMB (n, 2) body-frame
+#: COMs (J = njoints, universe included).
+PinSlot = slots("PinSlot", ("OMI", "VEL", "FEXT", "M", "TAU", "Q", "V", "A", "JOINTS", "PATH",
+                            "DFS", "VIDX", "COMB"))
+
 _TWO_PI = 2.0 * np.pi
 
 
@@ -180,6 +194,58 @@ class PinocchioEngine:
         for _ in range(pm.njoints):
             self._fext.append(pin.Force.Zero())
         self._fext_np = [self._fext[j].np for j in self._joints]   # writable views
+        #: the built-in loads: one compiled call computes them from Pinocchio's own poses
+        self.lean = lean_loads(system)
+        self._m = int(getattr(system.loads, "aux_size", 0))
+        self._y = np.zeros(6 + self._m)
+        self._nout = n + 2
+        if self.lean:
+            self._table()
+        else:
+            self.accelerations = self._accelerations_general
+            self.rate_into = None
+
+    def _table(self):
+        """The compiled calls' table (:data:`PinSlot`): our buffers, the model and case, and
+        views of Pinocchio's own ``data.oMi``, ``data.v``, ``fext``, ``data.M`` and
+        ``data.tau`` storage, whose layout is checked here."""
+        S = PinSlot
+        pm, pd = self.pmodel, self.pdata
+        nv, nj = pm.nv, pm.njoints
+        tab = Table(S)
+        fill_case(tab, self.system)
+        self._q, self._v, self._a = (tab.new(s, (nv,)) for s in (S.Q, S.V, S.A))
+        oMi, vel, fext = pd.oMi, pd.v, self._fext
+        base = oMi[0].rotation.ctypes.data
+        ok = (all(oMi[j].rotation.ctypes.data == base + 96 * j
+                  and oMi[j].translation.ctypes.data == base + 96 * j + 72 for j in range(nj))
+              and oMi[0].rotation.strides == (8, 24))
+        vbase = vel[0].linear.ctypes.data
+        ok = ok and all(vel[j].linear.ctypes.data == vbase + 48 * j
+                        and vel[j].angular.ctypes.data == vbase + 48 * j + 24 for j in range(nj))
+        fbase = fext[0].linear.ctypes.data
+        ok = ok and all(fext[j].linear.ctypes.data == fbase + 48 * j
+                        and fext[j].angular.ctypes.data == fbase + 48 * j + 24
+                        for j in range(nj))
+        M, tau = pd.M, pd.tau
+        ok = (ok and M.shape == (nv, nv) and M.strides == (8, 8 * nv) and tau.shape == (nv,)
+              and tau.strides == (8,))
+        if not ok:
+            raise RuntimeError(f"engine pinocchio: this pinocchio ({pin.__version__}) stores "
+                               "data.oMi, data.v, fext, data.M or data.tau in another layout "
+                               "than the one the adapter reads (engines/pinocchio)")
+        tab.put_native(S.OMI, base, (nj, 12), pd)
+        tab.put_native(S.VEL, vbase, (nj, 6), pd)
+        tab.put_native(S.FEXT, fbase, (nj, 6), fext)
+        tab.put_native(S.M, M.ctypes.data, (nv, nv), pd)
+        tab.put_native(S.TAU, tau.ctypes.data, (nv, 1), pd)
+        tab.put(S.JOINTS, np.array(self._joints, dtype=np.int64))
+        tab.put(S.PATH, np.ascontiguousarray(self._path))
+        tab.put(S.DFS, np.ascontiguousarray(self._dfs, dtype=np.int64))
+        tab.put(S.VIDX, np.ascontiguousarray(self._vidx, dtype=np.int64))
+        tab.put(S.COMB, np.ascontiguousarray(self._com_flat))
+        self._tab = tab
+        self._rows = tab.rows
 
     # -- kinematics -------------------------------------------------------------------------
     def _configuration(self, t, base_state):
@@ -266,9 +332,138 @@ class PinocchioEngine:
 
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m; ``aux``: the
-        loads' auxiliary states (the base hull's radiation memory; None: at rest)."""
+        loads' auxiliary states (the base hull's radiation memory; None: at rest).
+
+        The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
+        around Pinocchio's ``forwardKinematics``, ``crba`` and ``rnea``)."""
+        if self._m:
+            y = self._full(base_state, aux)
+        else:
+            y = checks.base_state(base_state)
+        out = np.empty(self._nout)
+        self._evaluate(float(t), y, out)
+        return out[:3], out[3:]
+
+    def _full(self, base_state, aux):
+        y = self._y
+        y[:6] = checks.base_state(base_state)
+        y[6:] = 0.0 if aux is None else checks.float_array(
+            aux, (self._m,), "aux", "the loads' auxiliary states")
+        return y
+
+    def _evaluate(self, t, y, out):
+        """One solve, unchecked: ``t`` a float, ``y`` the full state (float64, (6 + m,)),
+        ``out`` (n + 2,) ← ``[base_acc (3), joint_torques (n − 1)]``."""
+        pm, pd, rows = self.pmodel, self.pdata, self._rows
+        _configure(t, y, rows)
+        pin.forwardKinematics(pm, pd, self._q, self._v)
+        _loads_to_fext(t, y, rows)
+        pin.crba(pm, pd, self._q)
+        pin.rnea(pm, pd, self._q, self._v, self._a, self._fext)
+        _hybrid(y, rows, out, 0)
+
+    def rate_into(self, t, y, dy):
+        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
+        pm, pd, rows = self.pmodel, self.pdata, self._rows
+        _configure(t, y, rows)
+        pin.forwardKinematics(pm, pd, self._q, self._v)
+        _loads_to_fext(t, y, rows)
+        pin.crba(pm, pd, self._q)
+        pin.rnea(pm, pd, self._q, self._v, self._a, self._fext)
+        _hybrid(y, rows, dy, 1)
+
+    def _accelerations_general(self, t: float, base_state, aux=None):
+        """The same answer for loads of one's own (an object with ``evaluate``): the loads
+        are called in Python on the body states."""
         r = self._core(t, base_state, aux)
         return r[7], r[8]
+
+
+@njit(cache=True, error_model="numpy")
+def _configure(t, y, tab):
+    """The schedule at ``t``; Pinocchio's ``q, v`` and ``a`` (base part 0, joints
+    prescribed) from the base state ``y[:6]``."""
+    S = PinSlot
+    case_schedule(t, tab)
+    qs, qds, qdds = f1(tab, S.QS), f1(tab, S.QDS), f1(tab, S.QDDS)
+    q, v, a = f1(tab, S.Q), f1(tab, S.V), f1(tab, S.A)
+    dfs = i1(tab, S.DFS)
+    for i in range(3):
+        q[i] = y[i]
+        v[i] = y[3 + i]
+        a[i] = 0.0
+    for i in range(dfs.shape[0]):
+        k = dfs[i]
+        q[3 + i] = qs[k]
+        v[3 + i] = qds[k]
+        a[3 + i] = qdds[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _loads_to_fext(t, y, tab):
+    """Body states from Pinocchio's poses and velocities (``data.oMi``, ``data.v``), the
+    common loads on them, and the loads as ``fext`` in each joint's LOCAL frame."""
+    S = PinSlot
+    omi, vel, fext = f2(tab, S.OMI), f2(tab, S.VEL), f2(tab, S.FEXT)
+    joints, path, q, comb = i1(tab, S.JOINTS), f2(tab, S.PATH), f1(tab, S.Q), f2(tab, S.COMB)
+    origin, angle, com = f2(tab, S.ORIGIN), f1(tab, S.ANGLE), f2(tab, S.COM)
+    com_vel, omega = f2(tab, S.COM_VEL), f1(tab, S.OMEGA)
+    n = joints.shape[0]
+    for k in range(n):
+        T = omi[joints[k]]
+        V = vel[joints[k]]
+        c, s = T[0], T[1]                                   # R(0, 0), R(1, 0)
+        ref = 0.0
+        for j in range(path.shape[1]):
+            ref += path[k, j] * q[j]
+        wrapped = math.atan2(s, c)
+        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
+        ox, oy = T[9], T[10]
+        origin[k, 0], origin[k, 1] = ox, oy
+        rx = c * comb[k, 0] - s * comb[k, 1]                # COM − origin, world axes
+        ry = s * comb[k, 0] + c * comb[k, 1]
+        com[k, 0], com[k, 1] = ox + rx, oy + ry
+        w = V[5]
+        omega[k] = w
+        vx = c * V[0] - s * V[1]                            # origin velocity, world axes
+        vy = s * V[0] + c * V[1]
+        com_vel[k, 0] = vx - w * ry                         # v_o + ω ẑ × r
+        com_vel[k, 1] = vy + w * rx
+    case_loads(t, y, tab)
+    force, torque = f2(tab, S.FORCE), f1(tab, S.TORQUE)
+    for k in range(n):
+        T = omi[joints[k]]
+        F = fext[joints[k]]
+        fx, fy = force[k, 0], force[k, 1]
+        F[0] = T[0] * fx + T[1] * fy                        # Rᵀ F
+        F[1] = T[3] * fx + T[4] * fy
+        F[2] = 0.0
+        F[3] = 0.0
+        F[4] = 0.0
+        F[5] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
+                - (com[k, 1] - origin[k, 1]) * fx)
+
+
+@njit(cache=True, error_model="numpy")
+def _hybrid(y, tab, out, rate):
+    """The hybrid solve on ``data.M`` (upper triangle) and ``r0 = data.tau``: ``a_b`` from
+    ``(M_bb [+ M_add]) a_b = −r0_b [+ r_add]``, ``τ_j = r0_j + M_jb a_b``. ``rate = 0``:
+    ``out = [a_b, τ_2 … τ_n]``; ``rate = 1``: ``out = [ẋ, ẏ, θ̇, a_b, aux rates]``."""
+    S = PinSlot
+    Mt, r0, vidx = f2(tab, S.M), f1(tab, S.TAU), i1(tab, S.VIDX)
+    o = 3 * rate                  # M(i, j) = Mt[j, i] (column-major storage), i ≤ j
+    base_solve(Mt[0, 0], Mt[1, 0], Mt[2, 0], Mt[1, 1], Mt[2, 1], Mt[2, 2], -r0[0], -r0[1],
+               -r0[2], tab, y[0:3], y[3:6], out[o:o + 3])
+    if rate:
+        for i in range(3):
+            out[i] = y[3 + i]
+        case_aux_rate(y, tab, out)
+        return
+    a0, a1, a2 = out[0], out[1], out[2]
+    for i in range(vidx.shape[0]):
+        c = vidx[i]
+        out[3 + i] = r0[c] + (a0 * Mt[c, 0] + a1 * Mt[c, 1] + a2 * Mt[c, 2])
 
 
 @njit(cache=True, error_model="numpy")

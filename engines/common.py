@@ -1,0 +1,327 @@
+"""What the established engines' adapters share: named array tables for their compiled calls,
+and the compiled case (schedule, common loads, hydrodynamics) they run on the engine's own
+kinematics.
+
+Why tables. A compiled (numba) call pays for every argument it unboxes: about 0.2 µs for the
+call and 0.08 µs per array on this machine's class of CPU, so a kernel with fifteen arrays
+costs more than Pinocchio's ``rnea`` itself. Each adapter therefore hands its kernels one
+``int64`` array, a :class:`Table`: one row ``[address, rows, cols]`` per named slot, declared
+once as an :class:`enum.IntEnum` (:func:`slots`). A slot holds one of our preallocated
+buffers, a packed array of the model or case, or a *native* array of the engine (MuJoCo's
+``d.xpos``, Pinocchio's ``data.oMi`` storage), so a kernel reads the engine's poses and
+writes its external forces in place. The table keeps a reference to every array (and to
+the object that owns a native one), so no address outlives its memory.
+
+The shared slots (:data:`CASE`) come first in every adapter's declaration, in this order, so
+that the shared kernels of this module (:func:`case_schedule`, :func:`case_loads`,
+:func:`case_added_mass`, :func:`case_aux_rate`) read them at the same positions in every
+engine's table.
+"""
+from __future__ import annotations
+
+import enum
+import math
+
+import numpy as np
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+from hmm_core.cummins import added_mass_of
+from hmm_core.kernels import loads_into, schedule_into
+from hmm_core.layout import C_PROFILE
+from hmm_core.loads import Loads
+from hmm_core.plane import aux_rate_into, hydro_wrench_into
+
+
+@intrinsic
+def _f64_at(typingctx, address):
+    """The ``float64*`` at an integer address."""
+    if not isinstance(address, types.Integer):
+        return None
+    sig = types.CPointer(types.float64)(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+    return sig, codegen
+
+
+@intrinsic
+def _i64_at(typingctx, address):
+    """The ``int64*`` at an integer address."""
+    if not isinstance(address, types.Integer):
+        return None
+    sig = types.CPointer(types.int64)(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+    return sig, codegen
+
+
+@njit(inline="always")
+def f2(tab, s):
+    """Slot ``s`` of a table as a 2-D float64 array (rows, cols)."""
+    return carray(_f64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
+
+
+@njit(inline="always")
+def f1(tab, s):
+    """Slot ``s`` of a table as a flat float64 array (rows · cols)."""
+    return carray(_f64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))
+
+
+@njit(inline="always")
+def f2i(tab, s):
+    """Slot ``s`` of a table as a 2-D int64 array (rows, cols)."""
+    return carray(_i64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
+
+
+@njit(inline="always")
+def i1(tab, s):
+    """Slot ``s`` of a table as a flat int64 array."""
+    return carray(_i64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))
+
+
+#: The shared slots, first in every adapter's table (shapes; n bodies, K hull vertices,
+#: S stages, L wind samples, m radiation states):
+#:
+#: ==========  ===========  ==================================================================
+#: BODY        (n, B_SIZE)  the model (hmm_core.layout)            } Model.packed
+#: TOPO        (2n + 1,)    int: parents, hull offsets              }
+#: HULL        (K, 2)       hull vertices, body frames              }
+#: STAGES      (S, 4)       the joint schedule                      } System.packed_case
+#: PAR         (C_SIZE,)    load switches and constants             }
+#: VALUES      (L,)         the fluctuating wind series             }
+#: QS QDS QDDS (n,)         the prescribed q, q̇, q̈ at the call's t (entry 0 unused)
+#: ORIGIN …    (n, 2) …     the body states the engine's kinematics give (world): ORIGIN,
+#:                          ANGLE, COM, COM_VEL, OMEGA
+#: FORCE       (n, 2)       the loads: world force at each COM (N)
+#: TORQUE      (n,)         the loads: torque about each COM (N·m)
+#: SCRATCH     (2K+2, 2)    the loads kernel's clipped hulls
+#: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.cummins.BaseHydro.plane)
+#: HP          (10,)        radiation/excitation constants (BaseHydro.packed)
+#: CR AR BR    (3, m) …     the radiation state space (m ≥ 1 rows, zeros without)
+#: MADD RADD   (3, 3), (3,) the added mass in base-origin coordinates at the call's state
+#: ==========  ===========  ==================================================================
+CASE = ("BODY", "TOPO", "HULL", "STAGES", "PAR", "VALUES", "QS", "QDS", "QDDS", "ORIGIN",
+        "ANGLE", "COM", "COM_VEL", "OMEGA", "FORCE", "TORQUE", "SCRATCH", "AM", "HP", "CR",
+        "AR", "BR", "MADD", "RADD")
+
+
+def slots(name: str, own: tuple) -> type[enum.IntEnum]:
+    """The slot declaration of an adapter: :data:`CASE`, then its own slots ``own``."""
+    return enum.IntEnum(name, {s: i for i, s in enumerate(CASE + tuple(own))})
+
+
+Case = slots("Case", ())
+
+
+class Table:
+    """Named array slots for the compiled calls of one engine instance.
+
+    ``Table(Slots)`` for an :func:`slots` declaration; :meth:`put` stores an array
+    (C-contiguous float64 or int64, 1-D or 2-D) in a slot, :meth:`new` allocates one.
+    ``table.rows`` is what the kernels take.
+    """
+
+    def __init__(self, decl):
+        self.decl = decl
+        self.rows = np.zeros((len(decl), 3), dtype=np.int64)
+        self._keep = [None] * len(decl)
+
+    def put(self, slot, array, owner=None, shape=None):
+        """Store ``array`` in ``slot`` (``owner``: the object whose memory it views, kept
+        alive with it). ``shape`` (rows, cols) overrides the array's own."""
+        a = array
+        if not isinstance(a, np.ndarray) or a.dtype not in (np.float64, np.int64):
+            raise TypeError(f"slot {self.decl(slot).name}: a float64 or int64 array expected")
+        if not a.flags.c_contiguous and not (a.ndim == 1 and a.flags.f_contiguous):
+            raise TypeError(f"slot {self.decl(slot).name}: a contiguous array expected")
+        if shape is None:
+            shape = (a.shape[0] if a.ndim else 1, a.shape[1] if a.ndim == 2 else 1)
+            if a.ndim > 2:
+                raise TypeError(f"slot {self.decl(slot).name}: at most 2-D")
+        if int(np.prod(shape)) > a.size:
+            raise ValueError(f"slot {self.decl(slot).name}: shape {shape} exceeds the array")
+        if a.size == 0:               # an empty slot still gets a valid address
+            a = np.zeros(1, dtype=a.dtype)
+        self.rows[slot] = (a.ctypes.data, shape[0], shape[1])
+        self._keep[slot] = (a, owner)
+        return a
+
+    def put_native(self, slot, address: int, shape, owner) -> None:
+        """Store ``rows × cols`` float64 at ``address``, memory that ``owner`` (an engine's
+        data object) holds and keeps in place for its lifetime."""
+        self.rows[slot] = (int(address), shape[0], shape[1])
+        self._keep[slot] = (None, owner)
+
+    def view(self, slot) -> np.ndarray:
+        """A numpy view (rows, cols) of the float64 memory of ``slot`` (for checks)."""
+        import ctypes
+
+        addr, r, c = (int(v) for v in self.rows[slot])
+        buf = (ctypes.c_double * (r * c)).from_address(addr)
+        return np.ctypeslib.as_array(buf).reshape(r, c)
+
+    def new(self, slot, shape, dtype=np.float64):
+        """A new zero array of ``shape`` in ``slot``."""
+        return self.put(slot, np.zeros(shape, dtype=dtype))
+
+    def get(self, slot) -> np.ndarray:
+        """The array stored in ``slot``."""
+        return self._keep[slot][0]
+
+
+def lean_loads(system) -> bool:
+    """True when the adapters may compute ``system``'s loads in their compiled call: the
+    built-in :class:`hmm_core.loads.Loads` (a user's or a test's own loads object, with its
+    own ``evaluate``, is called in Python instead)."""
+    return type(system.loads) is Loads
+
+
+def fill_case(table: Table, system) -> None:
+    """The shared slots of ``table`` for ``system`` (built-in loads)."""
+    S = Case
+    model = system.model
+    n = model.n
+    body, topo, hull = model.packed
+    stages, par, values = system.packed_case()
+    table.put(S.BODY, np.ascontiguousarray(body))
+    table.put(S.TOPO, np.ascontiguousarray(topo, dtype=np.int64))
+    table.put(S.HULL, np.ascontiguousarray(hull, dtype=float).reshape(-1, 2))
+    table.put(S.STAGES, np.ascontiguousarray(stages, dtype=float).reshape(-1, 4))
+    table.put(S.PAR, np.ascontiguousarray(par, dtype=float))
+    table.put(S.VALUES, np.ascontiguousarray(values, dtype=float))
+    for s in (S.QS, S.QDS, S.QDDS, S.ANGLE, S.OMEGA, S.TORQUE):
+        table.new(s, (n,))
+    for s in (S.ORIGIN, S.COM, S.COM_VEL, S.FORCE):
+        table.new(s, (n, 2))
+    table.new(S.SCRATCH, (2 * max(model.kmax, 1) + 2, 2))
+    hydro = system.loads.hydro
+    am = added_mass_of(system.loads)
+    table.put(S.AM, np.ascontiguousarray(am.plane, dtype=float) if am is not None
+              else np.zeros(12))
+    if hydro is None:
+        table.new(S.HP, (10,))
+        table.new(S.CR, (3, 0))
+        table.new(S.AR, (0, 0))
+        table.new(S.BR, (0, 3))
+    else:
+        m = hydro.aux_size
+        table.put(S.HP, np.ascontiguousarray(hydro.packed(system.loads.switches.waves)))
+        for s, a, shape in ((S.CR, hydro.C_r, (3, m)), (S.AR, hydro.A_r, (m, m)),
+                            (S.BR, hydro.B_r, (m, 3))):
+            table.put(s, np.ascontiguousarray(a, dtype=float).reshape(shape))
+    table.new(S.MADD, (3, 3))
+    table.new(S.RADD, (3,))
+
+
+# ----------------------------------------------------------------- the shared compiled case
+_CS = Case
+
+
+@njit(cache=True, error_model="numpy")
+def case_schedule(t, tab):
+    """The prescribed ``q, q̇, q̈`` at ``t`` into the QS, QDS, QDDS slots."""
+    schedule_into(t, f2(tab, _CS.STAGES), int(f1(tab, _CS.PAR)[C_PROFILE]), f1(tab, _CS.QS),
+                  f1(tab, _CS.QDS), f1(tab, _CS.QDDS))
+
+
+@njit(cache=True, error_model="numpy")
+def case_loads(t, y, tab):
+    """The common loads on the body states in the state slots into FORCE and TORQUE, and,
+    with the hydrodynamics (``len(y) > 6`` or BEM excitation), the base hull's radiation
+    memory and wave excitation on body 1 (``y``: the full state ``[base, z]``)."""
+    origin, angle, com = f2(tab, _CS.ORIGIN), f1(tab, _CS.ANGLE), f2(tab, _CS.COM)
+    force, torque = f2(tab, _CS.FORCE), f1(tab, _CS.TORQUE)
+    loads_into(t, origin, angle, com, f2(tab, _CS.COM_VEL), f1(tab, _CS.OMEGA),
+               f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL), f1(tab, _CS.PAR),
+               f1(tab, _CS.VALUES), force, torque, f2(tab, _CS.SCRATCH))
+    hp = f1(tab, _CS.HP)
+    cr = f2(tab, _CS.CR)
+    if cr.shape[1] > 0 or hp[9] != 0.0:
+        hydro_wrench_into(t, y[6:], hp, cr, origin[0, 0], origin[0, 1], angle[0], com[0, 0],
+                          com[0, 1], force, torque)
+
+
+@njit(cache=True, error_model="numpy")
+def case_added_mass(qb, vb, tab):
+    """The base hull's added mass in base-origin coordinates at ``q_b = (x, y, θ)``,
+    ``v_b = (ẋ, ẏ, θ̇)`` into MADD (3, 3) and RADD (3,): ``M_add = Jᵀ A∞ J``,
+    ``r_add = −Jᵀ A∞ c`` with ``J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]``,
+    ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O`` (as ``hmm_core.cummins.BaseHydro.added_mass_base``).
+    Returns whether the added mass is on (MADD, RADD untouched when off)."""
+    am = f1(tab, _CS.AM)
+    if am[0] == 0.0:
+        return False
+    M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
+    c, s = math.cos(qb[2]), math.sin(qb[2])
+    rx = c * am[1] - s * am[2]
+    ry = s * am[1] + c * am[2]
+    w = vb[2]
+    cv0, cv1 = -w * w * rx, -w * w * ry
+    # Jᵀ A∞ into M: rows 0 and 1 are A∞'s, row 2 is −r_y A∞[0] + r_x A∞[1] + A∞[2]
+    for j in range(3):
+        a0, a1, a2 = am[3 + j], am[6 + j], am[9 + j]
+        M[0, j] = a0
+        M[1, j] = a1
+        M[2, j] = -ry * a0 + rx * a1 + a2
+    # then (Jᵀ A∞) J: columns 0 and 1 stay, column 2 is −r_y col 0 + r_x col 1 + col 2
+    for i in range(3):
+        g0, g1, g2 = M[i, 0], M[i, 1], M[i, 2]
+        r[i] = -(g0 * cv0 + g1 * cv1)
+        M[i, 2] = -ry * g0 + rx * g1 + g2
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def case_aux_rate(y, tab, out):
+    """The radiation states' rates ``ż = A_r z + B_r u`` of the full state ``y`` into
+    ``out[6:]`` (nothing without radiation states)."""
+    if y.shape[0] > 6:
+        aux_rate_into(y, f1(tab, _CS.HP), f2(tab, _CS.AR), f2(tab, _CS.BR), out[6:])
+
+
+@njit(cache=True, error_model="numpy")
+def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
+    """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
+    ``m_ij`` of the base block ``M_bb`` and the right side ``b`` (as
+    ``hmm_core.linalg.solve_spd3``), the added mass at ``(q_b, v_b)``."""
+    if case_added_mass(qb, vb, tab):
+        M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
+        m00 += M[0, 0]
+        m01 += M[0, 1]
+        m02 += M[0, 2]
+        m11 += M[1, 1]
+        m12 += M[1, 2]
+        m22 += M[2, 2]
+        b0 += r[0]
+        b1 += r[1]
+        b2 += r[2]
+    l00 = math.sqrt(m00)
+    l10 = m01 / l00
+    l20 = m02 / l00
+    l11 = math.sqrt(m11 - l10 * l10)
+    l21 = (m12 - l20 * l10) / l11
+    l22 = math.sqrt(m22 - l20 * l20 - l21 * l21)
+    y0 = b0 / l00
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    x2 = y2 / l22
+    x1 = (y1 - l21 * x2) / l11
+    out[0] = (y0 - l10 * x1 - l20 * x2) / l00
+    out[1] = x1
+    out[2] = x2
+
+
+def full_input(engine, t, base_state, aux):
+    """``(t, y)`` of a public call, checked once: ``y`` the full state ``[base (6), aux (m)]``
+    in the engine's preallocated buffer (``engine._y``)."""
+    from hmm_core import checks
+
+    y = engine._y
+    y[:6] = checks.base_state(base_state)
+    m = y.shape[0] - 6
+    if m:
+        y[6:] = 0.0 if aux is None else checks.float_array(
+            aux, (m,), "aux", "the loads' auxiliary states")
+    return float(t), y
