@@ -23,6 +23,7 @@ import enum
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
@@ -54,6 +55,41 @@ def _i64_at(typingctx, address):
 
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+    return sig, codegen
+
+
+@intrinsic
+def c_call2(typingctx, fn, a, b):
+    """Call the C function ``void f(void*, void*)`` at address ``fn`` with the addresses
+    ``a``, ``b`` (an engine library's entry point, taken at run time from a table: no
+    address is compiled in, so the kernel stays cacheable)."""
+    if not all(isinstance(x, types.Integer) for x in (fn, a, b)):
+        return None
+    sig = types.void(fn, a, b)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def c_call3(typingctx, fn, a, b, c):
+    """Call the C function ``void f(void*, void*, void*)`` at address ``fn`` (see
+    :func:`c_call2`)."""
+    if not all(isinstance(x, types.Integer) for x in (fn, a, b, c)):
+        return None
+    sig = types.void(fn, a, b, c)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p, i8p])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(x, i8p) for x in args[1:]])
+        return context.get_dummy_value()
     return sig, codegen
 
 

@@ -388,6 +388,8 @@ class Measure:
 
 
 def _prepare_accelerations(bench: EngineBench, name, eng):
+    """The accelerations() call and its parts, timed interleaved with each other and with
+    the other engines (a dict: part -> batch; see :data:`PARTS`)."""
     acc = eng.accelerations
     pts = bench.points
 
@@ -395,7 +397,61 @@ def _prepare_accelerations(bench: EngineBench, name, eng):
         for t, y in pts:
             acc(t, y)
         return len(pts)
-    return repeated(one_pass, bench.options.batch_s)
+    parts = {"accelerations": repeated(one_pass, bench.options.batch_s)}
+    native = getattr(eng, "native_calls", None)
+    if native is None:
+        parts["native"] = NotApplicable("no engine library: every part of the call is the "
+                                        "project's own (its loads are measured alone)")
+    else:
+        parts["native"] = _repeat_call(native(), len(pts), bench.options.batch_s)
+        try:
+            compiled = native(compiled=True)
+        except TypeError:
+            compiled = None
+        if compiled is not None:
+            parts["native_c"] = _repeat_call(compiled, len(pts), bench.options.batch_s)
+    parts["loads"] = _repeat_call(shared_loads_call(bench.system, pts[len(pts) // 2]),
+                                  len(pts), bench.options.batch_s)
+    return parts
+
+
+def _repeat_call(call, count: int, target_s: float) -> Batch:
+    """A batch of ``call()`` run ``count`` times per pass (the engine's native calls at one
+    state: their cost does not depend on the state for these models, no contacts)."""
+    def one_pass():
+        for _ in range(count):
+            call()
+        return count
+    return repeated(one_pass, target_s)
+
+
+def shared_loads_call(system, point):
+    """A zero-argument call of the shared compiled loads (``engines.common.case_loads``) at
+    ``point = (t, base_state)``, on body states from engine hmm, exactly as every adapter
+    makes it inside its call (a table of the shared slots, one dispatch)."""
+    from engines.common import Case, Table, case_loads, fill_case
+
+    t, y = float(point[0]), np.array(point[1], dtype=float)
+    tab = Table(Case)
+    fill_case(tab, system)
+    st = engines.get_engine("hmm", system).body_states(t, y)
+    for slot, a in ((Case.ORIGIN, st.origin), (Case.ANGLE, st.angle), (Case.COM, st.com),
+                    (Case.COM_VEL, st.com_vel), (Case.OMEGA, st.omega)):
+        tab.get(slot)[...] = a
+    full = np.zeros(6 + system.loads.aux_size)
+    full[:6] = y
+    rows = tab.rows
+
+    def call():
+        case_loads(t, full, rows)
+    call.table = tab                      # keeps the table's arrays alive with the call
+    return call
+
+
+#: the parts of the accelerations() call in bench.csv's ``measure`` column: the whole call,
+#: the engine's raw native calls alone (``engine.native_calls()``), the shared compiled loads
+#: alone, and the remainder (call − native − loads: the adapter's own glue)
+PARTS = ("accelerations", "native", "native_c", "loads", "remainder")
 
 
 def _prepare_rk4_step(bench: EngineBench, name, eng):
@@ -543,7 +599,7 @@ def run_engines_section(opts: Options) -> SectionResult:
     inst, build_errors = _build_and_warm(names, system, points, opts.warmup_calls,
                                          opts.warmup_t_end)
     rows = []
-    total = sum(m.rounds(opts) for m in MEASURES) * len(names)
+    total = (sum(m.rounds(opts) for m in MEASURES) + 2 * opts.rounds) * len(names)
     bar = _bar(total, "engines")
     for m in MEASURES:
         detail = m.detail(bench)
@@ -565,9 +621,24 @@ def run_engines_section(opts: Options) -> SectionResult:
             if isinstance(b, NotApplicable):
                 base.update(status="n/a", note=b.reason)
                 continue
+            if isinstance(b, dict):              # the call and its parts, interleaved
+                for part, pb in b.items():
+                    key = n if part == m.key else f"{n}:{part}"
+                    if key != n:
+                        pre[key] = dict(base, measure=part, label=PART_LABELS[part],
+                                        detail=detail + PART_DETAILS[part])
+                    if isinstance(pb, NotApplicable):
+                        pre[key].update(status="n/a", note=pb.reason)
+                        continue
+                    batches[key] = pb
+                    pre[key]["ops_per_batch"] = int(getattr(pb, "ops", 0))
+                continue
             batches[n] = b
             base["ops_per_batch"] = int(getattr(b, "ops", 0))
-        rows += _time_rows(names, pre, batches, m.rounds(opts), bar)
+        keys = [k for n in names for k in pre if k == n or k.startswith(n + ":")]
+        rows += _time_rows(keys, pre, batches, m.rounds(opts), bar)
+        if m.key == "accelerations":
+            rows += remainder_rows(rows, names, detail)
     if bar is not None:
         bar.close()
     add_ratios(rows)
@@ -580,9 +651,62 @@ def run_engines_section(opts: Options) -> SectionResult:
     write_png(out / "bench.png", lambda: bench_figure(rows, names))
     res = SectionResult(files=[out / "bench.csv", out / "bench.md", out / "bench.png"])
     res.lines = [f"engines on {system.model.name} / {system.scenario.name} "
-                 f"(medians, × fastest; machine load {_load()}):", "", table]
+                 f"(medians, × fastest; machine load {_load()}):", "", table, "",
+                 "one accelerations() call, part by part (medians):", "",
+                 breakdown_markdown(rows, names)]
     res.failed = any(r["status"] == "error" for r in rows)
     return res
+
+
+PART_LABELS = {"native": "native calls alone", "native_c": "native calls from compiled code",
+               "loads": "shared loads alone", "remainder": "adapter remainder"}
+PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.native_calls), "
+                          "at one state",
+                "native_c": "; the same C calls made from one compiled call, as the adapter "
+                            "makes them (engine.native_calls(compiled=True))",
+                "loads": "; engines.common.case_loads at the middle point, one dispatch",
+                "remainder": "; accelerations() − native (from compiled code where the "
+                             "adapter calls the C entry points) − loads (medians)"}
+
+
+def remainder_rows(rows, names, detail) -> list:
+    """One ``remainder`` row per engine: the median call less its native calls and loads."""
+    by = {(r["engine"], r["measure"]): r for r in rows}
+    out = []
+    for n in names:
+        r = dict(by[(n, "accelerations")], measure="remainder",
+                 label=PART_LABELS["remainder"], detail=detail + PART_DETAILS["remainder"],
+                 samples=0, ops_per_batch=0, min_s=math.nan, max_s=math.nan, ratio=math.nan)
+        if r["status"] != "ok" or by.get((n, "loads"), {}).get("status") != "ok":
+            r.update(status="n/a", note="the call or its loads were not measured",
+                     median_s=math.nan)
+        else:
+            nat = by.get((n, "native_c")) or by.get((n, "native"))   # what the adapter pays
+            native = nat["median_s"] if nat is not None and nat["status"] == "ok" else 0.0
+            r.update(median_s=r["median_s"] - native - by[(n, "loads")]["median_s"], note=(
+                "" if native else "no native calls: the solver's own work is in the remainder"))
+        out.append(r)
+    return out
+
+
+def breakdown_markdown(rows, names) -> str:
+    """Per engine: the call, its native calls, the shared loads, the adapter's remainder, and
+    the call ÷ its native calls (the lean target: at most 2.5 for an established engine)."""
+    by = {(r["engine"], r["measure"]): r for r in rows}
+    body = []
+    for n in names:
+        cells = []
+        for part in PARTS:
+            r = by.get((n, part))
+            ok = r is not None and r["status"] == "ok" and math.isfinite(r["median_s"])
+            cells.append(fmt_time(r["median_s"]) if ok else (r["status"] if r else "—"))
+        a, nat = by.get((n, "accelerations")), by.get((n, "native"))
+        ratio = (f"{a['median_s'] / nat['median_s']:.2f}" if a and nat and a["status"] == "ok"
+                 and nat["status"] == "ok" else "—")
+        body.append([n] + cells + [ratio])
+    return _md_table(["engine", "accelerations() call", "native calls alone",
+                      "native calls from compiled code", "shared loads alone",
+                      "adapter remainder", "call ÷ native"], body)
 
 
 def run_scaling_section(opts: Options) -> SectionResult:
@@ -868,7 +992,7 @@ def bench_markdown(rows, names) -> str:
     keys = list(dict.fromkeys(r["measure"] for r in rows))
     labels = {r["measure"]: f"{r['label']} / {r['per']}" for r in rows}
     by = {(r["engine"], r["measure"]): r for r in rows}
-    body = [[n] + [_cell(by[(n, k)]) for k in keys] for n in names]
+    body = [[n] + [_cell(by[(n, k)]) if (n, k) in by else "—" for k in keys] for n in names]
     return _md_table(["engine"] + [labels[k] for k in keys], body)
 
 
@@ -927,6 +1051,21 @@ def bench_report(rows, names, bench: EngineBench, traj_engine, table) -> str:
              "",
              "## Medians and ratio to the fastest engine", "",
              table, "",
+             "## What one accelerations() call is made of", "",
+             breakdown_markdown(rows, names), "",
+             "`native calls alone`: the raw calls of the engine's library that answer the "
+             "question (`engine.native_calls()`: Pinocchio `forwardKinematics` + `crba` + "
+             "`rnea`; MuJoCo `mj_fwdPosition` + `mj_fwdVelocity` + `mj_fwdAcceleration` + "
+             "`mj_fullM`; Drake as its adapter states), called from Python at one state; "
+             "`native calls from compiled code`: the same C calls made from one compiled "
+             "call, as the MuJoCo adapter makes them (it calls MuJoCo's C entry points "
+             "directly, so it does not pay the bindings' per-call cost); "
+             "`shared loads alone`: the compiled common loads the adapters call "
+             "(`engines.common.case_loads`); `adapter remainder`: the call less both, i.e. "
+             "our glue (input check, schedule, states from the engine's arrays, the loads "
+             "into the engine's form, the hybrid solve). For `hmm` there is no engine "
+             "library: its remainder is the whole solver. All three are timed in the same "
+             "interleaved rounds as the call.", "",
              "## Every measure: min, median, max", "",
              bench_long_markdown(rows), "",
              "Times are per operation (a call, a step, a run). The engines took turns batch "
@@ -979,7 +1118,7 @@ def bench_figure(rows, names):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = list(dict.fromkeys(r["measure"] for r in rows))
+    keys = [k for k in dict.fromkeys(r["measure"] for r in rows) if k not in PARTS[1:]]
     by = {(r["engine"], r["measure"]): r for r in rows}
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 4.0), squeeze=False)
@@ -991,7 +1130,22 @@ def bench_figure(rows, names):
         ok = np.isfinite(med)
         lo = np.array([r["min_s"] for r in rs], float)
         hi = np.array([r["max_s"] for r in rs], float)
-        ax.bar(x[ok], med[ok] / scale, color=[colors[i % len(colors)] for i in x[ok]])
+        if k == "accelerations":       # stacked: native calls, shared loads, remainder
+            base = np.zeros(len(names))
+            for part, shade in (("native", "0.25"), ("loads", "0.55"), ("remainder", "0.82")):
+                def part_of(n, part=part):
+                    r = by.get((n, "native_c" if part == "native" else part), {})
+                    if part == "native" and r.get("status") != "ok":
+                        r = by.get((n, "native"), {})
+                    return r.get("median_s", math.nan) if r.get("status") == "ok" else 0.0
+                v = np.array([part_of(n) for n in names], float)
+                v = np.nan_to_num(np.clip(v, 0.0, None))
+                ax.bar(x[ok], v[ok] / scale, bottom=base[ok] / scale, color=shade,
+                       edgecolor="black", lw=0.5, label=PART_LABELS[part])
+                base += v
+            ax.legend(fontsize=7, loc="upper left")
+        else:
+            ax.bar(x[ok], med[ok] / scale, color=[colors[i % len(colors)] for i in x[ok]])
         ax.errorbar(x[ok], med[ok] / scale,
                     yerr=[(med[ok] - lo[ok]) / scale, (hi[ok] - med[ok]) / scale],
                     fmt="none", ecolor="black", capsize=3, lw=1)

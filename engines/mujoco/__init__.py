@@ -49,8 +49,8 @@ from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.layout import B_CX, B_CY, B_HX, B_HY
 from hmm_core.loads import BodyStates
 
-from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
-                            f2, f2i, fill_case, i1, lean_loads, slots)
+from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
+                            case_schedule, f1, f2, f2i, fill_case, i1, lean_loads, slots)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -63,11 +63,14 @@ from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_s
 #: ``[model body, 0 merged | 1 dropped, MuJoCo joint, its dof]``, AUXCA / AUXCD (na, w) the
 #: model joints ≥ 1 on its chain and their first dofs (−1 padded), EXTRA (nv,) the
 #: generalized forces of their loads, DROPTQ (n − 1,) the torques of dropped bodies, SEFF (nv,)
-#: ``qfrc_smooth + EXTRA``.
+#: ``qfrc_smooth + EXTRA``; CFN (4,) the addresses of MuJoCo's C entry points
+#: ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM`` and CPTR (3,)
+#: those of the ``mjModel``, the ``mjData`` and MFULL (:func:`c_entry_points`; zeros when the
+#: calls go through the Python bindings).
 MjSlot = slots("MjSlot", ("QPOS", "QVEL", "XMAT", "XPOS", "XIPOS", "CVEL", "SUBCOM", "XFRC",
                           "QSMOOTH", "QAPPLIED", "XANCHOR", "MFULL", "CFIX", "ACC", "MI",
                           "CHAIN", "SRC", "ROOT", "AUXB", "AUXCA", "AUXCD", "EXTRA", "DROPTQ",
-                          "SEFF"))
+                          "SEFF", "CFN", "CPTR"))
 _MJ_ARRAYS = (("QPOS", "qpos"), ("QVEL", "qvel"), ("XMAT", "xmat"), ("XPOS", "xpos"),
               ("XIPOS", "xipos"), ("CVEL", "cvel"), ("SUBCOM", "subtree_com"),
               ("XFRC", "xfrc_applied"), ("QSMOOTH", "qfrc_smooth"),
@@ -85,6 +88,9 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 _TWO_PI = 2.0 * math.pi
+# the native calls of one solve, bound once (module attribute lookups cost per call)
+_fwd_position, _fwd_velocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
+_fwd_acceleration, _full_m = mujoco.mj_fwdAcceleration, mujoco.mj_fullM
 _NONFINITE = object()     # marker: a stage produced non-finite forces
 _BAD_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
                                        mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -119,6 +125,53 @@ def _compile(xml: str):
     # a hinge loses its moment. Every body is computed with its exact COM offset instead.
     m.body_sameframe[:] = 0
     return m
+
+
+#: the C prototypes the compiled calls rely on (checked against the installed mujoco.h)
+_PROTOTYPES = {
+    "mj_fwdPosition": "MJAPI void mj_fwdPosition(const mjModel* m, mjData* d);",
+    "mj_fwdVelocity": "MJAPI void mj_fwdVelocity(const mjModel* m, mjData* d);",
+    "mj_fwdAcceleration": "MJAPI void mj_fwdAcceleration(const mjModel* m, mjData* d);",
+    "mj_fullM": "MJAPI void mj_fullM(const mjModel* m, const mjData* d, mjtNum* dst);",
+}
+_ENTRY = []        # [addresses or None, why not], filled once
+
+
+def c_entry_points():
+    """``(addresses (4,) int64 or None, reason)``: the C entry points of the four native
+    calls in the libmujoco that the Python bindings load (so that one compiled call can make
+    them without the bindings' per-call cost), after checking their prototypes in the
+    installed ``mujoco.h``. None (with the reason) when the library or the header is not
+    found or a prototype differs: the adapter then calls through the bindings."""
+    if _ENTRY:
+        return _ENTRY[0]
+    import ctypes
+    import glob
+    import os
+
+    here = os.path.dirname(mujoco.__file__)
+    libs = sorted(glob.glob(os.path.join(here, "libmujoco.so*"))
+                  + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+    header = os.path.join(here, "include", "mujoco", "mujoco.h")
+    result = (None, "")
+    if not libs or not os.path.exists(header):
+        result = (None, "libmujoco or mujoco.h not found beside the bindings")
+    else:
+        with open(header, encoding="utf-8", errors="replace") as fh:
+            text = " ".join(fh.read().split())
+        missing = [n for n, proto in _PROTOTYPES.items() if " ".join(proto.split()) not in text]
+        if missing:
+            result = (None, "mujoco.h declares " + ", ".join(missing) + " differently")
+        else:
+            try:
+                lib = ctypes.CDLL(libs[0])
+                addr = np.array([ctypes.cast(getattr(lib, n), ctypes.c_void_p).value
+                                 for n in _PROTOTYPES], dtype=np.int64)
+                result = (addr, "")
+            except (OSError, AttributeError) as exc:
+                result = (None, f"libmujoco could not be loaded: {exc}")
+    _ENTRY.append(result)
+    return result
 
 
 class MuJoCoEngine:
@@ -242,6 +295,10 @@ class MuJoCoEngine:
         self.lean = lean_loads(system)
         self._m = int(getattr(system.loads, "aux_size", 0))
         self._y = np.zeros(6 + self._m)
+        self._nout = n + 2
+        #: the four native calls made from the compiled call itself (MuJoCo's C entry
+        #: points, :func:`c_entry_points`), else through the Python bindings
+        self.direct = self.lean and c_entry_points()[0] is not None
         if self.lean:
             self._tab = self._table(d, self._M)       # keeps every array of the table alive
             self._rows = self._tab.rows
@@ -286,6 +343,10 @@ class MuJoCoEngine:
         tab.new(S.EXTRA, (self.nv,))
         tab.new(S.DROPTQ, (max(self.model.n - 1, 1),))
         tab.new(S.SEFF, (self.nv,))
+        addr, _ = c_entry_points()
+        tab.put(S.CFN, np.zeros(4, dtype=np.int64) if addr is None else addr.copy())
+        tab.put(S.CPTR, np.array([self.mj_model._address, d._address, M.ctypes.data],
+                                 dtype=np.int64))
         return tab
 
     # ------------------------------------------------------------------ state setting
@@ -437,27 +498,63 @@ class MuJoCoEngine:
                 aux, (self._m,), "aux", "the loads' auxiliary states")
         else:
             y = checks.base_state(base_state)
-        out = np.empty(self.model.n + 2)
-        self._evaluate(float(t), y, out, 0)
+        t = float(t)
+        out = np.empty(self._nout)
+        if self.direct:                            # one compiled call, MuJoCo's C inside
+            _solve_direct(t, y, self._rows, out, 0)
+            return out[:3], out[3:]
+        m, d, rows = self.mj_model, self.mj_data, self._rows       # _evaluate, inlined
+        _configure(t, y, rows)
+        _fwd_position(m, d)
+        _fwd_velocity(m, d)
+        _loads_to_xfrc(t, y, rows)
+        _fwd_acceleration(m, d)
+        _full_m(m, d, self._M)
+        _hybrid(y, rows, out, 0)
         return out[:3], out[3:]
 
     def _evaluate(self, t, y, out, rate):
         """One solve on the per-call MjData, unchecked (``y`` the full state (6 + m,)):
         ``rate = 0``: ``out`` ← ``[base_acc, joint_torques]``; ``rate = 1``: ``out`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]``."""
+        if self.direct:
+            _solve_direct(t, y, self._rows, out, rate)
+            return
         m, d, rows = self.mj_model, self.mj_data, self._rows
         _configure(t, y, rows)
-        mujoco.mj_fwdPosition(m, d)
-        mujoco.mj_fwdVelocity(m, d)
+        _fwd_position(m, d)
+        _fwd_velocity(m, d)
         _loads_to_xfrc(t, y, rows)
-        mujoco.mj_fwdAcceleration(m, d)
-        mujoco.mj_fullM(m, d, self._M)
+        _fwd_acceleration(m, d)
+        _full_m(m, d, self._M)
         _hybrid(y, rows, out, rate)
 
     def rate_into(self, t, y, dy):
         """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
         self._evaluate(t, y, dy, 1)
+
+    def native_calls(self, compiled: bool = False):
+        """For speed experiments (``validation/bench.py``): a zero-argument call of the raw
+        MuJoCo calls one :meth:`accelerations` makes (``mj_fwdPosition``,
+        ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM``) on the per-call MjData,
+        through the Python bindings; ``compiled=True``: the same four C calls made from one
+        compiled call, as the adapter makes them (None when it calls through the bindings)."""
+        if compiled:
+            if not self.direct:
+                return None
+            rows = self._rows
+            return lambda: _native_direct(rows)
+        m, d, M = self.mj_model, self.mj_data, self._M
+        pos, vel, acc, full = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity,
+                               mujoco.mj_fwdAcceleration, mujoco.mj_fullM)
+
+        def call():
+            pos(m, d)
+            vel(m, d)
+            acc(m, d)
+            full(m, d, M)
+        return call
 
     def _accelerations_general(self, t: float, base_state, aux=None):
         """The same answer with loads of one's own or massless bodies: states and loads in
@@ -553,13 +650,20 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         give the prescribed ``q̈`` into ``qfrc_applied`` (three compiled calls)."""
         t = d.time
         rows = self._step_rows
+        if self.direct:
+            return _stage_direct(t, self._y, rows)
         _stage_loads(t, self._y, rows)
         mujoco.mj_fwdAcceleration(self.mj_model, d)
         mujoco.mj_fullM(self.mj_model, d, self._step_M)
-        _stage_applied(self._y, rows)
+        return _stage_applied(self._y, rows)
 
     def _row(self, t, d):
         """Torques at the stepped state (MuJoCo's qpos/qvel, on the per-call MjData)."""
+        if self.lean and self.reset_joints:    # the joints are on the schedule: one solve
+            y = np.concatenate((d.qpos[:3], d.qvel[:3]))
+            out = np.empty(self.model.n + 2)
+            self._evaluate(t, y, out, 0)
+            return out[:3], out[3:]
         e = self.mj_data
         e.qpos[:] = d.qpos
         e.qvel[:] = d.qvel
@@ -635,13 +739,17 @@ class MuJoCoNativeEngine(MuJoCoEngine):
                 dd.xfrc_applied[:] = 0.0
                 return
             try:
-                self._stage(dd)
+                finite = self._stage(dd)
             except BaseException as exc:         # re-raised after mj_step returns
                 failure.append(exc)
             else:
                 # keep non-finite forces away from MuJoCo: it would warn, write
-                # MUJOCO_LOG.TXT and silently reset the state
-                if not (np.isfinite(dd.qfrc_applied).all() and np.isfinite(dd.xfrc_applied).all()):
+                # MUJOCO_LOG.TXT and silently reset the state (the lean stage checks them
+                # itself and says whether they are finite)
+                if finite is None:
+                    finite = (np.isfinite(dd.qfrc_applied).all()
+                              and np.isfinite(dd.xfrc_applied).all())
+                if not finite:
                     failure.append(_NONFINITE)
             if failure:
                 dd.qfrc_applied[:] = 0.0
@@ -958,7 +1066,8 @@ def _stage_loads(t, y, tab):
 def _stage_applied(y, tab):
     """Native stepping, one RK4 stage: the hybrid solve, then ``qfrc_applied`` ←
     ``CFIX acc + [0, 0, 0, τ per dof]`` (what makes MuJoCo's forward dynamics give the
-    prescribed ``q̈``; as :meth:`MuJoCoEngine._applied`)."""
+    prescribed ``q̈``; as :meth:`MuJoCoEngine._applied`). Returns whether ``qfrc_applied``
+    and ``xfrc_applied`` are finite."""
     S = MjSlot
     _solve_acc(tab)
     acc, s, M, C = f1(tab, S.ACC), f1(tab, S.SEFF), f2(tab, S.MFULL), f2(tab, S.CFIX)
@@ -976,6 +1085,16 @@ def _stage_applied(y, tab):
         for j in range(nv):
             r += M[d, j] * acc[j]
         f[d] += r - s[d]
+    finite = True
+    for i in range(nv):
+        if not math.isfinite(f[i]):
+            finite = False
+    xf = f2(tab, S.XFRC)
+    for i in range(xf.shape[0]):
+        for j in range(6):
+            if not math.isfinite(xf[i, j]):
+                finite = False
+    return finite
 
 
 @njit(cache=True, error_model="numpy")
@@ -994,3 +1113,40 @@ def _after_step(ts, tab, reset):
         if not (math.isfinite(qpos[i]) and math.isfinite(qvel[i])):
             return False
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_direct(t, y, tab, out, rate):
+    """One whole solve in one compiled call: :func:`_configure`, MuJoCo's ``mj_fwdPosition``
+    and ``mj_fwdVelocity`` (C, through the table's CFN and CPTR), the states and loads into
+    ``xfrc_applied``, ``mj_fwdAcceleration`` and ``mj_fullM``, then :func:`_hybrid`."""
+    fn, p = i1(tab, MjSlot.CFN), i1(tab, MjSlot.CPTR)
+    _configure(t, y, tab)
+    c_call2(fn[0], p[0], p[1])
+    c_call2(fn[1], p[0], p[1])
+    _states_loads_xfrc(t, y, tab)
+    c_call2(fn[2], p[0], p[1])
+    c_call3(fn[3], p[0], p[1], p[2])
+    _hybrid(y, tab, out, rate)
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_direct(t, y, tab):
+    """One RK4 stage of native stepping in one compiled call (:func:`_stage_loads`,
+    ``mj_fwdAcceleration``, ``mj_fullM``, :func:`_stage_applied`); whether the applied forces
+    are finite."""
+    fn, p = i1(tab, MjSlot.CFN), i1(tab, MjSlot.CPTR)
+    _stage_loads(t, y, tab)
+    c_call2(fn[2], p[0], p[1])
+    c_call3(fn[3], p[0], p[1], p[2])
+    return _stage_applied(y, tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _native_direct(tab):
+    """The four native calls of :func:`_solve_direct` alone (for the benchmark)."""
+    fn, p = i1(tab, MjSlot.CFN), i1(tab, MjSlot.CPTR)
+    c_call2(fn[0], p[0], p[1])
+    c_call2(fn[1], p[0], p[1])
+    c_call2(fn[2], p[0], p[1])
+    c_call3(fn[3], p[0], p[1], p[2])

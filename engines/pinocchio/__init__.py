@@ -80,6 +80,8 @@ PinSlot = slots("PinSlot", ("OMI", "VEL", "FEXT", "M", "TAU", "Q", "V", "A", "JO
                             "DFS", "VIDX", "COMB"))
 
 _TWO_PI = 2.0 * np.pi
+# the native calls of one solve, bound once (module attribute lookups cost per call)
+_fk, _crba, _rnea = pin.forwardKinematics, pin.crba, pin.rnea
 
 
 class Solution(NamedTuple):
@@ -340,8 +342,15 @@ class PinocchioEngine:
             y = self._full(base_state, aux)
         else:
             y = checks.base_state(base_state)
+        t = float(t)
         out = np.empty(self._nout)
-        self._evaluate(float(t), y, out)
+        pm, pd, rows, q = self.pmodel, self.pdata, self._rows, self._q   # _evaluate, inlined
+        _configure(t, y, rows)
+        _fk(pm, pd, q, self._v)
+        _loads_to_fext(t, y, rows)
+        _crba(pm, pd, q)
+        _rnea(pm, pd, q, self._v, self._a, self._fext)
+        _hybrid(y, rows, out, 0)
         return out[:3], out[3:]
 
     def _full(self, base_state, aux):
@@ -356,10 +365,10 @@ class PinocchioEngine:
         ``out`` (n + 2,) ← ``[base_acc (3), joint_torques (n − 1)]``."""
         pm, pd, rows = self.pmodel, self.pdata, self._rows
         _configure(t, y, rows)
-        pin.forwardKinematics(pm, pd, self._q, self._v)
+        _fk(pm, pd, self._q, self._v)
         _loads_to_fext(t, y, rows)
-        pin.crba(pm, pd, self._q)
-        pin.rnea(pm, pd, self._q, self._v, self._a, self._fext)
+        _crba(pm, pd, self._q)
+        _rnea(pm, pd, self._q, self._v, self._a, self._fext)
         _hybrid(y, rows, out, 0)
 
     def rate_into(self, t, y, dy):
@@ -367,11 +376,24 @@ class PinocchioEngine:
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
         pm, pd, rows = self.pmodel, self.pdata, self._rows
         _configure(t, y, rows)
-        pin.forwardKinematics(pm, pd, self._q, self._v)
+        _fk(pm, pd, self._q, self._v)
         _loads_to_fext(t, y, rows)
-        pin.crba(pm, pd, self._q)
-        pin.rnea(pm, pd, self._q, self._v, self._a, self._fext)
+        _crba(pm, pd, self._q)
+        _rnea(pm, pd, self._q, self._v, self._a, self._fext)
         _hybrid(y, rows, dy, 1)
+
+    def native_calls(self):
+        """For speed experiments (``validation/bench.py``): a zero-argument call of the raw
+        Pinocchio calls one :meth:`accelerations` makes (``forwardKinematics``, ``crba``,
+        ``rnea`` with ``fext``), on the engine's current ``q, v, a`` and loads."""
+        pm, pd, q, v, a, fext = self.pmodel, self.pdata, self._q, self._v, self._a, self._fext
+        fk, crba, rnea = pin.forwardKinematics, pin.crba, pin.rnea
+
+        def call():
+            fk(pm, pd, q, v)
+            crba(pm, pd, q)
+            rnea(pm, pd, q, v, a, fext)
+        return call
 
     def _accelerations_general(self, t: float, base_state, aux=None):
         """The same answer for loads of one's own (an object with ``evaluate``): the loads
