@@ -133,10 +133,29 @@ def test_quick_run_writes_consistent_tables(tmp_path):
     df = pd.read_csv(out / "bench.csv", keep_default_na=False, na_values=[""])
     assert list(df.columns) == bench.BENCH_COLUMNS
     measures = [m.key for m in bench.MEASURES]
-    assert len(df) == len(AVAILABLE) * len(measures)
-    assert sorted(zip(df.engine, df.measure)) == sorted((e, m) for e in AVAILABLE
-                                                        for m in measures)
-    assert set(df.status) <= {"ok", "n/a"}
+    parts = ["native", "loads", "remainder"]        # of the accelerations() call, every engine
+    with_c = set(df[df.measure == "native_c"].engine)   # native calls from compiled code
+    assert with_c <= {"mujoco", "mujoco-native"}
+    assert len(df) == len(AVAILABLE) * (len(measures) + len(parts)) + len(with_c)
+    assert sorted(zip(df.engine, df.measure)) == sorted(
+        [(e, m) for e in AVAILABLE for m in measures + parts] + [(e, "native_c") for e in with_c])
+    assert set(df.status) <= {"ok", "n/a", "derived"}
+    # the remainder is the call less its native calls (from compiled code where the adapter
+    # makes them so) and the shared loads, to round-off of the medians
+    for e in AVAILABLE:
+        row = {m: df[(df.engine == e) & (df.measure == m)].iloc[0] for m in df.measure.unique()
+               if ((df.engine == e) & (df.measure == m)).any()}
+        rem = row["remainder"]
+        assert rem.status == "derived", e
+        nat = row.get("native_c") if e in with_c else row["native"]
+        native = nat.median_s if nat.status == "ok" else 0.0
+        assert abs(rem.median_s - (row["accelerations"].median_s - native
+                                   - row["loads"].median_s)) <= 1e-12, e
+        if e.startswith("hmm"):                    # no engine library: nothing native
+            assert row["native"].status == "n/a", e
+        if e in ("pinocchio", "mujoco", "mujoco-native"):
+            assert row["native"].status == "ok", e
+    df = df[df.status != "derived"]
     for m, g in df.groupby("measure"):
         ok = g[g.status == "ok"]
         assert len(ok) >= 1, m

@@ -683,8 +683,10 @@ def remainder_rows(rows, names, detail) -> list:
         else:
             nat = by.get((n, "native_c")) or by.get((n, "native"))   # what the adapter pays
             native = nat["median_s"] if nat is not None and nat["status"] == "ok" else 0.0
-            r.update(median_s=r["median_s"] - native - by[(n, "loads")]["median_s"], note=(
-                "" if native else "no native calls: the solver's own work is in the remainder"))
+            r.update(median_s=r["median_s"] - native - by[(n, "loads")]["median_s"],
+                     status="derived", note=(
+                         "" if native else "no native calls: the solver's own work is in "
+                         "the remainder"))
         out.append(r)
     return out
 
@@ -698,7 +700,8 @@ def breakdown_markdown(rows, names) -> str:
         cells = []
         for part in PARTS:
             r = by.get((n, part))
-            ok = r is not None and r["status"] == "ok" and math.isfinite(r["median_s"])
+            ok = (r is not None and r["status"] in ("ok", "derived")
+                  and math.isfinite(r["median_s"]))
             cells.append(fmt_time(r["median_s"]) if ok else (r["status"] if r else "—"))
         a, nat = by.get((n, "accelerations")), by.get((n, "native"))
         ratio = (f"{a['median_s'] / nat['median_s']:.2f}" if a and nat and a["status"] == "ok"
@@ -741,7 +744,7 @@ def run_scaling_section(opts: Options) -> SectionResult:
                 r.update(**_build_status(build_errors[n]))
                 continue
             try:
-                b = _prepare_accelerations(bench, n, inst[n])
+                b = _prepare_accelerations(bench, n, inst[n])["accelerations"]
             except Exception as exc:
                 r.update(status="error", note=f"{type(exc).__name__}: {exc}")
                 continue
@@ -1137,7 +1140,8 @@ def bench_figure(rows, names):
                     r = by.get((n, "native_c" if part == "native" else part), {})
                     if part == "native" and r.get("status") != "ok":
                         r = by.get((n, "native"), {})
-                    return r.get("median_s", math.nan) if r.get("status") == "ok" else 0.0
+                    good = r.get("status") in ("ok", "derived")
+                    return r.get("median_s", math.nan) if good else 0.0
                 v = np.array([part_of(n) for n in names], float)
                 v = np.nan_to_num(np.clip(v, 0.0, None))
                 ax.bar(x[ok], v[ok] / scale, bottom=base[ok] / scale, color=shade,

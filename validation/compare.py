@@ -569,8 +569,17 @@ def _run(args, plan: Plan, out: Path) -> int:
               "run", file=sys.stderr)
     notes = list(plan.notes)
     jobs = min(args.jobs or cores(), len(plan.tasks))
+    from validation.compile import ensure as compile_kernels
+
+    compiled_in = compile_kernels(say=lambda line: print(f"note: {line}", file=sys.stderr,
+                                                         flush=True))
+    if compiled_in is not None:
+        note = (f"first run on this machine: {compiled_in:.0f} s compiling the numba kernels "
+                "on every path (cached: later runs skip this)")
+        print(f"note: {note}", file=sys.stderr)
+        notes.append(note)
     compile_note = warm_up(plan, jobs)
-    if compile_note:
+    if compile_note and compiled_in is None:
         print(f"note: {compile_note}", file=sys.stderr)
         notes.append(compile_note)
     tasks = plan.tasks
