@@ -17,8 +17,10 @@ from numba import njit
 def solve3(A, b, a, r, x):
     """Gaussian elimination with partial pivoting for a 3×3 system, the answer into ``x``
     (``a``, ``r``: work arrays)."""
-    a[:, :] = A
-    r[:] = b
+    for i in range(3):            # element loops: an array-to-array slice assignment would
+        for j in range(3):        # make numba compile its generic setitem (seconds)
+            a[i, j] = A[i, j]
+        r[i] = b[i]
     for c in range(3):
         piv = c
         for i in range(c + 1, 3):

@@ -199,7 +199,7 @@ class Model:
     @cached_property
     def packed(self):
         """``(body (n, B_SIZE), topo (2n + 1,), hull (K, 2))``: the model as the compiled
-        kernels take it (columns in :mod:`hmm_core.layout`); read-only, made once."""
+        kernels take it (columns in :mod:`hmm_core.layout`); made once, never written."""
         return _pack(self)
 
     @property
@@ -235,8 +235,9 @@ def _pack(model: Model):
         offsets[i + 1] = offsets[i] + (0 if b.hull is None else len(b.hull))
     hull = np.ascontiguousarray(np.concatenate(verts) if verts else np.zeros((0, 2)))
     topo = np.concatenate((parent, offsets)).astype(np.int64)
-    for a in (body, topo, hull):
-        a.setflags(write=False)
+    # writable on purpose: the compiled kernels never write them, and every path (the
+    # in-house solver's, the adapters' tables) then hands numba one array type, so each
+    # kernel compiles once instead of once per writability
     return body, topo, hull
 
 

@@ -53,7 +53,7 @@ class Schedule:
         st = np.zeros((len(self.stages), 4))
         for k, s in enumerate(self.stages):
             st[k] = s.joint, s.start, s.end - s.start, s.delta
-        st.setflags(write=False)
+        # writable (never written): one array type for every compiled path (hmm_core.model)
         #: ``stages (S, 4)``: joint index, start (s), duration (s), delta (rad), as the
         #: compiled kernels take them (hmm_core.layout); ``profile_code`` 0 quintic, 1 cycloidal
         self.packed = st

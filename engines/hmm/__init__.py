@@ -27,6 +27,14 @@ from hmm_core.layout import C_PROFILE, C_SIZE, ST_OK
 from hmm_core.loads import BodyStates, Loads
 from hmm_core.schedule import Schedule
 from hmm_core.solver import HMMSolver
+from numba import njit
+
+from engines.common import Table, f1, f2, fill_case, i1, slots
+
+#: The table of the compiled per-call solve (engines.common): the shared slots (the model,
+#: the case, the hydrodynamics), then WORK, the plane solver's flat work buffer
+#: (``hmm_core.plane.PlaneData``).
+HmSlot = slots("HmSlot", ("WORK",))
 
 
 class HMMEngine:
@@ -76,19 +84,30 @@ class HMMEngine:
         #: named views of the work buffer, made once (boxing them costs tens of µs a call)
         self._d = plane.plane_data(self.work, system.model.n)
         self._nout = 3 + system.model.n - 1
-        if self.fused_hydro:
-            self.accelerations = self._accelerations_hydro
-        elif not self.fused:
+        if self.fused or self.fused_hydro:
+            # one table, one compiled call per accelerations(): the arguments of the plane
+            # solve are slots, so the call unboxes one array instead of eleven
+            self._tab = Table(HmSlot)
+            fill_case(self._tab, system)
+            self._tab.put(HmSlot.WORK, self.work)
+            self._rows = self._tab.rows
+            self._m = system.loads.aux_size
+            self._y = np.zeros(6 + self._m)
+        if not (self.fused or self.fused_hydro):
             self.accelerations = self._accelerations_split
 
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m.
 
-        ``aux``: the loads' auxiliary states (``Loads.aux_size``; none here: this is the
-        fused path of the built-in loads without hydrodynamics)."""
+        ``aux``: the loads' auxiliary states (``Loads.aux_size``: the base hull's radiation
+        memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call
+        (:func:`_solve`) after the input check."""
+        if self._m:
+            y = self._full(base_state, aux)
+        else:
+            y = checks.base_state(base_state)
         out = np.empty(self._nout)
-        plane.accelerations_into(float(t), checks.base_state(base_state), self.body, self.topo,
-                                 self.hull, self.stages, self.par, self.values, self.work, out)
+        _solve(float(t), y, self._rows, out)
         return out[:3], out[3:]
 
     def _full(self, base_state, aux):
@@ -98,14 +117,6 @@ class HMMEngine:
             y[6:] = 0.0 if aux is None else checks.float_array(
                 aux, (self._m,), "aux", "the loads' auxiliary states")
         return y
-
-    def _accelerations_hydro(self, t: float, base_state, aux=None):
-        """The compiled solve with the base hull's hydrodynamics (``plane.solve_hydro``)."""
-        out = np.empty(self._nout)
-        plane.accelerations_hydro_into(float(t), self._full(base_state, aux), self.body,
-                                       self.topo, self.hull, self.stages, self.par, self.values,
-                                       self._am, self._hp, self._Cr, self.work, out)
-        return out[:3], out[3:]
 
     def _simulate_hydro(self, progress=None, initial_state=None):
         """The compiled RK4 of the full state (``stepping.run_rows_hydro``), row chunks for
@@ -221,3 +232,19 @@ class HMMReferenceEngine:
     def body_states(self, t: float, base_state):
         """The :class:`~hmm_core.loads.BodyStates` this solver hands to the loads at ``t``."""
         return self.solver.kinematics(t, base_state)[3]
+
+
+@njit(cache=True, error_model="numpy")
+def _solve(t, y, tab, out):
+    """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
+    ``hmm_core.plane.solve``, or ``plane.solve_hydro`` with the base hull's hydrodynamics
+    (``y`` then the full state ``[base, radiation states]``)."""
+    S = HmSlot
+    body, topo, hull = f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL)
+    stages, par, values = f2(tab, S.STAGES), f1(tab, S.PAR), f1(tab, S.VALUES)
+    d = plane.plane_data(f1(tab, S.WORK), body.shape[0])
+    am, hp, cr = f1(tab, S.AM), f1(tab, S.HP), f2(tab, S.CR)
+    if cr.shape[1] > 0 or hp[9] != 0.0 or am[0] != 0.0:
+        plane.solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, cr, d, out)
+    else:
+        plane.solve(t, y, body, topo, hull, stages, par, values, d, out)
