@@ -4,9 +4,12 @@ per-call cost of the adapter against the raw Drake calls it makes.
 ``python -m validation.drake_lean compare``  every shipped paper model (plain, [hydrodynamics])
     and every test model in tests/data/models: ``drake`` (and ``drake-native``'s per-call path)
     against ``hmm`` at random states and times, the worst relative difference per model.
-``python -m validation.drake_lean time``  the adapter against the raw calls, interleaved in one
-    process after warm-up (see engines/drake's module docstring for what "raw" is), plain and
-    with the hydrodynamics, and drake-native's cost per integrator stage.
+``python -m validation.drake_lean time [--baseline ROOT]``  the adapter against the raw calls,
+    interleaved in one process after warm-up (see engines/drake's module docstring for what
+    "raw" is), plain and with the hydrodynamics; with ``--baseline`` another checkout's
+    adapter (e.g. a worktree of the commit before) in the same rounds.
+``python -m validation.drake_lean native [--baseline ROOT]``  drake-native's cost per
+    integrator stage and the share of it in the stage system's callback.
 """
 from __future__ import annotations
 
@@ -113,9 +116,26 @@ def _interleaved(funcs: dict, rounds=15, number=2000):
     return {k: float(np.median(v)) for k, v in samples.items()}
 
 
-def time_per_call(rounds=15, number=2000):
+def _old_module(path):
+    """The ``engines.drake`` module of another checkout (``path``: its root), loaded beside
+    this one as ``drake_baseline`` (for before/after timings in one process)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "drake_baseline", Path(path) / "engines" / "drake" / "__init__.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["drake_baseline"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def time_per_call(rounds=15, number=2000, baseline=None):
+    """µs per ``accelerations`` call of the adapter and of its raw Drake calls
+    (``DrakeEngine.raw_calls``), interleaved in rounds; with ``baseline`` (another
+    checkout's root) its adapter in the same rounds."""
     import engines
 
+    old = _old_module(baseline) if baseline else None
     out = {}
     sy = systems()
     for label in ("paper_4body", "paper_4body_bem"):
@@ -126,59 +146,73 @@ def time_per_call(rounds=15, number=2000):
         t = 1.3
         y = system.initial_base_state + np.array([0.1, 0.05, 0.1, 0.2, -0.1, 0.1])
         z = rng.normal(size=m) * 0.05 if m else None
-        raw = getattr(e, "raw_calls", None)
-        funcs = {"adapter": (lambda: e.accelerations(t, y, z)) if m
-                 else (lambda: e.accelerations(t, y))}
-        if raw is not None:
-            e.accelerations(t, y, z) if m else e.accelerations(t, y)
-            funcs["raw"] = raw()
+        funcs = {"adapter": (lambda e=e: e.accelerations(t, y, z)) if m
+                 else (lambda e=e: e.accelerations(t, y))}
+        funcs["adapter"]()
+        funcs["raw"] = e.raw_calls()
+        if old is not None:
+            eo = old.DrakeEngine(system)
+            funcs["before"] = ((lambda: eo.accelerations(t, y, z)) if m
+                               else (lambda: eo.accelerations(t, y)))
         out[label] = r = _interleaved(funcs, rounds, number)
-        ratio = r["adapter"] / r["raw"] if "raw" in r else math.nan
-        print(f"{label:18s} adapter {r['adapter']:7.2f} us  raw {r.get('raw', math.nan):7.2f} us"
-              f"  ratio {ratio:5.2f}")
-    if "raw" in out["paper_4body"]:
-        h = out["paper_4body_bem"]["adapter"] / out["paper_4body"]["adapter"]
-        print(f"hydrodynamics / plain (adapter): {h:5.2f}")
+        line = (f"{label:18s} adapter {r['adapter']:7.2f} us  raw {r['raw']:7.2f} us  "
+                f"ratio {r['adapter'] / r['raw']:5.2f}")
+        if old is not None:
+            line += f"  (before: {r['before']:7.2f} us, {r['before'] / r['raw']:5.2f} x raw)"
+        print(line)
+    h = out["paper_4body_bem"]["adapter"] / out["paper_4body"]["adapter"]
+    print(f"hydrodynamics / plain (adapter): {h:5.2f}")
     return out
 
 
-def time_native(t_end=2.0):
-    """drake-native on the paper model: wall time per integrator stage and the share of it spent
-    in the stage system's callbacks."""
-    import engines
-    from engines.drake import _Stage
+def time_native(t_end=2.0, rounds=3, baseline=None):
+    """drake-native on the paper model (all loads, ``t_end`` s): wall time per integrator
+    stage, and the share of a run spent in the stage system's callback (``_Stage._evaluate``
+    and what it calls); with ``baseline``, the other checkout's engine in the same rounds."""
     from hmm_core import System
 
     system = System.from_files(ROOT / "models" / "paper_4body.toml",
                                ROOT / "tests" / "data" / "paper-all-loads.toml"
                                ).with_scenario(t_end=t_end)
-    e = engines.get_engine("drake-native", system)
-    e.simulate()                                   # warm-up (and the compiled kernels)
-    spent = [0.0]
-    inner = _Stage._evaluate
+    import engines.drake as new
+    mods = {"after": new}
+    if baseline:
+        mods = {"before": _old_module(baseline), **mods}
+    res = {k: {"per_stage": [], "share": []} for k in mods}
+    for mod in mods.values():
+        mod.DrakeNativeEngine(system).simulate()          # warm-up (compiled kernels)
+    for _ in range(rounds):
+        for k, mod in mods.items():
+            e = mod.DrakeNativeEngine(system)
+            t0 = time.perf_counter()
+            e.simulate()
+            wall = time.perf_counter() - t0
+            st = e.stage.stages
+            spent = [0.0]
+            inner = mod._Stage._evaluate
 
-    def timed(self, context):
-        t0 = time.perf_counter()
-        try:
-            return inner(self, context)
-        finally:
-            spent[0] += time.perf_counter() - t0
-    e2 = engines.get_engine("drake-native", system)
-    t0 = time.perf_counter()
-    e2.simulate()
-    plain = time.perf_counter() - t0
-    _Stage._evaluate = timed
-    try:
-        e3 = engines.get_engine("drake-native", system)
-        t0 = time.perf_counter()
-        e3.simulate()
-        total = time.perf_counter() - t0
-    finally:
-        _Stage._evaluate = inner
-    st = e3.stage.stages
-    print(f"drake-native {t_end} s: {st} stages, {plain / st * 1e6:7.1f} us per stage "
-          f"(untimed run), of which in _Stage._evaluate {spent[0] / st * 1e6:7.1f} us "
-          f"({100 * spent[0] / total:4.1f} % of the timed run)")
+            def timed(self, *args, inner=inner):
+                t1 = time.perf_counter()
+                try:
+                    return inner(self, *args)
+                finally:
+                    spent[0] += time.perf_counter() - t1
+            mod._Stage._evaluate = timed
+            try:
+                e2 = mod.DrakeNativeEngine(system)
+                t0 = time.perf_counter()
+                e2.simulate()
+                total = time.perf_counter() - t0
+            finally:
+                mod._Stage._evaluate = inner
+            res[k]["per_stage"].append(wall / st * 1e6)
+            res[k]["share"].append(spent[0] / total)
+            res[k]["stages"] = st
+    for k, r in res.items():
+        print(f"drake-native {k:6s} {t_end} s all loads: {r['stages']} stages, "
+              f"{np.median(r['per_stage']):7.1f} us per stage, in _Stage._evaluate "
+              f"{100 * np.median(r['share']):4.1f} % of the run")
+    return res
 
 
 def main(argv=None):
@@ -186,13 +220,15 @@ def main(argv=None):
     p.add_argument("what", choices=["compare", "time", "native"])
     p.add_argument("--count", type=int, default=300)
     p.add_argument("--rounds", type=int, default=15)
+    p.add_argument("--baseline", help="root of another checkout whose drake adapter is timed "
+                   "in the same rounds (before/after)")
     a = p.parse_args(argv)
     if a.what == "compare":
         return 0 if compare(a.count) <= 1e-12 else 1
     if a.what == "time":
-        time_per_call(a.rounds)
+        time_per_call(a.rounds, baseline=a.baseline)
         return 0
-    time_native()
+    time_native(rounds=max(1, a.rounds // 5), baseline=a.baseline)
     return 0
 
 

@@ -65,10 +65,9 @@ from numba import njit
 try:  # a missing or broken install must be one line (engines.EngineUnavailable), not a traceback
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialForce
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+    from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import (FixedOffsetFrame, MultibodyForces, PlanarJoint,
                                         RevoluteJoint, RotationalInertia, SpatialInertia)
-    from pydrake.common.value import AbstractValue
     from pydrake.systems.analysis import (GetIntegrationSchemes, ResetIntegratorFromFlags,
                                           Simulator)
     from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
@@ -83,6 +82,9 @@ from hmm_core.errors import InputError, SimulationError
 from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
+
+from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
+                            f2, fill_case, i1, lean_loads, slots)
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
            "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY", "default_rotor_inertia"]
@@ -154,6 +156,33 @@ def build_plant(model, rotor_inertia: float | None = None, builder=None) -> Plan
     return Plant(plant, bodies, joints, actuators)
 
 
+#: The table of the lean calls (engines.common): the shared slots, then (N = n + 2):
+#:
+#: ==========  =======  ========================================================================
+#: X           (2N,)    Drake's ``[q; v]``, the argument of ``SetPositionsAndVelocities``
+#: U W         (N,)     the model coordinates ``[x, y, θ, q_2 … q_n]`` and their rates
+#: VDOT        (N,)     Drake's ``v̇`` for ``CalcInverseDynamics``: 0 on the base, q̈ on the joints
+#: POSE        (3n, 3)  Drake's world positions of three points of body k in rows 3k … 3k + 2
+#:                      (x, y, z): its frame origin, its COM, the point ``L e_x`` (:data:`_LEVER`)
+#: GF          (N,)     the generalized forces of the ``MultibodyForces`` (Drake's storage, in
+#:                      place): the loads
+#: QSRC VSRC   (N,) int the model coordinate at each Drake position / velocity
+#: QIDX VIDX   (N,) int the Drake position / velocity of each model coordinate
+#: PATH        (n, N)   1.0 where coordinate i is on body k's chain (θ and the joints to k)
+#: CENTER      (N,) int the body whose frame origin coordinate i ≥ 2 turns about (0 for θ,
+#:                      k for q_k: the hinge is the child's frame origin)
+#: Y           (6,)     the base state of a ``drake-native`` stage
+#: RHO         (1,)     ``drake-native``'s reflected joint inertia ρ
+#: ==========  =======  ========================================================================
+DkSlot = slots("DkSlot", ("X", "U", "W", "VDOT", "POSE", "GF", "QSRC", "VSRC", "QIDX", "VIDX",
+                          "PATH", "CENTER", "Y", "RHO"))
+
+_concat = np.concatenate
+#: m, the lever of the third point of each body (a power of two: ``R (L e_x)`` is exactly
+#: ``L R e_x``, so the body's rotation ``(p_L − p_o) / L`` has the round-off of one subtraction)
+_LEVER = 1024.0
+
+
 class DrakeEngine:
     """Engine ``drake``: Drake kinematics, mass matrix and inverse dynamics, the hybrid solve.
 
@@ -168,6 +197,12 @@ class DrakeEngine:
     q_index : (n + 2,) int  Drake position index of ``[x, y, θ, q_2 … q_n]`` (model order)
     v_index : (n + 2,) int  Drake velocity index of ``[ẋ, ẏ, θ̇, q̇_2 … q̇_n]`` (model order)
     body_index : (n,) int   Drake ``BodyIndex`` of model body ``k`` (the world is 0)
+    lean : bool  the built-in loads: the compiled calls of the module docstring (else the
+        loads' own ``evaluate`` in Python, Drake's spatial velocities and spatial forces)
+
+    A non-finite state (base state, or the schedule at a non-finite ``t``) returns NaN base
+    accelerations and joint torques, as the other engines do; Drake is not called with it
+    (its ``SetPositionsAndVelocities`` would abort the interpreter).
     """
 
     name = "drake"
@@ -216,15 +251,14 @@ class DrakeEngine:
                 k = model.bodies[k].parent
         self._path = path
         self._com = np.array([b.com for b in model.bodies], dtype=float).reshape(n, 2)
-        self._forces = MultibodyForces(plant)
+        self._forces = MultibodyForces(plant)      # the lean path: generalized forces only
+        self._forces.SetZero()
+        self._spatial = MultibodyForces(plant)     # the general path: spatial forces only
         self._poses = plant.get_body_poses_output_port()
         self._vels = plant.get_body_spatial_velocities_output_port()
         self._add = [(b.AddInForceInWorld, k) for k, b in enumerate(p.bodies)]
-        # work buffers, reused by every call (compiled kernels write into them: returning
-        # arrays from numba costs more than the kernels themselves)
-        self._x = np.zeros(nq + nv)
+        # work buffers of the general path (loads of one's own), reused by every call
         self._u = np.zeros(nq)
-        self._vdot = np.zeros(nv)
         self._origin = np.zeros((n, 2))
         self._angle = np.zeros(n)
         self._comw = np.zeros((n, 2))
@@ -235,13 +269,110 @@ class DrakeEngine:
         self._tau = np.zeros(n - 1)
         self._buf_states = BodyStates(origin=self._origin, angle=self._angle, com=self._comw,
                                       com_vel=self._com_vel, omega=self._omega)
+        self._m = int(getattr(self.loads, "aux_size", 0))
+        self._y = np.zeros(6 + self._m)
+        self._nout = n + 2
+        #: the built-in loads: compiled calls on one table around the Drake calls
+        self.lean = lean_loads(self.system)
+        self._table()            # the general path uses its X and VDOT buffers too
+        if not self.lean:
+            self.accelerations = self._accelerations_general
+            self.rate_into = None
 
-    # ------------------------------------------------------------------ the steps of a call
-    def _set(self, base_state, q, qd, qdd):
-        """Set the context from the model coordinates; fills ``_u`` and ``_vdot``."""
+    def _table(self):
+        """The compiled calls' table (:data:`DkSlot`): our buffers, the model and case, and
+        the storage of the ``MultibodyForces``' generalized forces (checked to stay put)."""
+        S = DkSlot
+        n, N = self.n, self.n + 2
+        tab = Table(S)
+        if self.lean:
+            fill_case(tab, self.system)
+        self._x = tab.new(S.X, (2 * N,))
+        tab.new(S.U, (N,))
+        tab.new(S.W, (N,))
+        self._vdot = tab.new(S.VDOT, (N,))
+        self._pose = tab.new(S.POSE, (3 * n, 3))
+        # the three points of each body, in its frame (origin, COM, L e_x), as Drake takes them
+        self._points = [(b.body_frame(), np.asfortranarray(np.array(
+            [[0.0, c[0], _LEVER], [0.0, c[1], 0.0], [0.0, 0.0, 0.0]])))
+            for b, c in zip(self._p.bodies, self._com)]
+        self._world = self.plant.world_frame()
+        self._cpp = self.plant.CalcPointsPositions
+        gf = self._forces.mutable_generalized_forces()
+        if (gf.dtype != np.float64 or gf.shape != (N,) or not gf.flags.c_contiguous
+                or self._forces.mutable_generalized_forces().ctypes.data != gf.ctypes.data):
+            raise RuntimeError("engine drake: MultibodyForces.mutable_generalized_forces() of "
+                               "this pydrake is not a fixed view of its storage")
+        tab.put(S.GF, gf, owner=self._forces)
+        tab.put(S.QSRC, self._q_src)
+        tab.put(S.VSRC, self._v_src)
+        tab.put(S.VIDX, self.v_index)
+        tab.put(S.QIDX, self.q_index)
+        tab.put(S.PATH, np.ascontiguousarray(self._path))
+        center = np.zeros(N, dtype=np.int64)
+        center[3:] = np.arange(1, n)
+        tab.put(S.CENTER, center)
+        self._ystage = tab.new(S.Y, (6,))
+        tab.new(S.RHO, (1,))
+        self._tab = tab          # keeps every array of the table (and their owners) alive
+        self._trows = tab.rows
+
+    # ------------------------------------------------------------------ the lean call
+    def _drake(self, t, y, out, rate):
+        """The Drake calls and the compiled ones around them, on a configured table (X, U,
+        W, VDOT filled, finite). Returns whether ``out`` is finite."""
+        plant, ctx, rows = self.plant, self.context, self._trows
+        plant.SetPositionsAndVelocities(ctx, self._x)
+        cpp, W = self._cpp, self._world
+        _concat([cpp(ctx, B, p, W) for B, p in self._points], out=self._pose)
+        _loads(t, y, rows)
+        return _hybrid(y, rows, plant.CalcMassMatrix(ctx),
+                       plant.CalcInverseDynamics(ctx, self._vdot, self._forces), out, rate)
+
+    def _evaluate(self, t, y, out):
+        """One solve, unchecked: ``t`` a float, ``y`` the full state (float64, (6 + m,)),
+        ``out`` (n + 2,) ← ``[base_acc (3), joint_torques (n − 1)]`` (NaN for a non-finite
+        state)."""
+        if _configure(t, y, self._trows):
+            self._drake(t, y, out, 0)
+        else:
+            out[:] = np.nan
+
+    def rate_into(self, t, y, dy):
+        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t`` (NaN for a
+        non-finite state)."""
+        if _configure(t, y, self._trows):
+            self._drake(t, y, dy, 1)
+        else:
+            dy[:] = np.nan
+
+    def raw_calls(self):
+        """A function that makes exactly the Drake calls of one lean ``accelerations`` on the
+        context as the last call left it (the module docstring's "raw calls"; for timing)."""
+        plant, ctx, x, vdot, forces = self.plant, self.context, self._x, self._vdot, self._forces
+        points, W = self._points, self._world
+        set_pv, cpp, mass, inv = (plant.SetPositionsAndVelocities, plant.CalcPointsPositions,
+                                  plant.CalcMassMatrix, plant.CalcInverseDynamics)
+
+        def raw():
+            set_pv(ctx, x)
+            for B, p in points:
+                cpp(ctx, B, p, W)
+            mass(ctx)
+            inv(ctx, vdot, forces)
+        return raw
+
+    # ------------------------------------------------------------------ the general path
+    def _set(self, base_state, q, qd, qdd) -> bool:
+        """Set the context from the model coordinates; fills ``_u`` and ``_vdot``. False
+        (and the context untouched) when the state is not finite."""
         _assemble(checks.base_state(base_state), q, qd, qdd, self._q_src, self._v_src,
                   self._x, self._u, self._vdot)
+        if not np.all(np.isfinite(self._x)):
+            return False
         self.plant.SetPositionsAndVelocities(self.context, self._x)
+        return True
 
     def _states(self, u) -> BodyStates:
         """Body states from Drake's poses and spatial velocities (see the module docstring),
@@ -259,7 +390,7 @@ class DrakeEngine:
         """The loads as one spatial force per body (about its frame origin, world axes)."""
         rows = self._rows
         _wrenches(states.origin, states.com, force, torque, rows)
-        f = self._forces
+        f = self._spatial
         f.SetZero()
         ctx = self.context
         for add, k in self._add:
@@ -275,29 +406,70 @@ class DrakeEngine:
         self._set_forces(states, force, torque)
         plant, ctx = self.plant, self.context
         M = plant.CalcMassMatrix(ctx)
-        r0 = plant.CalcInverseDynamics(ctx, vdot, self._forces)
+        r0 = plant.CalcInverseDynamics(ctx, vdot, self._spatial)
         if self._hydro is None:
-            _hybrid(M, r0, self.v_index, self._ab, self._tau, _NO_ADD, _NO_R)
+            _hybrid_general(M, r0, self.v_index, self._ab, self._tau, _NO_ADD, _NO_R)
         else:                                     # the base hull's added mass (cummins)
             M_add, r_add = self._hydro.added_mass_base(base_state)
-            _hybrid(M, r0, self.v_index, self._ab, self._tau, M_add, r_add)
+            _hybrid_general(M, r0, self.v_index, self._ab, self._tau, M_add, r_add)
         return force, torque
+
+    def _accelerations_general(self, t: float, base_state, aux=None):
+        """The same answer for loads of one's own (an object with ``evaluate``): the loads
+        are called in Python on Drake's body states, and reach Drake as spatial forces."""
+        q, qd, qdd = self.schedule(t)
+        if not self._set(base_state, q, qd, qdd):
+            return np.full(3, np.nan), np.full(self.n - 1, np.nan)
+        self._dynamics(t, self._vdot, aux, base_state)
+        return self._ab.copy(), self._tau.copy()
 
     # ------------------------------------------------------------------ public API
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m (engine contract;
-        ``aux``: the loads' auxiliary states, None: at rest)."""
-        q, qd, qdd = self.schedule(t)
-        self._set(base_state, q, qd, qdd)
-        self._dynamics(t, self._vdot, aux, base_state)
-        return self._ab.copy(), self._tau.copy()
+        ``aux``: the loads' auxiliary states, None: at rest).
+
+        The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
+        around Drake's ``SetPositionsAndVelocities``, body poses, ``CalcMassMatrix`` and
+        ``CalcInverseDynamics``)."""
+        if self._m:
+            y = self._y
+            y[:6] = checks.base_state(base_state)
+            y[6:] = 0.0 if aux is None else checks.float_array(
+                aux, (self._m,), "aux", "the loads' auxiliary states")
+        else:
+            y = checks.base_state(base_state)
+        out = np.empty(self._nout)
+        self._evaluate(float(t), y, out)
+        return out[:3], out[3:]
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The :class:`BodyStates` this engine hands to the loads at ``(t, base_state)``."""
+        if not self.lean:
+            q, qd, qdd = self.schedule(t)
+            if not self._set(base_state, q, qd, qdd):
+                return BodyStates(*(np.full_like(a, np.nan) for a in self._buf_states))
+            s = self._states(self._u)
+            return BodyStates(*(a.copy() for a in s))
+        y = np.zeros(6 + self._m)
+        y[:6] = checks.base_state(base_state)
+        tab, S = self._tab, DkSlot
+        slots_ = (S.ORIGIN, S.ANGLE, S.COM, S.COM_VEL, S.OMEGA)
+        if not _configure(float(t), y, self._trows):
+            return BodyStates(*(np.full_like(tab.get(s), np.nan) for s in slots_))
+        plant, ctx = self.plant, self.context
+        plant.SetPositionsAndVelocities(ctx, self._x)
+        cpp, W = self._cpp, self._world
+        _concat([cpp(ctx, B, p, W) for B, p in self._points], out=self._pose)
+        _states_kernel(self._trows)
+        return BodyStates(*(tab.get(s).copy() for s in slots_))
+
+    def drake_body_states(self, t: float, base_state) -> BodyStates:
+        """The body states from Drake's own spatial velocities (``V_WB``) instead of the
+        planar Jacobian on Drake's poses (for tests: the two agree to round-off)."""
         q, qd, qdd = self.schedule(t)
-        self._set(base_state, q, qd, qdd)
-        s = self._states(self._u)
-        return BodyStates(*(a.copy() for a in s))
+        if not self._set(base_state, q, qd, qdd):
+            return BodyStates(*(np.full_like(a, np.nan) for a in self._buf_states))
+        return BodyStates(*(a.copy() for a in self._states(self._u)))
 
 
 #: error-controlled integration schemes of Drake offered by ``drake-native`` (names of
@@ -333,87 +505,60 @@ def default_rotor_inertia(model) -> float:
 class _Stage(LeafSystem):
     """Drives the simulated plant at every integrator stage (``drake-native``).
 
-    Input ``plant_state`` (the plant's ``[q; v]``); outputs ``actuation`` (one torque per
-    joint actuator) and ``spatial_forces`` (the common loads, one
-    ``ExternallyAppliedSpatialForce`` per body: the world force at the COM, the torque about
-    it). Both come from one hybrid solve of the per-call plant at the stage's time and state,
-    memoised so that the two outputs of one stage share it.
+    Input ``plant_state`` (the plant's ``[q; v]``); output ``generalized_forces`` (Drake's
+    velocity order), into the plant's applied generalized force input: the common loads as
+    generalized forces ``Σ J_kᵀ F_k`` (:func:`_loads`) plus, on every joint, the torque
+    ``τ + ρ q̈`` of one hybrid solve of the per-call plant at the stage's time and state
+    (:meth:`DrakeNativeEngine._stage_forces`). One vector port, so Drake's own output cache
+    makes it one solve per stage, and the plant's actuation input is left unconnected (zero).
     """
 
-    def __init__(self, engine, sim: Plant, rho: float):
+    def __init__(self, engine, sim: Plant):
         LeafSystem.__init__(self)
         self._engine = engine
         plant = sim.plant
         N = plant.num_positions() + plant.num_velocities()
         self.state_in = self.DeclareVectorInputPort("plant_state", N)
-        n = engine.n
-        self._rho = float(rho)
-        self._act = np.array([a.input_start() for a in sim.actuators], dtype=np.int64)
-        self._nu = plant.num_actuated_dofs()
-        self.actuation_out = self.DeclareVectorOutputPort("actuation", self._nu,
-                                                          self._calc_actuation)
-        self._applied = []
-        for k, body in enumerate(sim.bodies):
-            f = ExternallyAppliedSpatialForce()
-            f.body_index = body.index()
-            com = engine.model.bodies[k].com
-            f.p_BoBq_B = np.array([float(com[0]), float(com[1]), 0.0])
-            f.F_Bq_W = SpatialForce(np.zeros(6))
-            self._applied.append(f)
-        self.forces_out = self.DeclareAbstractOutputPort(
-            "spatial_forces", lambda: AbstractValue.Make(list(self._applied)),
-            self._calc_forces)
-        self._last_t = None
-        self._last_x = None
-        self._u = np.zeros(self._nu)
-        self._rows = np.zeros((n, 6))
+        self.forces_out = self.DeclareVectorOutputPort(
+            "generalized_forces", plant.num_velocities(), self._calc_forces)
         self.failure = None           # the first exception of a stage, or _NONFINITE
         self.failure_time = None
         self.stages = 0               # stage evaluations (hybrid solves) so far
+        self._last_t = self._last_x = None
+        self._last_out = np.zeros(plant.num_velocities())
 
-    def _evaluate(self, context):
-        t = context.get_time()
-        x = self.state_in.Eval(context)
-        key = x.tobytes()
-        if t == self._last_t and key == self._last_x:
-            return
-        self._last_t, self._last_x = t, key
-        self.stages += 1
-        if self.failure is None and not math.isfinite(float(np.sum(x))):
-            self.failure = _NONFINITE                # never hand Drake a non-finite state
-            self.failure_time = t
+    def _evaluate(self, context, out):
+        """The generalized forces of the stage at ``context`` into ``out`` (zero once a stage
+        failed: Drake never sees the bad values). A stage at the time and state of the last
+        one (Drake re-evaluates some after its cache was invalidated) reuses its answer."""
         if self.failure is None:
+            t = context.get_time()
+            x = self.state_in.Eval(context)
+            key = x.tobytes()
+            if t == self._last_t and key == self._last_x:
+                out[:] = self._last_out
+                return
+            self.stages += 1
             try:
-                a_b, tau, force, torque, qdd = self._engine._solve_x(t, x)
-                u = self._u
-                u[self._act] = tau + self._rho * qdd[1:]
-                rows = self._rows
-                _com_wrenches(force, torque, rows)
-                if not math.isfinite(float(np.sum(rows)) + float(np.sum(u))):
+                if not (math.isfinite(float(np.sum(x)))          # never hand Drake a NaN
+                        and self._engine._stage_forces(t, x, out)):
                     self.failure = _NONFINITE
-                else:
-                    for f, r in zip(self._applied, rows):
-                        f.F_Bq_W = SpatialForce(r)
             except BaseException as exc:         # re-raised after AdvanceTo returns
                 self.failure = exc
             if self.failure is not None:
                 self.failure_time = t
-        if self.failure is not None:             # keep Drake away from the bad values
-            self._u[:] = 0.0
-            for f in self._applied:
-                f.F_Bq_W = SpatialForce(np.zeros(6))
+            else:
+                self._last_t, self._last_x = t, key
+                self._last_out[:] = out
+        if self.failure is not None:
+            out[:] = 0.0
 
     def forget(self):
         """Drop the memo (a new run starts)."""
         self._last_t = self._last_x = None
 
-    def _calc_actuation(self, context, output):
-        self._evaluate(context)
-        output.SetFromVector(self._u)
-
     def _calc_forces(self, context, output):
-        self._evaluate(context)
-        output.set_value(self._applied)
+        self._evaluate(context, output.get_mutable_value())
 
 
 class DrakeNativeEngine(DrakeEngine):
@@ -479,6 +624,7 @@ class DrakeNativeEngine(DrakeEngine):
         rho = default_rotor_inertia(self.model) if rotor_inertia is None else float(rotor_inertia)
         if not (math.isfinite(rho) and rho > 0.0):
             raise InputError("DrakeNativeEngine", "rotor_inertia", "an inertia > 0 kg m^2", rotor_inertia)
+        self._tab.get(DkSlot.RHO)[0] = rho
         self.integrator_name = integrator
         self.accuracy = accuracy
         self.max_step = max_step
@@ -491,11 +637,9 @@ class DrakeNativeEngine(DrakeEngine):
                                                             b.velocity_start()):
                 raise RuntimeError("internal: the simulated plant's ordering differs")
         self.sim_plant = sim.plant
-        self.stage = stage = builder.AddSystem(_Stage(self, sim, rho))
+        self.stage = stage = builder.AddSystem(_Stage(self, sim))
         builder.Connect(sim.plant.get_state_output_port(), stage.state_in)
-        if sim.actuators:
-            builder.Connect(stage.actuation_out, sim.plant.get_actuation_input_port())
-        builder.Connect(stage.forces_out, sim.plant.get_applied_spatial_force_input_port())
+        builder.Connect(stage.forces_out, sim.plant.get_applied_generalized_force_input_port())
         self.diagram = builder.Build()
         self.simulator = Simulator(self.diagram)
         integ = ResetIntegratorFromFlags(self.simulator, integrator, max_step)
@@ -517,17 +661,41 @@ class DrakeNativeEngine(DrakeEngine):
 
     # ------------------------------------------------------------------ the stage solve
     def _solve_x(self, t, x):
-        """The hybrid solve at time ``t`` on Drake's full state ``x = [q; v]`` (joints as given).
+        """The hybrid solve at time ``t`` on Drake's full state ``x = [q; v]`` (finite; joints
+        as given, q̈ from the schedule): ``(a_b, τ)`` (τ in model joint order, N·m)."""
+        if self.lean:
+            out = np.empty(self._nout)
+            _configure_x(float(t), x, self._trows)
+            self._drake(float(t), self._ystage, out, 0)
+            return out[:3], out[3:]
+        self._general_x(t, x)
+        return self._ab.copy(), self._tau.copy()
 
-        Returns ``(a_b, τ, force, torque, q̈)`` (τ in model joint order, N·m).
-        """
+    def _general_x(self, t, x):
+        """:meth:`_solve_x` with loads of one's own (Python); returns ``(force, torque, q̈)``."""
         self.plant.SetPositionsAndVelocities(self.context, x)
         self._u[:] = x[self.q_index]
         _, _, qdd = self.schedule(t)
         vdot = np.zeros(self.n + 2)
         vdot[self._jv] = qdd[1:]
         force, torque = self._dynamics(t, vdot)
-        return self._ab.copy(), self._tau.copy(), force, torque, qdd
+        return force, torque, qdd
+
+    def _stage_forces(self, t, x, out) -> bool:
+        """A stage of the simulated plant at ``(t, x)`` (``x`` finite): ``out`` (Drake's
+        velocity order) ← the loads as generalized forces plus ``τ + ρ q̈`` on every joint;
+        whether ``out`` is finite."""
+        if self.lean:
+            _configure_x(t, x, self._trows)
+            return self._drake(t, self._ystage, out, 2)
+        force, torque, qdd = self._general_x(t, x)
+        S = DkSlot
+        tab = self._tab
+        _gen_forces(self._origin, self._comw, np.asarray(force, dtype=float).reshape(-1, 2),
+                    np.asarray(torque, dtype=float).reshape(-1), tab.get(S.PATH),
+                    tab.get(S.CENTER), self.v_index, out)
+        out[self._jv] += self._tau + self.rotor_inertia * qdd[1:]
+        return bool(np.all(np.isfinite(out)))
 
     def _set_sim_state(self, t, base_state):
         q, qd, _ = self.schedule(t)
@@ -631,7 +799,7 @@ class DrakeNativeEngine(DrakeEngine):
             x = self._reset_joints(t) if (self.reset_joints and r > 0) else self._sim_x()
             y = self._base(x)
             if np.all(np.isfinite(x)):
-                a, tq, _, _, _ = self._solve_x(t, x)
+                a, tq = self._solve_x(t, x)
             else:
                 a, tq = np.full(3, np.nan), np.full(self.n - 1, np.nan)
             bad = check_state(y, y0, a, tq)
@@ -712,18 +880,7 @@ def _wrenches(origin, com, force, torque, rows):
 
 
 @njit(cache=True, error_model="numpy")
-def _com_wrenches(force, torque, rows):
-    """Rows ``[0, 0, τ, Fx, Fy, 0]`` (n, 6) into ``rows``: the loads at each COM (torque about
-    it), world axes."""
-    n = force.shape[0]
-    for k in range(n):
-        rows[k, 2] = torque[k]
-        rows[k, 3] = force[k, 0]
-        rows[k, 4] = force[k, 1]
-
-
-@njit(cache=True, error_model="numpy")
-def _hybrid(M, r0, v_index, a_out, tau, M_add, r_add):
+def _hybrid_general(M, r0, v_index, a_out, tau, M_add, r_add):
     """``a_b = (M_bb + M_add)⁻¹ (r_add − r0_b)``, ``τ_j = r0_j + M_jb a_b`` into ``a_out``
     (3,) and ``tau`` (n − 1,), model joint order (``M_add``, ``r_add``: the base hull's added
     mass in base coordinates, zero without)."""
@@ -743,3 +900,178 @@ def _hybrid(M, r0, v_index, a_out, tau, M_add, r_add):
         for i in range(3):
             acc += M[r, v_index[i]] * a_b[i]
         tau[k] = acc
+
+
+# ------------------------------------------------------------------ the lean calls
+_S = DkSlot
+
+
+@njit(inline="always")
+def _to_drake(tab):
+    """Drake's ``x = [q; v]`` and ``v̇`` (0 on the base, the prescribed q̈ on the joints)
+    from the model coordinates U, W and QDDS; whether ``x`` is finite."""
+    u, w, qdds = f1(tab, _S.U), f1(tab, _S.W), f1(tab, _S.QDDS)
+    x, vdot = f1(tab, _S.X), f1(tab, _S.VDOT)
+    qsrc, vsrc = i1(tab, _S.QSRC), i1(tab, _S.VSRC)
+    N = qsrc.shape[0]
+    finite = True
+    for i in range(N):
+        a = u[qsrc[i]]
+        k = vsrc[i]
+        b = w[k]
+        x[i] = a
+        x[N + i] = b
+        vdot[i] = qdds[k - 2] if k >= 3 else 0.0
+        if not (math.isfinite(a) and math.isfinite(b)):
+            finite = False
+    return finite
+
+
+@njit(cache=True, error_model="numpy")
+def _configure(t, y, tab):
+    """The schedule at ``t``; the model coordinates from the base state ``y[:6]`` and the
+    prescribed joints; Drake's ``x`` and ``v̇``. Returns whether Drake may be called (``x``
+    finite: never hand ``SetPositionsAndVelocities`` a NaN, it aborts)."""
+    case_schedule(t, tab)
+    qs, qds = f1(tab, _S.QS), f1(tab, _S.QDS)
+    u, w = f1(tab, _S.U), f1(tab, _S.W)
+    for i in range(3):
+        u[i] = y[i]
+        w[i] = y[3 + i]
+    for k in range(1, u.shape[0] - 2):
+        u[k + 2] = qs[k]
+        w[k + 2] = qds[k]
+    return _to_drake(tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _configure_x(t, xin, tab):
+    """A ``drake-native`` stage: the schedule at ``t`` (for q̈), the model coordinates from
+    the simulated plant's state ``xin = [q; v]`` (joints as integrated), Drake's ``x`` and
+    ``v̇``, and the base state into Y. Returns whether ``x`` is finite."""
+    case_schedule(t, tab)
+    u, w, y = f1(tab, _S.U), f1(tab, _S.W), f1(tab, _S.Y)
+    qidx, vidx = i1(tab, _S.QIDX), i1(tab, _S.VIDX)
+    N = u.shape[0]
+    for j in range(N):
+        u[j] = xin[qidx[j]]
+        w[j] = xin[N + vidx[j]]
+    for i in range(3):
+        y[i] = u[i]
+        y[3 + i] = w[i]
+    return _to_drake(tab)
+
+
+@njit(inline="always")
+def _body_states(tab):
+    """Body states from Drake's point positions (POSE): origin and COM as Drake gives them, the
+    angle of ``p(L e_x) − p(o)`` (unwrapped with the chain's coordinates); the velocities with the planar Jacobian on those poses:
+    ``ω_k = Σ_i P_ki u̇_i``, ``v_c = [ẋ, ẏ] + Σ_i P_ki u̇_i ẑ × (c_k − o_i)`` (``o_i`` the
+    frame origin of the body that coordinate ``i`` turns, P = PATH)."""
+    pose, path = f2(tab, _S.POSE), f2(tab, _S.PATH)
+    center, u, w = i1(tab, _S.CENTER), f1(tab, _S.U), f1(tab, _S.W)
+    origin, angle, com = f2(tab, _S.ORIGIN), f1(tab, _S.ANGLE), f2(tab, _S.COM)
+    com_vel, omega = f2(tab, _S.COM_VEL), f1(tab, _S.OMEGA)
+    n, N = origin.shape[0], u.shape[0]
+    for k in range(n):
+        r = 3 * k
+        ox, oy = pose[r, 0], pose[r + 1, 0]
+        ref = 0.0
+        for j in range(N):
+            ref += path[k, j] * u[j]
+        wrapped = math.atan2(pose[r + 1, 2] - oy, pose[r, 2] - ox)
+        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
+        origin[k, 0], origin[k, 1] = ox, oy
+        com[k, 0], com[k, 1] = pose[r, 1], pose[r + 1, 1]
+    for k in range(n):
+        om, vx, vy = 0.0, w[0], w[1]
+        for j in range(2, N):
+            if path[k, j] != 0.0:
+                b = center[j]
+                wj = w[j]
+                om += wj
+                vx -= wj * (com[k, 1] - origin[b, 1])
+                vy += wj * (com[k, 0] - origin[b, 0])
+        omega[k] = om
+        com_vel[k, 0] = vx
+        com_vel[k, 1] = vy
+
+
+@njit(cache=True, error_model="numpy")
+def _states_kernel(tab):
+    """:func:`_body_states` alone (``body_states``)."""
+    _body_states(tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _loads(t, y, tab):
+    """Body states from Drake's poses, the common loads on them, and the loads as Drake's
+    generalized forces (GF, Drake's velocity order): ``Q = Σ_k J_kᵀ [F_k; τ_k]`` with the
+    planar Jacobian of each COM, ``Q_x = Σ F_x``, ``Q_y = Σ F_y``, and for coordinate ``i``
+    (θ or a joint) ``Q_i = Σ_k P_ki (τ_k + (c_k − o_i) × F_k)``."""
+    _body_states(tab)
+    case_loads(t, y, tab)
+    _gen_forces(f2(tab, _S.ORIGIN), f2(tab, _S.COM), f2(tab, _S.FORCE), f1(tab, _S.TORQUE),
+                f2(tab, _S.PATH), i1(tab, _S.CENTER), i1(tab, _S.VIDX), f1(tab, _S.GF))
+
+
+@njit(cache=True, error_model="numpy")
+def _gen_forces(origin, com, force, torque, path, center, vidx, gf):
+    """The loads (world force at each COM, torque about it) as generalized forces ``gf`` in
+    Drake's velocity order (see :func:`_loads`)."""
+    n, N = force.shape[0], vidx.shape[0]
+    fx = 0.0
+    fy = 0.0
+    for k in range(n):
+        fx += force[k, 0]
+        fy += force[k, 1]
+    gf[vidx[0]] = fx
+    gf[vidx[1]] = fy
+    for j in range(2, N):
+        b = center[j]
+        ox, oy = origin[b, 0], origin[b, 1]
+        acc = 0.0
+        for k in range(n):
+            if path[k, j] != 0.0:
+                acc += (torque[k] + (com[k, 0] - ox) * force[k, 1]
+                        - (com[k, 1] - oy) * force[k, 0])
+        gf[vidx[j]] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def _hybrid(y, tab, M, r0, out, rate):
+    """The hybrid solve on Drake's ``M = CalcMassMatrix`` and ``r0 = CalcInverseDynamics(v̇,
+    loads) = M v̇ + C v − Q``: ``a_b`` from ``(M_bb [+ M_add]) a_b = −r0_b [+ r_add]``,
+    ``τ_j = r0_j + M_jb a_b``. ``rate = 0``: ``out = [a_b, τ_2 … τ_n]``; ``rate = 1``:
+    ``out = [ẋ, ẏ, θ̇, a_b, aux rates]``; ``rate = 2`` (a ``drake-native`` stage): ``out``
+    (Drake's velocity order) ← the generalized forces to apply to the simulated plant, the
+    loads ``Q`` plus ``τ_j + ρ q̈_j`` on each joint. Returns whether ``out`` is finite."""
+    vidx = i1(tab, _S.VIDX)
+    v0, v1, v2 = vidx[0], vidx[1], vidx[2]
+    ab = np.empty(3)
+    base_solve(M[v0, v0], M[v0, v1], M[v0, v2], M[v1, v1], M[v1, v2], M[v2, v2], -r0[v0],
+               -r0[v1], -r0[v2], tab, y[0:3], y[3:6], ab)
+    a0, a1, a2 = ab[0], ab[1], ab[2]
+    if rate == 1:
+        for i in range(3):
+            out[i] = y[3 + i]
+            out[3 + i] = ab[i]
+        case_aux_rate(y, tab, out)
+    elif rate == 0:
+        out[0], out[1], out[2] = a0, a1, a2
+        for k in range(vidx.shape[0] - 3):
+            r = vidx[3 + k]
+            out[3 + k] = r0[r] + M[r, v0] * a0 + M[r, v1] * a1 + M[r, v2] * a2
+    else:
+        gf, qdds, rho = f1(tab, _S.GF), f1(tab, _S.QDDS), f1(tab, _S.RHO)[0]
+        for i in range(3):
+            out[vidx[i]] = gf[vidx[i]]
+        for k in range(vidx.shape[0] - 3):
+            r = vidx[3 + k]
+            tau = r0[r] + M[r, v0] * a0 + M[r, v1] * a1 + M[r, v2] * a2
+            out[r] = gf[r] + (tau + rho * qdds[k + 1])
+    finite = True
+    for i in range(out.shape[0]):
+        if not math.isfinite(out[i]):
+            finite = False
+    return finite
