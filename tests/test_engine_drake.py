@@ -15,6 +15,7 @@ Tolerances, each stated where it is asserted:
 from __future__ import annotations
 
 import importlib
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -640,3 +641,122 @@ def test_integration_cli_writes_rows(tmp_path, capsys):
     assert (rows["err_dt"] <= TOLERANCE["integration"]).all()
     assert np.allclose(rows["ratio"], rows["err_dt"] / rows["err_dt_half"], rtol=1e-12)
     assert "smooth-short" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- non-finite input
+
+_NAN_SCRIPT = r"""
+import math, sys
+import numpy as np
+import engines
+from hmm_core import System
+
+ROOT = sys.argv[1]
+system = System.from_files(ROOT + "/models/paper_4body.toml",
+                           ROOT + "/tests/data/paper-all-loads.toml")
+
+
+class Own:
+    # loads of one's own (the engines' general path): the built-in ones, called in Python
+    def __init__(self, inner):
+        self.inner = inner
+
+    def evaluate(self, t, s):
+        return self.inner.evaluate(t, s)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+own = System.__new__(System)
+own.__dict__.update(system.__dict__)
+own.loads = Own(system.loads)
+y0 = system.initial_base_state + np.array([0.1, 0.05, 0.1, 0.2, -0.1, 0.1])
+bad = [(1.3, y0 + np.where(np.arange(6) == i, v, 0.0)) for i in range(6)
+       for v in (np.nan, np.inf, -np.inf)] + [(np.nan, y0)]
+for name in ("drake", "drake-native"):
+    for sy in (system, own):
+        e = engines.get_engine(name, sy)
+        h = engines.get_engine("hmm", sy)
+        before = e.accelerations(1.3, y0)
+        for t, y in bad:
+            a, tq = e.accelerations(t, y)
+            ah, th = h.accelerations(t, y)
+            assert a.shape == (3,) and tq.shape == (3,), (name, t, y)
+            assert np.all(np.isnan(a)) and np.all(np.isnan(tq)), (name, t, y, a, tq)
+            assert np.all(np.isnan(ah)) and np.all(np.isnan(th))       # as hmm
+            s = e.body_states(t, y)
+            assert all(np.all(np.isnan(v)) for v in s), (name, t, y)
+            if getattr(e, "rate_into", None) is not None:
+                dy = np.zeros(6)
+                e.rate_into(t, y, dy)
+                assert np.all(np.isnan(dy))
+        after = e.accelerations(1.3, y0)        # nothing left behind in the context
+        assert all(np.array_equal(p, q) for p, q in zip(before, after))
+print("ok")
+"""
+
+
+def test_non_finite_state_or_time_returns_nan():
+    """Issue 18: a NaN or infinite base state, or a NaN time (the schedule's angles NaN), never
+    reaches Drake (``SetPositionsAndVelocities`` aborts the interpreter on them): ``drake`` and
+    ``drake-native`` answer NaN accelerations and torques, as hmm does, on the lean and the
+    general path, in ``accelerations``, ``rate_into`` and ``body_states``, and a finite call
+    afterwards is unchanged. Run in a subprocess, so that an abort fails the test instead of
+    killing the session."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", _NAN_SCRIPT, str(ROOT)], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), (r.returncode, r.stderr[-2000:])
+
+
+def test_native_stage_never_hands_drake_a_nan(short_system):
+    """A stage with a non-finite plant state stops the run (SimulationError naming the base
+    state), the stage's output is zero, and Drake's integrator is not handed the NaN."""
+    e = DrakeNativeEngine(short_system)
+    e._start(0.0, short_system.initial_base_state)
+    out = np.ones(e.n + 2)
+    x = e._sim_x().copy()
+    x[1] = np.nan
+    assert e._stage_forces(0.1, x, out) == 0
+    x[1] = 0.0
+    assert e._stage_forces(0.1, x, out) == 1 and np.all(np.isfinite(out))
+    again = np.zeros_like(out)
+    assert e._stage_forces(0.1, x, again) == 2 and np.array_equal(again, out)    # memo
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_lean_states_are_drakes_own(systems, case):
+    """The lean path's body states (Drake's point positions, velocities by the planar
+    Jacobian on them) against Drake's own poses and spatial velocities (``V_WB``) at the
+    same state: 1e-13 of max(1, |value|)."""
+    d = DrakeEngine(systems[case])
+    assert d.lean
+    for t, b in random_inputs(systems[case], 50, seed=12):
+        s1, s2 = d.body_states(t, b), d.drake_body_states(t, b)
+        for f in s1._fields:
+            x, y = getattr(s1, f), getattr(s2, f)
+            assert np.max(np.abs(x - y) / np.maximum(1.0, np.abs(y))) <= 1e-13, (f, t)
+
+
+def test_lean_and_general_paths_agree(systems):
+    """The same loads through the compiled path and through the general one (a loads object
+    of one's own: Python loads, spatial forces on the bodies): 1e-12 of each scale."""
+    system = systems["nondfs"]
+
+    class Own:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def evaluate(self, t, s):
+            return self.inner.evaluate(t, s)
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    lean, general = DrakeEngine(system), DrakeEngine(_with_loads(system, Own(system.loads)))
+    assert lean.lean and not general.lean
+    for t, b in random_inputs(system, 50, seed=13):
+        (a1, t1), (a2, t2) = lean.accelerations(t, b), general.accelerations(t, b)
+        assert np.max(np.abs(a1 - a2)) <= PER_CALL * max(1.0, np.max(np.abs(a2)))
+        assert np.max(np.abs(t1 - t2)) <= PER_CALL * max(1.0, np.max(np.abs(t2)))

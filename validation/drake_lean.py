@@ -120,9 +120,14 @@ def _old_module(path):
     """The ``engines.drake`` module of another checkout (``path``: its root), loaded beside
     this one as ``drake_baseline`` (for before/after timings in one process)."""
     import importlib.util
+    import shutil
+    import tempfile
 
-    spec = importlib.util.spec_from_file_location(
-        "drake_baseline", Path(path) / "engines" / "drake" / "__init__.py")
+    # a copy in a temporary folder: numba's on-disk cache of the copy (under this module
+    # name) must not land beside the other checkout's own module
+    tmp = Path(tempfile.mkdtemp(prefix="drake_baseline_"))
+    shutil.copy(Path(path) / "engines" / "drake" / "__init__.py", tmp / "drake_baseline.py")
+    spec = importlib.util.spec_from_file_location("drake_baseline", tmp / "drake_baseline.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules["drake_baseline"] = mod
     spec.loader.exec_module(mod)

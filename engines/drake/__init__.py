@@ -2,8 +2,8 @@
 
 ``drake`` (:class:`DrakeEngine`) answers the engine question (``accelerations``)
 with Drake's kinematics, its mass matrix (``CalcMassMatrix``) and its inverse
-dynamics (``CalcInverseDynamics``) with the common loads as spatial forces on
-the bodies; the common RK4 integrates it. ``drake-native``
+dynamics (``CalcInverseDynamics``) with the common loads as generalized forces;
+the common RK4 integrates it (``rate_into``). ``drake-native``
 (:class:`DrakeNativeEngine`) lets Drake's ``Simulator`` integrate the plant
 with an error-controlled integrator (Drake's Runge–Kutta 5(4) at target accuracy
 1e-13 by default): the integration reference of the harness.
@@ -36,24 +36,58 @@ orderings              Drake chooses its own state ordering (its spanning forest
                        order (:attr:`DrakeEngine.q_index`, :attr:`DrakeEngine.v_index`)
 =====================  =======================================================================
 
-One call (``accelerations``):
+One call (``accelerations``; the lean path, for the built-in loads, ``engines.common.lean_loads``):
+the inputs are checked once, then three compiled calls on one table (:data:`DkSlot`) around
+the Drake calls:
 
-1. ``q, q̇, q̈`` from the schedule; ``SetPositionsAndVelocities``.
-2. Body states from Drake's kinematics: the body poses and spatial velocities
-   (``get_body_poses_output_port``, ``get_body_spatial_velocities_output_port``:
-   ``X_WB``, ``V_WB = [ω; v_Bo]`` in world axes); angles unwrapped to
-   ``θ + Σ q`` along the chain; COM velocity ``v_Bo + ω ẑ × (c − o)``.
-3. The common loads (world force at each COM, torque about it) become one
-   ``SpatialForce`` per body about its frame origin in world axes,
-   ``[0, 0, τ + (c − o) × F, Fx, Fy, 0]``, added with ``AddInForceInWorld`` to a
-   ``MultibodyForces``.
-4. Hybrid dynamics with Drake's sign convention
-   ``CalcInverseDynamics(v̇, forces) = M v̇ + C v − Σ J_Bᵀ F_B``: ``M =
-   CalcMassMatrix``, ``r0 = CalcInverseDynamics([0, 0, 0, q̈])``; the base is
-   unactuated, so ``a_b = −M_bb⁻¹ r0_b`` and ``τ_j = r0_j + M_jb a_b``.
-   Zero-mass bodies are fine for both (composite inertias and Newton–Euler
-   recursions never invert a body's inertia); the 3×3 base block is positive
+1. ``_configure``: ``q, q̇, q̈`` from the schedule; Drake's ``x = [q; v]`` and ``v̇ = [0, q̈]``
+   in Drake's order. A non-finite ``x`` (a NaN or infinite base state, or the schedule at a
+   NaN time) stops here: the answer is NaN accelerations and torques (as the other engines
+   give), because Drake's ``SetPositionsAndVelocities`` aborts the interpreter on it.
+2. ``SetPositionsAndVelocities(x)``; per body one ``CalcPointsPositions`` of three points of
+   its frame (origin, COM, ``L e_x``) in the world: Drake's positions of the origin and COM,
+   and the body's rotation ``(p_L − p_o) / L`` (L = 1024 m: one subtraction's round-off).
+3. ``_loads``: the body states (angles unwrapped to ``θ + Σ q`` along the chain; angular and
+   COM velocities with the planar Jacobian on Drake's positions, ``ω_k = Σ_i u̇_i``,
+   ``v_c = [ẋ, ẏ] + Σ_i u̇_i ẑ × (c_k − o_i)`` over the coordinates ``i`` on body k's chain,
+   ``o_i`` the origin of the body coordinate ``i`` turns: the hinges are the children's
+   frame origins), the common loads on them, and the loads as generalized forces
+   ``Q = Σ_k J_kᵀ [F_k; τ_k]`` written in place into the ``MultibodyForces``'
+   ``mutable_generalized_forces()`` storage (a fixed view, checked when built).
+4. ``CalcMassMatrix`` and ``CalcInverseDynamics(v̇, forces) = M v̇ + C v − Q``, then
+   ``_hybrid``: the base is unactuated, so ``a_b = −M_bb⁻¹ r0_b`` (with the base hull's
+   added mass under ``[hydrodynamics]``, ``engines.common.base_solve``) and
+   ``τ_j = r0_j + M_jb a_b``. Zero-mass bodies are fine for both (composite inertias and
+   Newton–Euler recursions never invert a body's inertia); the 3×3 base block is positive
    definite as long as the system has mass.
+
+**The raw calls** of one ``accelerations`` are the Drake calls step 2 and 4 make and
+nothing else: ``SetPositionsAndVelocities``, ``n × CalcPointsPositions``, ``CalcMassMatrix``
+and ``CalcInverseDynamics`` with the loads already in the ``MultibodyForces``
+(:meth:`DrakeEngine.raw_calls`; the adapter's cost is measured against them by
+``python -m validation.drake_lean time``). What pydrake offers and costs per call (drake
+1.51, measured in one process): there is no zero-copy array of body poses or velocities —
+``EvalBodyPoseInWorld``, ``get_body_poses_output_port().Eval`` (a list of copies of every
+``RigidTransform``) and the spatial velocities port return copies, and reading each pose
+out (``GetAsMatrix34``, ``translation()``, ``rotation().matrix()``) is another 0.4–1 µs per
+body, so three points per body from ``CalcPointsPositions`` (one call, an array) is the
+cheapest way to Drake's positions, and the velocities follow from them and ``v`` exactly;
+``mutable_generalized_forces()`` is a writable view of fixed storage, so the loads enter
+as generalized forces with no ``SpatialForce`` or ``AddInForceInWorld`` per body;
+``CalcMassMatrix`` and ``CalcInverseDynamics`` have no output-argument form in pydrake
+(each returns a new array, a small part of their cost); writing the state through a view
+of ``context.get_mutable_continuous_state_vector()`` taken earlier leaves Drake's caches
+stale (the poses of the previous state come back), and taking the view anew every call
+costs as much as ``SetPositionsAndVelocities``, which also checks the state; so the state
+is set with it.
+
+Loads of one's own (an object with its own ``evaluate``, e.g. a test's) take the general
+path: Drake's poses and spatial velocities (``get_body_poses_output_port``,
+``get_body_spatial_velocities_output_port``; ``V_WB = [ω; v_Bo]``, COM velocity
+``v_Bo + ω ẑ × (c − o)``), the loads in Python, one ``SpatialForce``
+``[0, 0, τ + (c − o) × F, Fx, Fy, 0]`` per body about its frame origin added with
+``AddInForceInWorld``, the same hybrid solve. Both paths agree to round-off
+(tests/test_engine_drake.py).
 """
 from __future__ import annotations
 
@@ -173,9 +207,10 @@ def build_plant(model, rotor_inertia: float | None = None, builder=None) -> Plan
 #:                      k for q_k: the hinge is the child's frame origin)
 #: Y           (6,)     the base state of a ``drake-native`` stage
 #: RHO         (1,)     ``drake-native``'s reflected joint inertia ρ
+#: LAST        (3N+2,)  ``drake-native``'s last stage: ``[valid, t, x (2N), answer (N)]``
 #: ==========  =======  ========================================================================
 DkSlot = slots("DkSlot", ("X", "U", "W", "VDOT", "POSE", "GF", "QSRC", "VSRC", "QIDX", "VIDX",
-                          "PATH", "CENTER", "Y", "RHO"))
+                          "PATH", "CENTER", "Y", "RHO", "LAST"))
 
 _concat = np.concatenate
 #: m, the lever of the third point of each body (a power of two: ``R (L e_x)`` is exactly
@@ -314,6 +349,7 @@ class DrakeEngine:
         tab.put(S.CENTER, center)
         self._ystage = tab.new(S.Y, (6,))
         tab.new(S.RHO, (1,))
+        self._last = tab.new(S.LAST, (3 * N + 2,))
         self._tab = tab          # keeps every array of the table (and their owners) alive
         self._trows = tab.rows
 
@@ -524,8 +560,6 @@ class _Stage(LeafSystem):
         self.failure = None           # the first exception of a stage, or _NONFINITE
         self.failure_time = None
         self.stages = 0               # stage evaluations (hybrid solves) so far
-        self._last_t = self._last_x = None
-        self._last_out = np.zeros(plant.num_velocities())
 
     def _evaluate(self, context, out):
         """The generalized forces of the stage at ``context`` into ``out`` (zero once a stage
@@ -533,29 +567,23 @@ class _Stage(LeafSystem):
         one (Drake re-evaluates some after its cache was invalidated) reuses its answer."""
         if self.failure is None:
             t = context.get_time()
-            x = self.state_in.Eval(context)
-            key = x.tobytes()
-            if t == self._last_t and key == self._last_x:
-                out[:] = self._last_out
-                return
-            self.stages += 1
             try:
-                if not (math.isfinite(float(np.sum(x)))          # never hand Drake a NaN
-                        and self._engine._stage_forces(t, x, out)):
-                    self.failure = _NONFINITE
+                done = self._engine._stage_forces(t, self.state_in.Eval(context), out)
             except BaseException as exc:         # re-raised after AdvanceTo returns
                 self.failure = exc
-            if self.failure is not None:
+                done = 0
+            if done == 1:
+                self.stages += 1
+            elif done == 0:
+                if self.failure is None:
+                    self.failure = _NONFINITE    # a non-finite state, torque or force
                 self.failure_time = t
-            else:
-                self._last_t, self._last_x = t, key
-                self._last_out[:] = out
         if self.failure is not None:
             out[:] = 0.0
 
     def forget(self):
         """Drop the memo (a new run starts)."""
-        self._last_t = self._last_x = None
+        self._engine._forget()
 
     def _calc_forces(self, context, output):
         self._evaluate(context, output.get_mutable_value())
@@ -568,9 +596,12 @@ class DrakeNativeEngine(DrakeEngine):
     integrator stage a Drake ``LeafSystem`` (:class:`_Stage`) reads the plant's state and the
     time, runs the per-call hybrid solve of :class:`DrakeEngine` on that state (joints at the
     stage's integrated angles and rates, ``q̈`` from the schedule at the stage time), and
-    outputs (a) the joint torques into the plant's actuation input and (b) the common loads
-    into its applied spatial force input. Drake's forward dynamics (articulated-body
-    algorithm) then returns the solved base accelerations and the prescribed ``q̈``.
+    outputs one vector into the plant's applied generalized force input: the common loads as
+    generalized forces (as in ``accelerations``) plus the joint torques on the joints (the
+    actuation input is left unconnected: zero). Drake's forward dynamics (articulated-body
+    algorithm) then returns the solved base accelerations and the prescribed ``q̈``. The
+    stage's solve is the lean call of :class:`DrakeEngine` (one table, the same Drake calls);
+    a stage at the last stage's time and state reuses its answer.
 
     Massless bodies make the plant's mass matrix singular (a massless leaf, a mass-free
     subtree), and the articulated-body algorithm fails on them. Every joint of the simulated
@@ -625,6 +656,7 @@ class DrakeNativeEngine(DrakeEngine):
         if not (math.isfinite(rho) and rho > 0.0):
             raise InputError("DrakeNativeEngine", "rotor_inertia", "an inertia > 0 kg m^2", rotor_inertia)
         self._tab.get(DkSlot.RHO)[0] = rho
+        self._scratch = np.zeros(self.n + 2)
         self.integrator_name = integrator
         self.accuracy = accuracy
         self.max_step = max_step
@@ -665,7 +697,9 @@ class DrakeNativeEngine(DrakeEngine):
         as given, q̈ from the schedule): ``(a_b, τ)`` (τ in model joint order, N·m)."""
         if self.lean:
             out = np.empty(self._nout)
-            _configure_x(float(t), x, self._trows)
+            self._forget()                        # the stage memo holds another answer
+            _configure_x(float(t), x, self._trows, self._scratch)
+            self._forget()
             self._drake(float(t), self._ystage, out, 0)
             return out[:3], out[3:]
         self._general_x(t, x)
@@ -681,13 +715,22 @@ class DrakeNativeEngine(DrakeEngine):
         force, torque = self._dynamics(t, vdot)
         return force, torque, qdd
 
-    def _stage_forces(self, t, x, out) -> bool:
-        """A stage of the simulated plant at ``(t, x)`` (``x`` finite): ``out`` (Drake's
-        velocity order) ← the loads as generalized forces plus ``τ + ρ q̈`` on every joint;
-        whether ``out`` is finite."""
+    def _stage_forces(self, t, x, out) -> int:
+        """A stage of the simulated plant at ``(t, x)``: ``out`` (Drake's velocity order) ←
+        the loads as generalized forces plus ``τ + ρ q̈`` on every joint. Returns 1 (solved),
+        2 (the last stage's ``(t, x)``: its answer again) or 0 (``x`` or ``out`` not finite;
+        Drake not called with a non-finite state)."""
         if self.lean:
-            _configure_x(t, x, self._trows)
-            return self._drake(t, self._ystage, out, 2)
+            rows = self._trows
+            done = _configure_x(t, x, rows, out)
+            if done != 1:
+                return done
+            if not self._drake(t, self._ystage, out, 2):
+                return 0
+            _remember(rows, out)
+            return 1
+        if not np.all(np.isfinite(x)):
+            return 0
         force, torque, qdd = self._general_x(t, x)
         S = DkSlot
         tab = self._tab
@@ -695,7 +738,10 @@ class DrakeNativeEngine(DrakeEngine):
                     np.asarray(torque, dtype=float).reshape(-1), tab.get(S.PATH),
                     tab.get(S.CENTER), self.v_index, out)
         out[self._jv] += self._tau + self.rotor_inertia * qdd[1:]
-        return bool(np.all(np.isfinite(out)))
+        return 1 if np.all(np.isfinite(out)) else 0
+
+    def _forget(self):
+        self._last[0] = 0.0
 
     def _set_sim_state(self, t, base_state):
         q, qd, _ = self.schedule(t)
@@ -945,10 +991,24 @@ def _configure(t, y, tab):
 
 
 @njit(cache=True, error_model="numpy")
-def _configure_x(t, xin, tab):
-    """A ``drake-native`` stage: the schedule at ``t`` (for q̈), the model coordinates from
-    the simulated plant's state ``xin = [q; v]`` (joints as integrated), Drake's ``x`` and
-    ``v̇``, and the base state into Y. Returns whether ``x`` is finite."""
+def _configure_x(t, xin, tab, out):
+    """A ``drake-native`` stage at ``t`` on the simulated plant's state ``xin = [q; v]``
+    (joints as integrated). Returns 0 when ``xin`` is not finite; 2 when ``(t, xin)`` is
+    the last stage's (its answer copied into ``out``, nothing else done); else 1, with the
+    schedule at ``t`` (for q̈), the model coordinates, Drake's ``x`` and ``v̇`` and the base
+    state Y filled, and the stage remembered as the last (its answer by :func:`_remember`)."""
+    last = f1(tab, _S.LAST)
+    M = xin.shape[0]
+    same = last[0] == 1.0 and last[1] == t
+    i = 0
+    while same and i < M:
+        same = last[2 + i] == xin[i]
+        i += 1
+    if same:
+        for j in range(out.shape[0]):
+            out[j] = last[2 + M + j]
+        return 2
+    last[0] = 0.0
     case_schedule(t, tab)
     u, w, y = f1(tab, _S.U), f1(tab, _S.W), f1(tab, _S.Y)
     qidx, vidx = i1(tab, _S.QIDX), i1(tab, _S.VIDX)
@@ -959,7 +1019,22 @@ def _configure_x(t, xin, tab):
     for i in range(3):
         y[i] = u[i]
         y[3 + i] = w[i]
-    return _to_drake(tab)
+    if not _to_drake(tab):
+        return 0
+    last[1] = t
+    for j in range(M):
+        last[2 + j] = xin[j]
+    return 1
+
+
+@njit(cache=True, error_model="numpy")
+def _remember(tab, out):
+    """The last stage's answer ``out`` (see :func:`_configure_x`)."""
+    last = f1(tab, _S.LAST)
+    M = 2 * out.shape[0]
+    for j in range(out.shape[0]):
+        last[2 + M + j] = out[j]
+    last[0] = 1.0
 
 
 @njit(inline="always")
