@@ -153,7 +153,7 @@ def test_quick_run_writes_consistent_tables(tmp_path):
                                    - row["loads"].median_s)) <= 1e-12, e
         if e.startswith("hmm"):                    # no engine library: nothing native
             assert row["native"].status == "n/a", e
-        if e in ("pinocchio", "mujoco", "mujoco-native"):
+        if e in ("pinocchio", "mujoco", "mujoco-native", "drake", "drake-native"):
             assert row["native"].status == "ok", e
     df = df[df.status != "derived"]
     for m, g in df.groupby("measure"):

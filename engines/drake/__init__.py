@@ -64,8 +64,8 @@ the Drake calls:
 **The raw calls** of one ``accelerations`` are the Drake calls step 2 and 4 make and
 nothing else: ``SetPositionsAndVelocities``, ``n × CalcPointsPositions``, ``CalcMassMatrix``
 and ``CalcInverseDynamics`` with the loads already in the ``MultibodyForces``
-(:meth:`DrakeEngine.raw_calls`; the adapter's cost is measured against them by
-``python -m validation.drake_lean time``). What pydrake offers and costs per call (drake
+(:meth:`DrakeEngine.native_calls`; the adapter's cost is measured against them by
+``python validation/bench.py --sections engines``, docs/bench.md). What pydrake offers and costs per call (drake
 1.51, measured in one process): there is no zero-copy array of body poses or velocities —
 ``EvalBodyPoseInWorld``, ``get_body_poses_output_port().Eval`` (a list of copies of every
 ``RigidTransform``) and the spatial velocities port return copies, and reading each pose
@@ -383,9 +383,10 @@ class DrakeEngine:
         else:
             dy[:] = np.nan
 
-    def raw_calls(self):
-        """A function that makes exactly the Drake calls of one lean ``accelerations`` on the
-        context as the last call left it (the module docstring's "raw calls"; for timing)."""
+    def native_calls(self):
+        """For speed experiments (``validation/bench.py``): a function that makes exactly
+        the Drake calls of one lean ``accelerations`` on the context as the last call left it
+        (the module docstring's "raw calls")."""
         plant, ctx, x, vdot, forces = self.plant, self.context, self._x, self._vdot, self._forces
         points, W = self._points, self._world
         set_pv, cpp, mass, inv = (plant.SetPositionsAndVelocities, plant.CalcPointsPositions,
