@@ -11,10 +11,6 @@ cases one by one (to round-off, docs/solver.md); a case that stops (runaway,
 non-finite) stops alone, with the same error the single run raises, and the
 others go on.
 
-:func:`simulate_batch_lockstep` is the previous batch path (each case runs
-the scalar single-case code, ``hmm_core.stepping.run_rows_batch``, cases over
-the cores); it is kept for the benchmark's comparison (``validation/bench.py``).
-
 The cases must share the model (the same bodies, hulls and environment) and
 the time step and output interval; their duration, spreading, waves, wind and
 load switches may all differ.
@@ -23,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import batchkernel, stepping
+from . import batchkernel
 from .checks import float_array
 from .errors import InputError
 from .integrate import compiled_rows, compiled_stop, runaway_limits
@@ -168,24 +164,6 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
         kernel(workers, order, bounds, r0, r1, b.k, b.dt, b.limits, b.body, b.topo, b.hull,
                b.kmax, STG, MJ, b.PAR, b.VAL, b.rows, b.Y, b.Y0, b.status, b.nxt, b.stop_step,
                b.ACC, b.T, b.YY, b.COM, b.TQ, b.Q, b.V)
-
-    b.run(advance, progress, chunk_rows)
-    return b.results(name)
-
-
-def simulate_batch_lockstep(systems, progress=None, initial_states=None,
-                            chunk_rows: int | None = None, name: str = "hmm",
-                            threads: bool = True):
-    """:func:`simulate_batch` with the previous kernel: every case runs the scalar
-    single-case code (``hmm_core.stepping.run_rows_batch``), the cases over the cores. Kept
-    for the benchmark's side-by-side comparison; same arguments, same results."""
-    b = _Batch(systems, initial_states)
-    kernel = stepping.run_rows_batch if threads else stepping.run_rows_batch_serial
-
-    def advance(r0, r1):
-        kernel(b.Y, b.Y0, b.status, b.nxt, b.stop_step, r0, r1, b.rows, b.k, b.dt, b.limits,
-               b.body, b.topo, b.hull, b.kmax, b.ST, b.PAR, b.VAL, b.T, b.YY, b.COM, b.TQ, b.Q,
-               b.V, b.ACC)
 
     b.run(advance, progress, chunk_rows)
     return b.results(name)

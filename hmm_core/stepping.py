@@ -1,57 +1,21 @@
-"""Compiled RK4 runs of the plane solver: one step, one case row by row, a batch in lock step.
+"""Compiled RK4 runs of the plane solver: one step, one case row by row (engine ``hmm``).
 
-The same steps, rows and stop rules as ``hmm_core.integrate.simulate`` (the
-common RK4 every other engine uses); the stop messages come from
-``hmm_core.integrate.check_state`` so that every engine words a stop alike.
+One form for every single case, with or without the base hull's hydrodynamics (without
+them the radiation states are none and the hydrodynamic terms exact zeros). The same
+steps, rows and stop rules as ``hmm_core.integrate.simulate`` (the common RK4 every other
+engine uses); the stop messages come from ``hmm_core.integrate.check_state`` so that every
+engine words a stop alike. Many cases at once: ``hmm_core.batchkernel``.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .kernels import schedule_into, wind_speed
 from .layout import B_CX, B_CY, C_PROFILE, ST_BAD_ROW, ST_BAD_STEP, ST_OK
-from .plane import aux_rate_into, plane_data, solve, solve_hydro, work_buffer
-
-
-
-@njit(cache=True, error_model="numpy")
-def _deriv(t, y, body, topo, hull, stages, par, values, d, acc, dy):
-    solve(t, y, body, topo, hull, stages, par, values, d, acc)
-    dy[0], dy[1], dy[2] = y[3], y[4], y[5]
-    dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
-
-
-@njit(cache=True, error_model="numpy")
-def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, work, acc, out):
-    """One RK4 step of ``ẏ = [y[3:], accelerations]`` from ``(t, y)``, into ``out`` (6,).
-
-    The same arithmetic as ``hmm_core.integrate.rk4_step``.
-    """
-    K = np.empty((5, 6))
-    _rk4(t, y, h, body, topo, hull, stages, par, values, plane_data(work, body.shape[0]), acc,
-         K, out)
-
-
-@njit(cache=True, error_model="numpy")
-def _rk4(t, y, h, body, topo, hull, stages, par, values, d, acc, K, out):
-    """RK4 step into ``out`` (which may be ``y`` itself); ``K`` (5, 6) holds k1…k4 and the
-    stage state."""
-    k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
-    _deriv(t, y, body, topo, hull, stages, par, values, d, acc, k1)
-    for j in range(6):
-        ys[j] = y[j] + 0.5 * h * k1[j]
-    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, d, acc, k2)
-    for j in range(6):
-        ys[j] = y[j] + 0.5 * h * k2[j]
-    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, d, acc, k3)
-    for j in range(6):
-        ys[j] = y[j] + h * k3[j]
-    _deriv(t + h, ys, body, topo, hull, stages, par, values, d, acc, k4)
-    for j in range(6):
-        out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+from .plane import aux_rate_into, plane_data, solve_hydro
 
 
 @njit(cache=True, error_model="numpy")
@@ -86,80 +50,10 @@ def _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V):
     V[r] = wind_speed(t, par, values)
 
 
-@njit(cache=True, error_model="numpy")
-def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values, work,
-             T, Y, COM, TQ, Q, V, acc):
-    """Advance one case from output row ``r0`` to ``r1`` (exclusive) with RK4.
-
-    Mirrors ``hmm_core.integrate.simulate`` step for step: at each output row
-    the accelerations and the stop checks, then ``k`` RK4 steps of ``dt``.
-    ``y`` (6,) is updated in place. Returns ``(status, next_row)``; with
-    ``ST_BAD_ROW`` the offending row is *not* recorded and ``acc`` holds its
-    accelerations; with ``ST_BAD_STEP`` the state went non-finite inside the
-    steps that follow row ``next_row − 1``, at step number ``step``.
-    """
-    n = body.shape[0]
-    K = np.empty((5, 6))
-    d = plane_data(work, n)
-    for r in range(r0, r1):
-        step = r * k
-        t = step * dt
-        solve(t, y, body, topo, hull, stages, par, values, d, acc)
-        if _row_bad(y, y0, acc, limits[0], limits[1], limits[2]):
-            return ST_BAD_ROW, r, step
-        _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V)
-        if r == rows - 1:
-            return ST_OK, r + 1, step
-        for m in range(k):
-            _rk4((step + m) * dt, y, dt, body, topo, hull, stages, par, values, d, acc, K, y)
-            for j in range(6):
-                if not math.isfinite(y[j]):
-                    return ST_BAD_STEP, r + 1, step + m + 1
-    return ST_OK, r1, r1 * k
-
+# ------------------------------------------------------- the RK4 of the full state
 
 @njit(cache=True, error_model="numpy")
-def _batch_case(b, Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body, topo,
-                hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
-    """Case ``b`` of a batch from row ``r0`` to ``r1`` (skipped when stopped or done)."""
-    if status[b] != ST_OK or nxt[b] >= rows[b] or r0 >= rows[b]:
-        return
-    work = work_buffer(body.shape[0], kmax)
-    st, r, sp = run_rows(Yb[b], Y0b[b], r0, min(r1, rows[b]), rows[b], k, dt, limits, body,
-                         topo, hull, ST[b], PAR[b], VAL[b], work, T[b], Y[b], COM[b], TQ[b],
-                         Q[b], V[b], ACC[b])
-    status[b] = st
-    nxt[b] = r
-    stop_step[b] = sp
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def run_rows_batch(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body, topo,
-                   hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
-    """:func:`run_rows` for a batch of cases in lock step (cases over numba's threads).
-
-    Every array with a leading batch axis holds one case per index; a case
-    whose ``status`` is not ``ST_OK`` or whose rows are done is skipped.
-    """
-    for b in prange(Yb.shape[0]):
-        _batch_case(b, Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body,
-                    topo, hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC)
-
-
-@njit(cache=True, error_model="numpy")
-def run_rows_batch_serial(Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body,
-                          topo, hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC):
-    """:func:`run_rows_batch` on one thread, without numba's thread pool: for worker
-    processes (they are the parallelism there; a started OpenMP pool makes forking unsafe)."""
-    for b in range(Yb.shape[0]):
-        _batch_case(b, Yb, Y0b, status, nxt, stop_step, r0, r1, rows, k, dt, limits, body,
-                    topo, hull, kmax, ST, PAR, VAL, T, Y, COM, TQ, Q, V, ACC)
-
-
-# ------------------------------------------------------- with the base hull's hydrodynamics
-
-@njit(cache=True, error_model="numpy")
-def _deriv_h(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, dy):
+def _deriv(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, dy):
     solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
     dy[0], dy[1], dy[2] = y[3], y[4], y[5]
     dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
@@ -167,41 +61,50 @@ def _deriv_h(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d,
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4_h(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, K, out):
-    """:func:`_rk4` on the full state ``[base (6), radiation states (m)]``."""
+def _rk4(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, K, out):
+    """One RK4 step of the full state ``[base (6), radiation states (m)]`` into ``out``
+    (which may be ``y`` itself; ``K`` (5, 6 + m) holds k1…k4 and the stage state): the
+    arithmetic of ``hmm_core.integrate.rk4_step``. Without the hydrodynamics ``m = 0`` and
+    the hydrodynamic terms are exact zeros."""
     k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
     N = y.shape[0]
-    _deriv_h(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k1)
+    _deriv(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k1)
     for j in range(N):
         ys[j] = y[j] + 0.5 * h * k1[j]
-    _deriv_h(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
              k2)
     for j in range(N):
         ys[j] = y[j] + 0.5 * h * k2[j]
-    _deriv_h(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
+    _deriv(t + 0.5 * h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc,
              k3)
     for j in range(N):
         ys[j] = y[j] + h * k3[j]
-    _deriv_h(t + h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k4)
+    _deriv(t + h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k4)
     for j in range(N):
         out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_step_hydro_into(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
+def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
                         work, acc, out):
-    """One RK4 step of the full state with the hydrodynamics, into ``out`` (6 + m,)."""
+    """One RK4 step of the full state (with or without the hydrodynamics), into ``out``
+    (6 + m,)."""
     K = np.empty((5, y.shape[0]))
-    _rk4_h(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
+    _rk4(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
            plane_data(work, body.shape[0]), acc, K, out)
 
 
 @njit(cache=True, error_model="numpy")
-def run_rows_hydro(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values,
+def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, values,
                    am, hp, Ar, Br, Cr, work, T, Y, COM, TQ, Q, V, acc):
-    """:func:`run_rows` with the base hull's hydrodynamics: ``y`` (6 + m,) is the full state
-    (the radiation states integrated with the base, the same RK4 stages); rows record the
-    base. The steps, rows and stop rules of ``hmm_core.integrate.simulate``."""
+    """Advance one case from output row ``r0`` to ``r1`` (exclusive) with RK4, mirroring
+    ``hmm_core.integrate.simulate`` step for step: at each output row the accelerations and
+    the stop checks, then ``k`` RK4 steps of ``dt``. ``y`` (6 + m,) is the full state (the
+    base hull's radiation states integrated with the base, the same stages; m = 0 and zero
+    ``am``, ``hp`` without the hydrodynamics), updated in place; rows record the base.
+    Returns ``(status, next_row, step)``; with ``ST_BAD_ROW`` the offending row is *not*
+    recorded and ``acc`` holds its accelerations; with ``ST_BAD_STEP`` the state went
+    non-finite at step number ``step``."""
     n = body.shape[0]
     K = np.empty((5, y.shape[0]))
     d = plane_data(work, n)
@@ -215,7 +118,7 @@ def run_rows_hydro(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages,
         if r == rows - 1:
             return ST_OK, r + 1, step
         for m in range(k):
-            _rk4_h((step + m) * dt, y, dt, body, topo, hull, stages, par, values, am, hp, Ar, Br,
+            _rk4((step + m) * dt, y, dt, body, topo, hull, stages, par, values, am, hp, Ar, Br,
                    Cr, d, acc, K, y)
             for j in range(y.shape[0]):
                 if not math.isfinite(y[j]):

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 import engines
 from hmm_core import System
 from hmm_core import batchkernel as bk
-from hmm_core.batch import simulate_batch, simulate_batch_lockstep
+from hmm_core.batch import simulate_batch
 from hmm_core.errors import SimulationError
 from hmm_core.geometry import area_centroid, clip_below, is_simple
 from hmm_core.loads import LoadSwitches
@@ -272,19 +272,6 @@ def test_a_case_is_the_same_in_any_chunk():
         for f in ("t", "base", "base_com", "torques", "q", "wind_speed"):
             assert np.array_equal(np.array(getattr(alone, f)), np.array(getattr(got, f))), f
         assert [len(o) for o in out] == [s.scenario.n_rows for s in systems]
-
-
-def test_old_lockstep_path_equals_single_runs():
-    """The previous batch path (kept for the benchmark: the scalar compiled loop per case)
-    gives engine hmm's rows (now the batch kernel's) to round-off: 1e-12 of each range."""
-    systems = [System.from_files(PAPER, DATA / f"{n}.toml") for n in ("traj-waves", "capsize")]
-    out = simulate_batch_lockstep(systems)
-    single = engines.run(systems[0], "hmm").columns()
-    old = out[0].columns()
-    for c in single:
-        span = max(float(np.ptp(single[c])), 1e-300)
-        assert np.max(np.abs(single[c] - old[c])) <= 1e-12 * span, c
-    assert isinstance(out[1], SimulationError)
 
 
 def test_initial_states_are_used():

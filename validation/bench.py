@@ -37,9 +37,8 @@ Sections (each writes its own files into ``--out``, default ``results/bench``):
 ``batch``
     Throughput of many cases (``--batch-scenario``, default ``fluct-T60`` and
     ``static-seq-15``, the wind seed varying over a batch) against the batch
-    size (``--batch-sizes``): the batch kernel (``simulate_batch``), the
-    previous lock step (``simulate_batch_lockstep``) and the single-case path
-    one case after the other, interleaved; simulated seconds per wall second,
+    size (``--batch-sizes``): the batch kernel (``simulate_batch``) and the
+    single-case path one case after the other, interleaved; simulated seconds per wall second,
     in all and per core. Writes ``batch.csv``, ``batch.md`` and ``batch.png``.
 
 Every figure is a time per operation in seconds: a batch of operations is
@@ -96,7 +95,7 @@ RUN_SCENARIO = "static-seq-15"
 SIZES = (4, 8, 16, 32)
 QUICK_SIZES = (4, 8)
 #: default batch sizes of the batch section (and those of --quick), its scenarios, and the
-#: most cases the lock step and one-by-one modes run per size
+#: most cases the one-by-one mode runs per size
 BATCH_SIZES = (1, 8, 64, 256, 1000)
 QUICK_BATCH_SIZES = (1, 2, 4)
 BATCH_SCENARIOS = ("fluct-T60", "static-seq-15")
@@ -138,7 +137,7 @@ class Options:
     batch_sizes : cases per batch of the batch section
     batch_scenarios : scenario files or shipped names of the batch section (the wind seed
         varies over a batch)
-    batch_cap : the most cases the lock step and one-by-one modes run per size (their
+    batch_cap : the most cases the one-by-one mode runs per size (its
         throughput per case does not depend on the batch size)
     batch_t_end : s, shorten the batch section's runs to this (None: the scenario's own)
     sections : names of the sections to run (see :data:`SECTIONS`)
@@ -771,9 +770,6 @@ BATCH_MODES = {
     "batch": "hmm_core.batch.simulate_batch: the batch kernel (hmm_core.batchkernel), chunks "
              "of up to 32 cases advanced together in vectorised loops (cases innermost), the "
              "chunks over the cores",
-    "lock step": "hmm_core.batch.simulate_batch_lockstep: the previous batch path, every case "
-                 "the scalar single-case kernel (hmm_core.stepping.run_rows_batch), the cases "
-                 "over the cores",
     "one by one": "engines.run(system, 'hmm') for each case in turn (the single-case path, "
                   "one core)",
 }
@@ -796,22 +792,20 @@ def batch_systems(opts: Options, scenario: str, size: int) -> list:
 
 def batch_cores(mode: str, systems) -> int:
     """Cores a mode keeps busy for these cases: the batch kernel's chunks (at most one per
-    thread), the lock step's cases (at most one per thread), one for one by one."""
+    thread), one for one by one."""
     from hmm_core import batchkernel
 
     threads = batchkernel.get_num_threads()
     if mode == "batch":
         _, bounds = batchkernel.chunks([s.scenario.n_rows for s in systems])
         return min(threads, len(bounds) - 1)
-    if mode == "lock step":
-        return min(threads, len(systems))
     return 1
 
 
 def run_batch_section(opts: Options) -> SectionResult:
     """Throughput (simulated seconds per wall second, and per core) against batch size: the
-    batch kernel, the previous lock step and the single-case path, interleaved."""
-    from hmm_core.batch import simulate_batch, simulate_batch_lockstep
+    batch kernel and the single-case path, interleaved."""
+    from hmm_core.batch import simulate_batch
 
     out = Path(opts.out)
     sizes = sorted(set(opts.batch_sizes))
@@ -826,7 +820,6 @@ def run_batch_section(opts: Options) -> SectionResult:
         # warm-up: compile and load every path once (the batch kernel's serial and parallel)
         for few in (systems[:1], systems[:2]):
             simulate_batch(few)
-            simulate_batch_lockstep(few)
         engines.run(systems[0], "hmm")
         for size in sizes:
             chosen = {m: systems[:size] if m == "batch" else systems[:min(size, opts.batch_cap)]
@@ -846,7 +839,6 @@ def run_batch_section(opts: Options) -> SectionResult:
                 return 1
 
             batches = {"batch": batched(simulate_batch, chosen["batch"]),
-                       "lock step": batched(simulate_batch_lockstep, chosen["lock step"]),
                        "one by one": one_by_one}
             samples, errors = interleaved(batches, opts.repeats,
                                           None if bar is None else lambda: bar.update(1))
@@ -1328,7 +1320,7 @@ def parse_args(argv=None) -> Options:
                          "(default " + ",".join(BATCH_SCENARIOS) + "; the first only with "
                          "--quick; the fluctuating wind's seed varies over a batch)")
     ap.add_argument("--batch-cap", type=int, default=None,
-                    help=f"most cases the lock step and one-by-one modes run per batch size "
+                    help=f"most cases the one-by-one mode runs per batch size "
                          f"(default {BATCH_CAP})")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: few calls, one repeat, a 0.5 s run, chains 4 and 8 only")

@@ -2,24 +2,28 @@
 
 Usage::
 
-    python -m validation.compile            # compile (or check) the kernels, say how long
-    python -m validation.compile --force    # compile again even if the marker says done
+    python -m validation.compile                 # compile (or check) every path, say how long
+    python -m validation.compile --tiers engines # the single-case paths only (compare.py's)
+    python -m validation.compile --force         # compile again even if the markers say done
 
 The project's compiled code (``hmm_core``'s solver, batches and loads, the adapters'
 kernels in ``engines``) is cached by numba on disk (``cache=True``). A kernel compiles the
 first time a path reaches it with a new combination of argument types; left to itself, a
 first run compiles what it happens to reach, and later runs compile again on the paths they
-reach first (a BEM model, the batch kernel on threads, another engine). :func:`ensure`
-instead *exercises every path once* on tiny cases of the shipped models (the plain paper
-model and its BEM variant, every engine: one call, one step, a short run, batches on one
-thread and on several), in two groups run side by side in two processes, and then writes a
-marker file keyed by the source of every compiled module and the numba version. Later runs
-find the marker and skip all this; a change of any compiled module (or of numba) makes a
-new key, and the next run compiles again, once.
+reach first (a BEM model, another engine). :func:`ensure` instead *exercises every path of
+a tier once* on tiny cases of the shipped models and writes a marker file keyed by the
+tier, the source of every compiled module and the numba version. Later runs find the marker
+and skip all this; a change of any compiled module (or of numba) makes a new key, and the
+next run compiles again, once. Every kernel has one array type per argument on every path
+(the packed model and case are writable arrays everywhere), so what one path compiled the
+others load.
 
-``validation/compare.py`` calls :func:`ensure` before its runs and prints, up front, that
-it is compiling and how long it took; the test suite's ``conftest.py`` does the same once
-per session.
+Two tiers: ``engines`` (every engine on the paper model and its BEM variant: one call, one
+step, a short run; the in-house engine's paths and the adapters' in two processes side by
+side) and ``batch`` (the batch kernel of many cases, on one thread and on several).
+``validation/compare.py`` ensures ``engines`` before its runs and says so up front, with
+the time it took; ``validation/sweep.py`` and the test suite (``tests/conftest.py``, once
+per session) ensure both.
 """
 from __future__ import annotations
 
@@ -39,15 +43,18 @@ COMPILED = ("hmm_core/kernels.py", "hmm_core/plane.py", "hmm_core/stepping.py",
             "hmm_core/batchkernel.py", "hmm_core/linalg.py", "hmm_core/integrate.py",
             "hmm_core/layout.py", "engines/common.py", "engines/pinocchio/__init__.py",
             "engines/mujoco/__init__.py", "engines/drake/__init__.py")
-#: the two groups of paths, one per process
-GROUPS = ("inhouse", "adapters")
+#: the tiers of paths: ``engines`` (every engine, one case at a time: what compare.py and
+#: the benchmark's engine section reach) in two groups run side by side, and ``batch`` (the
+#: batch kernel of many cases: sweeps, the runner's batches) in one
+TIERS = {"engines": ("inhouse", "adapters"), "batch": ("batch",)}
 
 
-def key() -> str:
-    """The marker's key: a hash of the compiled modules' source and numba's version."""
+def key(tier: str = "engines") -> str:
+    """The marker's key: a hash of the tier, the compiled modules' source and numba's
+    version."""
     import numba
 
-    h = hashlib.sha256(numba.__version__.encode())
+    h = hashlib.sha256((tier + numba.__version__).encode())
     for rel in COMPILED:
         p = ROOT / rel
         h.update(rel.encode())
@@ -55,43 +62,50 @@ def key() -> str:
     return h.hexdigest()[:20]
 
 
-def marker_path() -> Path:
+def marker_path(tier: str = "engines") -> Path:
     """Where the marker lives: beside numba's cache of ``hmm_core`` (its ``__pycache__``, or
     ``NUMBA_CACHE_DIR`` when set), so that clearing the cache clears the marker too."""
     base = os.environ.get("NUMBA_CACHE_DIR")
     folder = Path(base) if base else ROOT / "hmm_core" / "__pycache__"
-    return folder / f"floating-multibody-compiled-{key()}.ok"
+    return folder / f"floating-multibody-compiled-{tier}-{key(tier)}.ok"
 
 
-def compiled() -> bool:
-    """True when the marker of the current sources exists (every path compiled)."""
+def compiled(tier: str = "engines") -> bool:
+    """True when the marker of ``tier`` for the current sources exists."""
     try:
-        return marker_path().exists()
+        return marker_path(tier).exists()
     except OSError:
         return False
 
 
 def exercise(group: str) -> None:
-    """Run every path of ``group`` once on tiny cases (compiling or loading its kernels)."""
+    """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
+
+    ``"inhouse"``: engine hmm (one call, one step, a run, its body states, the loads and
+    the schedule alone) on the paper model and its BEM variant; ``"adapters"``: every other
+    engine whose backend imports, on both; ``"batch"``: the batch kernel on one thread and
+    on several."""
     import numpy as np
 
     import engines
     from hmm_core import System
-    from hmm_core.batch import simulate_batch
     from hmm_core.errors import NotApplicable, SimulationError
     from validation import resolve_model, resolve_scenario
 
     plain = System.from_files(resolve_model("paper_4body"), resolve_scenario("all-loads-T15"))
+    plain = plain.with_scenario(t_end=2 * plain.scenario.output_dt)
+    if group == "batch":
+        from hmm_core.batch import simulate_batch
+
+        simulate_batch([plain, plain], threads=False)
+        simulate_batch([plain] * 3, threads=True, workers=2)
+        return
     bem = System.from_files(resolve_model("paper_4body_bem"),
                             resolve_scenario("waves-T15-tau4-H0.6"))
-    cases = []
+    bem = bem.with_scenario(t_end=2 * bem.scenario.output_dt)
+    names = (["hmm"] if group == "inhouse" else
+             [n for n in engines.available_engines() if n not in ("hmm", "hmm-reference")])
     for s in (plain, bem):
-        cases.append(s.with_scenario(t_end=2 * s.scenario.output_dt))
-    if group == "inhouse":
-        names = ("hmm",)
-    else:
-        names = [n for n in engines.available_engines() if n not in ("hmm", "hmm-reference")]
-    for s in cases:
         y = np.array(s.initial_base_state, dtype=float)
         aux = np.zeros(s.loads.aux_size) if s.loads.aux_size else None
         for n in names:
@@ -112,41 +126,49 @@ def exercise(group: str) -> None:
         if group == "inhouse":
             s.loads.evaluate(0.5, engines.get_engine("hmm", s).body_states(0.5, y))
             s.scenario.schedule(0.5)
-    if group == "inhouse":
-        short = cases[0]
-        simulate_batch([short, short], threads=False)
-        simulate_batch([short] * 3, threads=True, workers=2)
 
 
-def ensure(force: bool = False, say=None) -> float | None:
-    """Compile every path once unless the marker says it is done; returns the seconds it
-    took (None when nothing had to be done). ``say``: a callable for the one line said up
-    front (default: stderr)."""
-    if not force and compiled():
+def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
+    """Compile every path of ``tiers`` once unless their markers say it is done; returns the
+    seconds it took (None when nothing had to be done). The groups of the tiers run side by
+    side, at most two at a time (one in this process). ``say``: a callable for the one line
+    said up front (default: stderr)."""
+    todo = [t for t in tiers if force or not compiled(t)]
+    if not todo:
         return None
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
-    say("first run on this machine (or of this code): compiling the numba kernels once, "
-        "on every path, in 2 processes; this takes a minute or two on 2 cores, later runs "
-        "skip it")
+    groups = [g for t in todo for g in TIERS[t]]
+    say("first run on this machine (or of this code): compiling the numba kernels once ("
+        + ", ".join(todo) + f" paths, {len(groups)} groups, 2 at a time); later runs skip it")
     t0 = time.perf_counter()
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    child = subprocess.Popen([sys.executable, "-m", "validation.compile", "--group",
-                              GROUPS[0]], cwd=str(ROOT), env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        exercise(GROUPS[1])
-    finally:
-        _, err = child.communicate()
-    if child.returncode != 0:
-        raise RuntimeError("compiling the in-house kernels failed:\n" + (err or "")[-2000:])
+    pending = list(groups)
+    while pending:
+        here = pending.pop(0)
+        other = pending.pop(0) if pending else None
+        child = None
+        if other is not None:
+            child = subprocess.Popen([sys.executable, "-m", "validation.compile", "--group",
+                                      other], cwd=str(ROOT), env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     text=True)
+        try:
+            exercise(here)
+        finally:
+            if child is not None:
+                _, err = child.communicate()
+        if child is not None and child.returncode != 0:
+            raise RuntimeError(f"compiling the kernels of group {other} failed:\n"
+                               + (err or "")[-2000:])
     wall = time.perf_counter() - t0
-    try:
-        p = marker_path()
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(f"compiled in {wall:.1f} s\n", encoding="utf-8")
-    except OSError:
-        pass                       # a read-only install: the kernels are still cached
+    for t in todo:
+        try:
+            p = marker_path(t)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(f"compiled in {wall:.1f} s\n", encoding="utf-8")
+        except OSError:
+            pass                   # a read-only install: the kernels are still cached
     return wall
 
 
@@ -156,12 +178,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m validation.compile",
                                  description="Compile every numba kernel once (all paths).")
     ap.add_argument("--force", action="store_true", help="compile even if already done")
-    ap.add_argument("--group", choices=GROUPS, help=argparse.SUPPRESS)
+    ap.add_argument("--group", choices=[g for gs in TIERS.values() for g in gs],
+                    help=argparse.SUPPRESS)
+    ap.add_argument("--tiers", default="engines,batch",
+                    help="comma-separated tiers of paths: engines, batch (default both)")
     a = ap.parse_args(argv)
     if a.group:
         exercise(a.group)
         return 0
-    wall = ensure(force=a.force)
+    tiers = [t.strip() for t in a.tiers.split(",") if t.strip()]
+    bad = [t for t in tiers if t not in TIERS]
+    if bad:
+        print(f"error: --tiers: unknown tier {bad[0]!r} (expected engines, batch)",
+              file=sys.stderr)
+        return 2
+    wall = ensure(tiers, force=a.force)
     print("kernels already compiled for this code" if wall is None
           else f"compiled in {wall:.1f} s")
     return 0

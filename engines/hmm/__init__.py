@@ -3,23 +3,22 @@
 * ``hmm`` — :class:`HMMEngine`: the method specialised to the plane (3×3
   instead of 4×4 matrices, the dropped rows and columns being identically
   zero) and compiled with numba, schedule and loads included
-  (:mod:`hmm_core.plane`), with its own compiled RK4 (the same steps as the
-  common RK4).
+  (:mod:`hmm_core.plane`), with its own compiled RK4 (:mod:`hmm_core.stepping`,
+  the same steps as the common RK4).
 * ``hmm-reference`` — :class:`HMMReferenceEngine`: :class:`hmm_core.HMMSolver`,
   the plain 4×4 numpy implementation with the plain numpy schedule and loads,
   integrated by the common RK4. It is the reference the compiled path is
   tested against.
 
-Engine ``hmm``'s whole runs go through the batch kernel (:mod:`hmm_core.batchkernel`)
-with one case; its per-call ``accelerations`` and ``step`` through the scalar kernel.
+Engine ``hmm``'s per-call ``accelerations`` is one compiled call on a table
+(:data:`HmSlot`); ``step`` and whole runs are the compiled RK4 of one case; batches of many
+cases (sweeps) go through :mod:`hmm_core.batchkernel`.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from hmm_core import checks, plane, stepping
-from hmm_core.batch import simulate_batch
-from hmm_core.errors import SimulationError
 from hmm_core.integrate import (compiled_rows, compiled_stop, full_state, rk4_step,
                                 runaway_limits, state_rate)
 from hmm_core.integrate import simulate as _rk4_simulate
@@ -73,6 +72,10 @@ class HMMEngine:
             self._Br = np.ascontiguousarray(hydro.B_r, dtype=float)
             self._Cr = np.ascontiguousarray(hydro.C_r, dtype=float)
             self._m = hydro.aux_size
+        else:              # the one compiled RK4 (stepping) with no hydrodynamics: exact zeros
+            self._hp = np.zeros(plane.HY_SIZE)
+            self._Ar, self._Br, self._Cr = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0))
+            self._m = 0
         self.body, self.topo, self.hull = system.model.packed
         if self.fused or self.fused_hydro:
             self.stages, self.par, self.values = system.packed_case()
@@ -118,8 +121,8 @@ class HMMEngine:
                 aux, (self._m,), "aux", "the loads' auxiliary states")
         return y
 
-    def _simulate_hydro(self, progress=None, initial_state=None):
-        """The compiled RK4 of the full state (``stepping.run_rows_hydro``), row chunks for
+    def _simulate_compiled(self, progress=None, initial_state=None):
+        """The compiled RK4 of the full state (``stepping.run_rows``), row chunks for
         progress; the steps, rows and stop rules of the common RK4."""
         system = self.system
         sc = system.scenario
@@ -136,7 +139,7 @@ class HMMEngine:
         r = 0
         status, step = ST_OK, 0
         while r < R and status == ST_OK:
-            status, r, step = stepping.run_rows_hydro(
+            status, r, step = stepping.run_rows(
                 y, y0, r, min(r + chunk, R), R, k, sc.dt, limits, self.body, self.topo,
                 self.hull, self.stages, self.par, self.values, self._am, self._hp, self._Ar,
                 self._Br, self._Cr, self.work, T, Y, COM, TQ, Q, V, acc)
@@ -169,22 +172,15 @@ class HMMEngine:
     def step(self, t: float, base_state, h: float):
         """The state after one RK4 step of ``h`` from ``(t, base_state)``: (6,), or with the
         loads' auxiliary states ``[base (6), aux (m)]`` in and out."""
-        if self.fused_hydro:
-            y = full_state(self.loads, base_state)
-            out = np.empty_like(y)
-            stepping.rk4_step_hydro_into(float(t), y, float(h), self.body, self.topo, self.hull,
-                                         self.stages, self.par, self.values, self._am, self._hp,
-                                         self._Ar, self._Br, self._Cr, self.work,
-                                         np.empty(self._nout), out)
-            return out
-        if not self.fused:
+        if not (self.fused or self.fused_hydro):
             return rk4_step(state_rate(self, self.loads), t, full_state(self.loads, base_state),
                             h)
-        y = checks.base_state(base_state)
-        out = np.empty(6)
+        y = full_state(self.loads, base_state) if self._m else checks.base_state(base_state)
+        out = np.empty_like(y)
         stepping.rk4_step_into(float(t), y, float(h), self.body, self.topo, self.hull,
-                               self.stages, self.par, self.values, self.work,
-                               np.empty(self._nout), out)
+                               self.stages, self.par, self.values, self._am, self._hp,
+                               self._Ar, self._Br, self._Cr, self.work, np.empty(self._nout),
+                               out)
         return out
 
     def body_states(self, t: float, base_state) -> BodyStates:
@@ -199,25 +195,17 @@ class HMMEngine:
     def simulate(self, progress=None, initial_state=None):
         """Run the scenario; returns a :class:`hmm_core.integrate.Result`.
 
-        The batch kernel with one case (:func:`hmm_core.batch.simulate_batch`, on one
-        thread): the steps, rows and stop rules of the common RK4, about five times faster
-        than the scalar loop ``hmm_core.stepping.run_rows`` (kept for the benchmark).
-        Raises :class:`hmm_core.errors.SimulationError` (rows so far in ``partial``) on a
-        runaway or non-finite state, like the common RK4.
+        The compiled RK4 of one case (:func:`hmm_core.stepping.run_rows`, with or without the
+        hydrodynamics): the steps, rows and stop rules of the common RK4. Many cases at once
+        go through the batch kernel instead (:func:`hmm_core.batch.simulate_batch`, the same
+        rows to round-off). Raises :class:`hmm_core.errors.SimulationError` (rows so far in
+        ``partial``) on a runaway or non-finite state, like the common RK4.
         """
-        system = self.system
-        if self.fused_hydro:
-            return self._simulate_hydro(progress, initial_state)
-        if not self.fused:
-            return _rk4_simulate(system, self, initial_state=initial_state, progress=progress,
-                                 name=self.name)
-        y0 = None if initial_state is None else [checks.base_state(initial_state,
-                                                                   "initial_state")]
-        out = simulate_batch([system], progress=progress, initial_states=y0, name=self.name,
-                             threads=False)[0]
-        if isinstance(out, SimulationError):
-            raise out
-        return out
+        if not (self.fused or self.fused_hydro):
+            return _rk4_simulate(self.system, self, initial_state=initial_state,
+                                 progress=progress, name=self.name)
+        return self._simulate_compiled(progress, initial_state)
+
 
 class HMMReferenceEngine:
     """Engine ``hmm-reference``: :class:`hmm_core.HMMSolver`, numpy only."""
