@@ -1,4 +1,5 @@
 """validation/compare.py: files, columns, atomic writes, stopping on runaway."""
+import inspect
 from pathlib import Path
 
 import numpy as np
@@ -166,9 +167,50 @@ def test_list_scenarios_engines_and_models(capsys):
     out = capsys.readouterr().out
     for name in engines.ENGINES:
         ln = next(ln for ln in out.splitlines() if ln.split()[:1] == [name])
-        assert ln.split()[1] == "yes", ln           # every backend is a dependency: imports here
+        assert ln.split()[1] == "yes", ln           # every backend is a dependency: found here
+    backends = {ln.split()[0]: ln for ln in out.splitlines() if ln.split()[:1] in
+                [[n] for n in engines.ENGINES]}
+    for name, pkg in (("pinocchio", "pinocchio"), ("mujoco", "mujoco"),
+                      ("mujoco-native", "mujoco"), ("drake", "pydrake"),
+                      ("drake-native", "pydrake")):
+        assert pkg in backends[name], backends[name]
     assert compare.main(["--list-models"]) == 0
-    assert "paper_4body" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    models = {ln.split()[0] for ln in out.splitlines()[1:] if ln.strip()}
+    assert set(shipped.model_names()) <= models and "paper_4body" in models
+
+
+def test_list_engines_reads_the_sources_as_the_imported_classes_say():
+    """--list-engines reads each engine's module without importing it: the description is
+    the one of the imported class, and every package it lists is one that importing the
+    engine really loads (and the backends' own packages are among them)."""
+    import sys as _sys
+
+    for name in engines.ENGINES:
+        doc, packages = compare.engine_source(name)
+        cls = engines.engine_class(name)
+        assert doc == inspect.cleandoc(cls.__doc__), name
+        assert compare._engine_doc(doc, name) and "``" not in compare._engine_doc(doc, name)
+        loaded = {m.split(".")[0] for m in _sys.modules}
+        assert packages and set(packages) <= loaded, (name, set(packages) - loaded)
+    assert compare.engine_source("pinocchio")[1].count("pinocchio") == 1
+    assert "pydrake" in compare.engine_source("drake-native")[1]
+
+
+def test_list_engines_says_which_backend_is_missing(monkeypatch, capsys):
+    """A backend package that is not installed: its engines say NO and name the package, the
+    others stay yes."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda n, *a: None if n == "pydrake" else real(n, *a))
+    assert compare.main(["--list-engines"]) == 0
+    rows = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines() if ln.strip()}
+    for name in engines.ENGINES:
+        drake = name.startswith("drake")
+        assert rows[name].split()[1] == ("NO" if drake else "yes"), rows[name]
+        assert ("not installed: pydrake" in rows[name]) == drake, rows[name]
 
 
 def test_default_engines_and_all():

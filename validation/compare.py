@@ -35,25 +35,19 @@ from pathlib import Path
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
-
+# Only what the listings and --help need is imported here (they answer in a fraction of a
+# second: docs/cli.md); the solver, the numba kernels, the engines' backends, pandas and the
+# report's matplotlib are imported by the functions that run something.
 import engines  # noqa: E402
 from engines.runner import (Case, Processes, Serial, build_engine, cores, one_line,  # noqa: E402
                             run_cases)
-from hmm_core import System  # noqa: E402
-from hmm_core.batch import simulate_batch  # noqa: E402
 from hmm_core.errors import InputError, NotApplicable, SimulationError  # noqa: E402
-from hmm_core.model import load_model  # noqa: E402
-from hmm_core.scenario import load_scenario  # noqa: E402
 from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
-                        SCENARIO_DIR, OptionError, model_names, paper, resolve_model,
+                        SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
 from validation.files import (prepare_out, remove_stale_tmp, unique_names,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
-from validation.report import (ReportContext, ScenarioRuns, spreading_interval,  # noqa: E402
-                               write_report)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 ERROR_LOG = "error.log"
@@ -175,32 +169,78 @@ def list_models() -> str:
             + f"\n\nin {MODEL_DIR}; give a name to --model, or the path of your own file.")
 
 
-def _engine_doc(cls, name) -> str:
+def _engine_doc(doc, name) -> str:
+    """The first line of an engine class's docstring, without its ``Engine ``name``:`` lead."""
     import re
 
-    line = (cls.__doc__ or "").strip().splitlines()[0] if (cls.__doc__ or "").strip() else ""
+    line = (doc or "").strip().splitlines()[0] if (doc or "").strip() else ""
     line = re.sub(rf"^Engine ``{re.escape(name)}``:\s*", "", line)
     line = re.sub(r":\w+:`~?([^`]+)`", r"\1", line).replace("``", "")
     return line
 
 
+def engine_source(name) -> tuple[str, list[str]]:
+    """An engine class's docstring and the third-party packages its module imports at module
+    level (``import x``, ``from x.y import z``, also inside a top-level ``try``), in order,
+    read from the module's source: nothing of the engine or its backend is imported."""
+    import ast
+    import importlib.util
+
+    module, cls = engines.ENGINES[name].split(":")
+    spec = importlib.util.find_spec(module)          # imports the parent package only
+    tree = ast.parse(Path(spec.origin).read_text(encoding="utf-8"))
+    doc, packages = "", []
+    own = {"engines", "hmm_core", "validation", "__future__"}
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop(0)
+        if isinstance(node, ast.ClassDef) and node.name == cls:
+            doc = ast.get_docstring(node) or ""
+        elif isinstance(node, ast.Try):
+            todo[:0] = node.body
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    continue
+                names = [node.module]
+            else:
+                names = [a.name for a in node.names]
+            for top in (n.split(".")[0] for n in names):
+                if top not in own and top not in sys.stdlib_module_names \
+                        and top not in packages:
+                    packages.append(top)
+    return doc, packages
+
+
 def list_engines() -> str:
+    """The engines, and whether each one's backend is found here.
+
+    Found means :func:`importlib.util.find_spec` finds every third-party package the engine's
+    module imports (:func:`engine_source`); nothing is imported, which keeps the listing
+    under a second (importing every backend takes about 3 s, Drake's most of it).
+    """
+    import importlib.util
+
     rows = []
     for n in engines.ENGINES:
-        try:
-            cls = engines.engine_class(n)
-            here, what = "yes", _engine_doc(cls, n)
-        except InputError as exc:
-            here, what = "NO", str(getattr(exc, "expected", exc))
-        rows.append((n, here, "yes" if n in DEFAULT_ENGINES else "", what))
-    return (_table(rows, ("engine", "imports here", "default", "what it is"))
-            + "\n\n--engines all runs every engine that imports here.")
+        doc, packages = engine_source(n)
+        missing = [pkg for pkg in packages if importlib.util.find_spec(pkg) is None]
+        here = "NO" if missing else "yes"
+        what = (_engine_doc(doc, n) if not missing else
+                f"not installed: {', '.join(missing)} (install it with 'pip install -e .')")
+        rows.append((n, here, "yes" if n in DEFAULT_ENGINES else "", ", ".join(packages), what))
+    return (_table(rows, ("engine", "found here", "default", "backend packages", "what it is"))
+            + "\n\nfound here: every package of its backend is installed (looked up, not "
+              "imported).\n--engines all runs every engine whose backend imports here (one "
+              "found but failing to import is left out with a note).")
 
 
 # --------------------------------------------------------------------------- one run
 
 def peaks(frame) -> dict:
     """Signed peak (largest |value|) of sway, heave, roll and every torque column."""
+    import numpy as np
+
     out = {}
     for c in ["sway", "heave", "roll"] + [c for c in frame.columns if c.startswith("M")]:
         v = frame[c].to_numpy()
@@ -308,6 +348,11 @@ def _engine_names(text: str) -> tuple[list[str], list[str]]:
 
 def make_plan(args) -> Plan:
     """Resolve and validate everything before anything runs (InputError on bad input)."""
+    from hmm_core.model import load_model
+    from hmm_core.scenario import load_scenario
+    from hmm_core.system import System
+    from validation import paper
+
     names, notes = _engine_names(args.engines)
     if args.jobs is not None and args.jobs < 1:
         raise OptionError("--jobs", "an integer >= 1", args.jobs)
@@ -385,6 +430,8 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
     the MJCF generator cannot express) before anything runs. Returns the
     first-run note when kernels had to be compiled.
     """
+    from hmm_core.batch import simulate_batch
+
     system = plan.systems[0]
     short = system.with_scenario(t_end=system.scenario.output_dt)
     before = _cache_misses()
@@ -431,6 +478,8 @@ def _summary_line(name, engine, outcome, path) -> str:
 
 
 def _agreement_lines(run, names) -> list[str]:
+    from validation.agreement import TOLERANCE, compare_frames, tier
+
     out = []
     ref = names[0]
     for other in names[1:]:
@@ -559,6 +608,8 @@ def main(argv=None) -> int:
 
 def _run(args, plan: Plan, out: Path) -> int:
     """Warm up, run every task, then :func:`_finish` (the report, the exit status)."""
+    from validation.report import ScenarioRuns, spreading_interval
+
     stale = remove_stale_tmp(out)
     if (out / ERROR_LOG).is_file():                  # the log of an earlier run's bug
         (out / ERROR_LOG).unlink()
@@ -682,6 +733,9 @@ def _truncation(runs, plan, names) -> None:
 
 
 def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall) -> int:
+    from validation import paper
+    from validation.report import ReportContext, write_report
+
     names = plan.names
     tasks = plan.tasks
     # any run that had not finished
