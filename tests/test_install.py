@@ -10,16 +10,27 @@ Then, from an empty temporary folder, it runs one short comparison with the
 console script, by shipped names only, and checks that everything came from
 the installed copy. The fresh environment has no numba cache yet, so the
 first run compiles the kernels and must say so; the second must not.
+
+That test takes about a minute (the slow tier). The quick tier checks the same layout
+without building: the files ``[tool.setuptools]`` of pyproject.toml puts into an install
+(packages, package-dir, package-data), copied into a folder, give the same systems from
+shipped names as the checkout.
 """
+import json
 import os
 import shutil
 import site
 import subprocess
 import sys
 import sysconfig
+import tomllib
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import pytest
+
+from hmm_core import System, shipped
 
 from conftest import ROOT
 
@@ -32,6 +43,73 @@ def _run(cmd, cwd, env, timeout=600):
     return r
 
 
+def declared_layout(dest: Path) -> list[str]:
+    """Copy what pyproject.toml's ``[tool.setuptools]`` installs into ``dest`` (each listed
+    package's modules from its package-dir, plus its package-data globs); returns the copied
+    files relative to ``dest``."""
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    cfg = cfg["tool"]["setuptools"]
+    dirs, data = cfg["package-dir"], cfg["package-data"]
+    copied = []
+    for pkg in cfg["packages"]:
+        if pkg in dirs:
+            src = ROOT / dirs[pkg]
+        else:
+            src = ROOT / dirs.get("", ".") / pkg.replace(".", "/")
+        files = sorted(src.glob("*.py"))
+        files += [f for pat in data.get(pkg, []) for f in sorted(src.glob(pat))]
+        for f in files:
+            rel = Path(pkg.replace(".", "/")) / f.relative_to(src)
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, dest / rel)
+            copied.append(rel.as_posix())
+    return copied
+
+
+def test_the_declared_install_layout_finds_the_shipped_files(tmp_path):
+    """Every package of the checkout is listed, and an install's layout (models in
+    hmm_core/data/models) loads the shipped models and scenarios by name with the same
+    numbers as the checkout (equilibrium to 1e-12), the BEM model's database included."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {p.parent.relative_to(ROOT).as_posix().replace("/", ".")
+             for top in ("hmm_core", "engines", "validation")
+             for p in (ROOT / top).rglob("__init__.py")}
+    assert found <= listed, found - listed
+    site_dir = tmp_path / "site"
+    copied = declared_layout(site_dir)
+    for rel in ("hmm_core/data/models/paper_4body.toml",
+                "hmm_core/data/models/paper_4body.hydro.nc",
+                "validation/reference/paper_reproduction.csv", "validation/sweeps/example.toml"):
+        assert rel in copied, rel
+    scenarios = sorted(p.name for p in (ROOT / "validation" / "scenarios").glob("*.toml"))
+    assert sorted(c.split("/")[-1] for c in copied
+                  if c.startswith("validation/scenarios/")) == scenarios
+
+    code = ("import json, hmm_core\n"
+            "from hmm_core import System, shipped\n"
+            "a = System.from_files('paper_4body', 'static-seq-15')\n"
+            "b = System.from_files('paper_4body_bem', 'waves-T15-tau4-H0.6')\n"
+            "print(json.dumps({'file': hmm_core.__file__, 'models': str(shipped.MODEL_DIR),\n"
+            "                  'n': len(shipped.scenario_names()),\n"
+            "                  'a': a.initial_base_state.tolist(),\n"
+            "                  'b': b.initial_base_state.tolist(),\n"
+            "                  'hydro': b.hydro is not None}))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    r = _run([sys.executable, "-c", code], site_dir, env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert Path(got["file"]).resolve().is_relative_to(site_dir.resolve()), got["file"]
+    assert Path(got["models"]) == site_dir / "hmm_core" / "data" / "models"
+    assert got["n"] == len(shipped.scenario_names()) == len(scenarios)
+    a = System.from_files("paper_4body", "static-seq-15")
+    b = System.from_files("paper_4body_bem", "waves-T15-tau4-H0.6")
+    assert got["hydro"] and b.hydro is not None
+    assert np.allclose(got["a"], a.initial_base_state, rtol=0, atol=1e-12)
+    assert np.allclose(got["b"], b.initial_base_state, rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
 def test_wheel_install_runs_from_any_folder(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
