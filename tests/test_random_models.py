@@ -17,7 +17,9 @@ times. Checks:
 
 The example counts are fixed and the draws derandomized (``conftest.py``'s
 hypothesis profile ``ci``), so CI runs the same cases every time; set
-``HYPOTHESIS_PROFILE=deep`` for ten times as many, freshly drawn.
+``HYPOTHESIS_PROFILE=deep`` for ten times as many, freshly drawn. The slow tier
+(``-m slow``) runs every example; the quick tier (``*_quick``, the end of this file) the
+first fifth of them, with the same checks and tolerances.
 ``hypothesis.target`` steers the search towards the largest disagreement.
 """
 from __future__ import annotations
@@ -172,3 +174,29 @@ def test_short_trajectories_agree_within_tiers(case):
             worst = max(worst, rel / tol)
             assert rel <= tol, (x, z, q, m)
     target(worst, label="trajectory, worst pair / tolerance")
+
+
+# --- the two tiers ---------------------------------------------------------------------------
+# The properties above, with all their examples, are the slow tier. The quick tier runs the
+# same test functions (hence the same derandomized draws, the first ones first) on a fifth of
+# the examples. The slow mark is given by assignment, not as a decorator: the functions'
+# source, decorators included, is what hypothesis derives the derandomized seed from, and a
+# changed seed draws other cases than the ones CI has always run.
+QUICK_PER_CALL, QUICK_ORDER, QUICK_TRAJECTORIES = 40, 20, 4
+
+test_every_engine_pair_agrees_per_call_quick = settings(
+    max_examples=examples(QUICK_PER_CALL), deadline=None)(
+    given(data=st.data())(test_every_engine_pair_agrees_per_call.hypothesis.inner_test))
+test_answer_does_not_depend_on_the_listing_order_quick = settings(
+    max_examples=examples(QUICK_ORDER), deadline=None)(
+    given(data=st.data())(test_answer_does_not_depend_on_the_listing_order.hypothesis.inner_test))
+test_short_trajectories_agree_within_tiers_quick = settings(
+    max_examples=examples(QUICK_TRAJECTORIES), deadline=None)(
+    given(case=cases())(test_short_trajectories_agree_within_tiers.hypothesis.inner_test))
+
+test_every_engine_pair_agrees_per_call = pytest.mark.slow(
+    test_every_engine_pair_agrees_per_call)
+test_answer_does_not_depend_on_the_listing_order = pytest.mark.slow(
+    test_answer_does_not_depend_on_the_listing_order)
+test_short_trajectories_agree_within_tiers = pytest.mark.slow(
+    test_short_trajectories_agree_within_tiers)
