@@ -117,6 +117,7 @@ def _packed_ops(asm):
     return len(re.findall(r"\bv(?:mul|add|sub|div|fmadd\w*)pd\s[^\n]*[yz]mm", asm))
 
 
+@pytest.mark.slow
 def test_hot_loops_are_vectorised():
     """Each lane kernel, compiled afresh here, contains packed arithmetic on ymm/zmm registers
     (4 cases per instruction with AVX2), at least 150 such instructions in all."""

@@ -63,6 +63,7 @@ def test_chain_rejects_too_few_bodies():
         chain_model_toml(1)
 
 
+@pytest.mark.slow
 def test_engines_agree_on_a_chain(tmp_path):
     """Every registered engine gives the same accelerations() on an 8-body chain, 1e-9
     relative; an engine whose backend does not import here fails the test (never skipped)."""
@@ -95,6 +96,7 @@ def test_add_ratios_and_summarize():
     assert s == {"samples": 4, "min_s": 1.0, "median_s": 2.5, "max_s": 5.0}
 
 
+@pytest.mark.slow
 def test_interleaved_rotates_the_order_and_isolates_failures():
     calls = []
 
@@ -120,6 +122,7 @@ def test_fmt_time():
     assert bench.fmt_time(math.nan) == "n/a"
 
 
+@pytest.mark.slow
 def test_quick_run_writes_consistent_tables(tmp_path):
     out = tmp_path / "bench"
     assert bench.main(["--quick", "--out", str(out)]) == 0
@@ -194,6 +197,7 @@ def test_bad_arguments_are_one_line_errors(argv, key, tmp_path, capsys):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_script_and_module_entry_points():
     for cmd in ([sys.executable, "validation/bench.py", "--help"],
                 [sys.executable, "-m", "validation.bench", "--help"]):

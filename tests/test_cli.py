@@ -96,6 +96,7 @@ def test_compare_frames_measures_known_difference():
     assert tier("hmm", "mujoco-native") == "native" and tier("hmm", "pinocchio") == "exact"
 
 
+@pytest.mark.slow
 def test_compare_prints_agreement_between_engines(tmp_path, capsys):
     rc = compare.main(["--scenario", str(DATA / "traj-static.toml"), "--engines", "hmm,pinocchio",
                        "--out", str(tmp_path)])
@@ -381,6 +382,7 @@ def test_internal_error_exits_3_with_the_traceback_in_a_log(tmp_path, monkeypatc
     assert not (out / "error.log").exists()
 
 
+@pytest.mark.slow
 def test_engine_that_refuses_the_model_is_an_input_error(tmp_path, monkeypatch, capsys):
     """An error while an engine is built (here MuJoCo's MJCF generator refusing a model) is one
     line and exit 2: in this process before anything runs, or in a worker for one scenario."""
@@ -426,6 +428,7 @@ def test_engine_that_refuses_the_model_is_an_input_error(tmp_path, monkeypatch, 
         ["a/hmm.csv", "a/mujoco.csv", "b/hmm.csv"]
 
 
+@pytest.mark.slow
 def test_progress_without_a_terminal_and_results_in_scenario_order(tmp_path):
     """stderr not a terminal: one line per finished run with its time, no bar redraws; the
     result lines on stdout come in scenario order whatever order the pool finishes them in."""

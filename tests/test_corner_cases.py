@@ -52,7 +52,8 @@ def _rel(a, b, floor):
     return float(np.max(np.abs(a - b))) / max(float(np.max(np.abs(a))), floor)
 
 
-@pytest.fixture(scope="module", params=list(CASES))
+@pytest.fixture(scope="module", params=[pytest.param(c, marks=pytest.mark.slow)
+                                        if c == "heldout" else c for c in CASES])
 def case(request):
     s = _system(request.param)
     frames = {e: engines.simulate(s, e) for e in ALL_ENGINES}

@@ -42,6 +42,7 @@ def test_momentum_and_com_conserved_without_external_loads(paper_seq15, engine):
     assert worst_L <= 1e-9 * scale * 5.0       # kg m²/s, lever ~ 5 m
 
 
+@pytest.mark.slow
 def test_still_water_horizontal_com_fixed(paper_seq15):
     """c_x = 0 and no wind: no horizontal force at all, so G_x stays put during spreading.
 
@@ -123,6 +124,7 @@ def _energy(system, solver, t, state):
     return E
 
 
+@pytest.mark.slow
 def test_energy_change_equals_joint_work(paper_seq15):
     """No damping, wind or waves: ΔE (kinetic + gravity + buoyancy potential) = ∫ Σ τ_i q̇_i dt.
 

@@ -506,6 +506,7 @@ def short_system():
     return System.from_files(PAPER, DATA / "paper-seq-short-mj.toml").with_scenario(t_end=1.0)
 
 
+@pytest.mark.slow
 def test_native_stops_like_hmm(short_system):
     """Runaway roll (a 5 MN·m torque on the base from t = 0.2 s) and non-finite loads (NaN from
     t = 0.3 s): drake-native stops with a SimulationError naming the same quantity as hmm,

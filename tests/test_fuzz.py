@@ -17,6 +17,7 @@ SEED = 20240907
 CASES = 300
 
 
+@pytest.mark.slow
 def test_fuzzed_inputs_never_get_a_traceback():
     records = fuzz.fuzz(cases=CASES, seed=SEED, timeout=60.0, jobs=1, run_engines="hmm")
     counts = {o: sum(r["outcome"] == o for r in records) for o in fuzz.OUTCOMES}

@@ -46,6 +46,7 @@ def test_extrusion_of_the_box_is_capytaines_parallelepiped(hull):
         assert np.max(np.abs(a - b)) < 1e-12
 
 
+@pytest.mark.slow
 def test_extrusion_gives_the_same_coefficients_as_the_parallelepiped(hull):
     size = 0.5
     d = hull.draft
@@ -155,6 +156,7 @@ def test_shipped_databases_match_the_current_inputs(hull, path):
     assert db.attrs["cache_key"] == H.cache_key(hull, _settings_of(db))
 
 
+@pytest.mark.slow
 def test_stored_coarse_database_is_reproduced(hull):
     # recompute one frequency of the stored coarse database with the current code
     db = load_hydro(COARSE)
@@ -174,7 +176,8 @@ def test_stored_coarse_database_is_reproduced(hull):
     ([str(PAPER), "--mesh-size", "-1"], "--mesh-size"),
     ([str(PAPER), "--mesh-size", "abc"], "--mesh-size"),
     ([str(PAPER), "--mesh-size", "0.3", "--omega-max", "9"], "--omega-max"),
-    ([str(PAPER), "--mesh-size", "0.02"], "at most 20000 panels"),
+    pytest.param([str(PAPER), "--mesh-size", "0.02"], "at most 20000 panels",
+                 marks=pytest.mark.slow),          # meshes the hull before refusing: ~5 s
     ([str(PAPER), "--bogus"], "arguments"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, key, capsys):

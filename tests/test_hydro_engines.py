@@ -213,6 +213,7 @@ def test_radiation_states_give_the_convolution_of_the_kernel(bem_model):
         assert err <= 0.05 * scale, (i, err / scale)
 
 
+@pytest.mark.slow
 def test_exact_engines_agree_on_trajectories_with_hydrodynamics(bem_model):
     system = System(bem_model, scenario(bem_model, t_end=1.5))
     frames = {e: engines.simulate(system, e) for e in EXACT}
@@ -315,6 +316,7 @@ def test_random_models_with_hydrodynamics_agree_per_call(data):
     assert math.isfinite(float(np.sum(got["hmm"][0])))
 
 
+@pytest.mark.slow
 def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch):
     from hmm_core import cummins
 

@@ -53,6 +53,7 @@ def _rows(check, **match):
     return [r for r in check["rao"] if all(r[k] == v for k, v in match.items())]
 
 
+@pytest.mark.slow
 def test_the_runs_reach_the_steady_state(check):
     # the misfit of the sinusoid (with its 2nd harmonic and the sway trend) over the last
     # six periods: a transient left would show here
@@ -63,6 +64,7 @@ def test_the_runs_reach_the_steady_state(check):
         assert abs(r["drift"]) < 1e-4 * 2.0 * math.pi / r["period"], r
 
 
+@pytest.mark.slow
 def test_rao_matches_the_time_domain_models_linearisation(check):
     assert len(check["rao"]) == 3 * len(PERIODS)
     for r in check["rao"]:
@@ -70,6 +72,7 @@ def test_rao_matches_the_time_domain_models_linearisation(check):
         assert not r["floored"], r              # no amplitude is small enough for the floor
 
 
+@pytest.mark.slow
 def test_rao_within_2_percent_of_the_reciprocal_rao(check):
     # the requirement: every (period, dof) within 2 % of the RAO with the symmetric parts of
     # A(ω), B(ω) (what the time domain carries), with the shipped 0.3 % radiation fit
@@ -82,6 +85,7 @@ def test_rao_within_2_percent_of_the_reciprocal_rao(check):
         assert abs(r["error"]) <= TOL and r["ok_stored"], r
 
 
+@pytest.mark.slow
 def test_the_gap_to_the_stored_rao_is_the_symmetrisation_and_the_fit(check):
     # error against the stored A, B = symmetrisation + radiation fit + integration (each a
     # share of the stored RAO's amplitude); the fit's share is under the 2 %
@@ -92,6 +96,7 @@ def test_the_gap_to_the_stored_rao_is_the_symmetrisation_and_the_fit(check):
         assert abs(r["fit"]) <= TOL, r
 
 
+@pytest.mark.slow
 def test_free_decay_periods(check):
     rows = {r["dof"]: r for r in check["decay"]}
     roll, heave = rows["roll"], rows["heave"]

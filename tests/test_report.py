@@ -269,6 +269,7 @@ def test_report_size_per_scenario(tmp_path):
     assert 20_000 < per_scenario < 150_000, per_scenario
 
 
+@pytest.mark.slow
 def test_animation_poses_and_files(tmp_path):
     from PIL import Image
     from hmm_core.hydrostatics import body_poses
@@ -360,6 +361,7 @@ def test_animation_draws_any_tree(tmp_path):
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_truncation_section_with_drake_native(tmp_path):
     """With drake-native among the engines, compare.py measures the RK4 truncation error of
     hmm at dt and dt/2 against it and the report shows it (numbers equal to the module's)."""

@@ -118,6 +118,7 @@ def peak_sway(outcome):
     return float(np.max(np.abs(outcome.frame()["sway"])))
 
 
+@pytest.mark.slow
 def test_reduce_runs_where_the_case_ran():
     cases = _cases()[:4]
     outs = run_cases(cases, Processes(2), reduce=peak_sway)

@@ -62,9 +62,11 @@ def _group_gone(pgid, timeout=5.0) -> bool:
     return False
 
 
-@pytest.mark.parametrize("sig,jobs", [(signal.SIGINT, 2), (signal.SIGTERM, 2),
-                                      (signal.SIGINT, 1)],
-                         ids=["sigint-pool", "sigterm-pool", "sigint-in-process"])
+@pytest.mark.parametrize("sig,jobs", [
+    pytest.param(signal.SIGINT, 2, id="sigint-pool", marks=pytest.mark.slow),
+    pytest.param(signal.SIGTERM, 2, id="sigterm-pool", marks=pytest.mark.slow),
+    pytest.param(signal.SIGINT, 1, id="sigint-in-process"),     # the quick tier's
+])
 def test_signal_stops_cleanly_and_keeps_what_finished(tmp_path, sig, jobs):
     out = tmp_path / "out"
     proc = _start(tmp_path, jobs)
@@ -97,6 +99,7 @@ def test_signal_stops_cleanly_and_keeps_what_finished(tmp_path, sig, jobs):
     assert "INTERRUPTED" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_next_run_removes_leftovers_of_a_killed_run(tmp_path):
     """A SIGKILL leaves no chance to clean up: the next run removes the temporary files of
     atomic writes it finds in the output folder (and only those)."""

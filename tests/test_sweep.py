@@ -233,6 +233,7 @@ def test_stopped_case_keeps_the_statistics_of_its_partial_rows(tmp_path, capsys)
 
 # --------------------------------------------------------------------------- reruns
 
+@pytest.mark.slow
 def test_rerun_skips_finished_cases_and_reruns_failed_ones(tmp_path):
     spec = write_spec(tmp_path, MAIN_GRID)
     first = sweep.run_sweep(spec, serial=True)
@@ -339,6 +340,7 @@ def test_cli_subprocess_bad_spec_and_bad_options(tmp_path):
 
 # --------------------------------------------------------------------------- Dask
 
+@pytest.mark.slow
 def test_local_cluster_gives_the_serial_rows(main_sweep, tmp_path, capsys):
     """One real LocalCluster (2 worker processes): same rows as the serial run, to 1e-12."""
     spec, serial = main_sweep
@@ -465,6 +467,7 @@ def test_keep_series_writes_each_case_and_reruns_cases_without_one(tmp_path, cap
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_stale_temporary_files_are_removed_and_progress_is_one_line_per_case(tmp_path):
     spec = write_spec(tmp_path, '"wind.fluctuating.seed" = [1, 2]\n"t_end" = [0.5]\n')
     (tmp_path / "out").mkdir()
