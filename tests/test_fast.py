@@ -139,7 +139,8 @@ def test_custom_loads_are_honoured(system):
 
 
 @pytest.mark.parametrize("scenario", [DATA / "traj-waves.toml", DATA / "traj-fluct.toml",
-                                      SCEN / "static-sync-15.toml"])
+                                      pytest.param(SCEN / "static-sync-15.toml",
+                                                   marks=pytest.mark.slow)])   # 15 s: ~10 s
 def test_compiled_run_matches_common_rk4(scenario):
     """The compiled RK4 loop gives the rows of the common RK4 on the reference solver."""
     s = System.from_files(PAPER, scenario)
