@@ -35,7 +35,6 @@ from __future__ import annotations
 import difflib
 import importlib
 
-from hmm_core import simulate as _rk4_simulate
 from hmm_core.errors import InputError
 
 #: name -> "module:class"
@@ -98,6 +97,8 @@ def run(system, name, progress=None, initial_state=None):
         if initial_state is not None:
             return own(progress=progress, initial_state=initial_state)
         return own(progress=progress)
+    from hmm_core.integrate import simulate as _rk4_simulate   # here: the registry stays light
+
     return _rk4_simulate(system, eng, initial_state=initial_state, progress=progress,
                          name=eng.name)
 
