@@ -126,26 +126,6 @@ def plane_data(work, n):
 
 
 @njit(cache=True, error_model="numpy")
-def solve(t, state, body, topo, hull, stages, par, values, d, out):
-    """One solve on the data ``d``: kinematics, the common loads, Eq. 23 and the torques."""
-    kinematics(t, state, body, topo, stages, par, d)
-    loads_into(t, d.origin, d.angle, d.com, d.com_vel, d.omega, body, topo, hull, par, values,
-               d.force, d.torque, d.scratch)
-    dynamics(state, body, topo, d, out, NO_ADDED_MASS)
-
-
-@njit(cache=True, error_model="numpy")
-def accelerations_into(t, state, body, topo, hull, stages, par, values, work, out):
-    """One solve of the plane homogeneous-matrix method, the common loads included.
-
-    Writes ``out[:3] = [ẍ, ÿ, θ̈]`` of the base frame origin and
-    ``out[3:] = τ_2 … τ_n`` (N·m), exactly the quantities of
-    ``HMMSolver.accelerations``.
-    """
-    solve(t, state, body, topo, hull, stages, par, values, plane_data(work, body.shape[0]), out)
-
-
-@njit(cache=True, error_model="numpy")
 def kinematics_into(t, state, body, topo, stages, par, work):
     """:func:`kinematics` on a work buffer (for loads evaluated outside, in Python)."""
     kinematics(t, state, body, topo, stages, par, plane_data(work, body.shape[0]))
@@ -379,20 +359,15 @@ def aux_rate_into(state, hp, Ar, Br, out):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_hydro(t, state, body, topo, hull, stages, par, values, am, hp, Cr, d, out):
-    """:func:`solve` with the base hull's hydrodynamics: the common loads, then the radiation
-    memory and BEM excitation (:func:`hydro_into`), then Eq. 23 with the added mass ``am``."""
+def solve(t, state, body, topo, hull, stages, par, values, am, hp, Cr, d, out):
+    """One solve on the data ``d``: kinematics, the common loads, the base hull's radiation
+    memory and BEM excitation (:func:`hydro_into`), Eq. 23 with its added mass ``am``, and
+    the joint torques into ``out`` (``[ẍ, ÿ, θ̈, τ_2 … τ_n]``, exactly the quantities of
+    ``HMMSolver.accelerations``). ``state`` is the full state ``[base (6), radiation states
+    (m)]``; without the hydrodynamics m = 0 and ``am``, ``hp`` are zeros (their terms are
+    exact zeros)."""
     kinematics(t, state, body, topo, stages, par, d)
     loads_into(t, d.origin, d.angle, d.com, d.com_vel, d.omega, body, topo, hull, par, values,
                d.force, d.torque, d.scratch)
     hydro_into(t, state, hp, Cr, d)
     dynamics(state, body, topo, d, out, am)
-
-
-@njit(cache=True, error_model="numpy")
-def accelerations_hydro_into(t, state, body, topo, hull, stages, par, values, am, hp, Cr, work,
-                             out):
-    """:func:`accelerations_into` with the hydrodynamics; ``state`` the full state
-    ``[base (6), radiation states (m)]``."""
-    solve_hydro(t, state, body, topo, hull, stages, par, values, am, hp, Cr,
-                plane_data(work, body.shape[0]), out)

@@ -15,7 +15,7 @@ from numba import njit
 
 from .kernels import schedule_into, wind_speed
 from .layout import B_CX, B_CY, C_PROFILE, ST_BAD_ROW, ST_BAD_STEP, ST_OK
-from .plane import aux_rate_into, plane_data, solve_hydro
+from .plane import aux_rate_into, plane_data, solve
 
 
 @njit(cache=True, error_model="numpy")
@@ -54,7 +54,7 @@ def _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V):
 
 @njit(cache=True, error_model="numpy")
 def _deriv(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, dy):
-    solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
+    solve(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
     dy[0], dy[1], dy[2] = y[3], y[4], y[5]
     dy[3], dy[4], dy[5] = acc[0], acc[1], acc[2]
     aux_rate_into(y, hp, Ar, Br, dy[6:])
@@ -111,7 +111,7 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
     for r in range(r0, r1):
         step = r * k
         t = step * dt
-        solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
+        solve(t, y, body, topo, hull, stages, par, values, am, hp, Cr, d, acc)
         if _row_bad(y[:6], y0, acc, limits[0], limits[1], limits[2]):
             return ST_BAD_ROW, r, step
         _record(r, t, y, body, stages, par, values, acc, d, T, Y, COM, TQ, Q, V)

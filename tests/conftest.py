@@ -42,3 +42,12 @@ settings.load_profile(PROFILE)
 def examples(n: int) -> int:
     """The example count of a property test: ``n`` in CI, ten times that with ``deep``."""
     return 10 * n if PROFILE == "deep" else n
+
+
+def pytest_sessionstart(session):
+    """Compile every numba path once, two processes side by side, before the first test
+    (validation/compile.py; a no-op when its markers say it is done), so that no test pays
+    for a compile that another path would have shared."""
+    from validation.compile import ensure
+
+    ensure(("engines", "batch"))

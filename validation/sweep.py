@@ -936,6 +936,12 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
     if stale:
         say(f"removed {len(stale)} temporary file(s) left in {_show(spec.out)} by an "
             "interrupted run")
+    if todo:                  # every path compiled once, here, before the workers start
+        from validation.compile import ensure as compile_kernels
+
+        took = compile_kernels(("engines", "batch"), say=say)
+        if took is not None:
+            say(f"compiled the numba kernels in {took:.0f} s (cached: later runs skip this)")
     if cluster is not None:
         say(cluster.label)
     if skipped:

@@ -63,7 +63,7 @@ class HMMEngine:
         hydro = getattr(system.loads, "hydro", None)
         self.fused = builtin and hydro is None
         #: the built-in loads with the base hull's hydrodynamics: compiled too
-        #: (``plane.solve_hydro``, ``stepping.run_rows_hydro``)
+        #: (``plane.solve``, ``stepping.run_rows``)
         self.fused_hydro = builtin and hydro is not None
         self._am = plane.NO_ADDED_MASS if hydro is None else hydro.plane
         if self.fused_hydro:
@@ -225,14 +225,11 @@ class HMMReferenceEngine:
 @njit(cache=True, error_model="numpy")
 def _solve(t, y, tab, out):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
-    ``hmm_core.plane.solve``, or ``plane.solve_hydro`` with the base hull's hydrodynamics
-    (``y`` then the full state ``[base, radiation states]``)."""
+    ``hmm_core.plane.solve`` (``y`` the full state ``[base, radiation states]``; without the
+    hydrodynamics there are none and their terms are exact zeros)."""
     S = HmSlot
     body, topo, hull = f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL)
     stages, par, values = f2(tab, S.STAGES), f1(tab, S.PAR), f1(tab, S.VALUES)
     d = plane.plane_data(f1(tab, S.WORK), body.shape[0])
-    am, hp, cr = f1(tab, S.AM), f1(tab, S.HP), f2(tab, S.CR)
-    if cr.shape[1] > 0 or hp[9] != 0.0 or am[0] != 0.0:
-        plane.solve_hydro(t, y, body, topo, hull, stages, par, values, am, hp, cr, d, out)
-    else:
-        plane.solve(t, y, body, topo, hull, stages, par, values, d, out)
+    plane.solve(t, y, body, topo, hull, stages, par, values, f1(tab, S.AM), f1(tab, S.HP),
+                f2(tab, S.CR), d, out)
