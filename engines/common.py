@@ -93,25 +93,25 @@ def c_call3(typingctx, fn, a, b, c):
     return sig, codegen
 
 
-@njit(inline="always")
+@njit
 def f2(tab, s):
     """Slot ``s`` of a table as a 2-D float64 array (rows, cols)."""
     return carray(_f64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
 
 
-@njit(inline="always")
+@njit
 def f1(tab, s):
     """Slot ``s`` of a table as a flat float64 array (rows · cols)."""
     return carray(_f64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))
 
 
-@njit(inline="always")
+@njit
 def f2i(tab, s):
     """Slot ``s`` of a table as a 2-D int64 array (rows, cols)."""
     return carray(_i64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
 
 
-@njit(inline="always")
+@njit
 def i1(tab, s):
     """Slot ``s`` of a table as a flat int64 array."""
     return carray(_i64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))

@@ -430,8 +430,6 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
     the MJCF generator cannot express) before anything runs. Returns the
     first-run note when kernels had to be compiled.
     """
-    from hmm_core.batch import simulate_batch
-
     system = plan.systems[0]
     short = system.with_scenario(t_end=system.scenario.output_dt)
     before = _cache_misses()
@@ -445,9 +443,6 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
             engines.run(short, eng)
         except SimulationError:
             pass
-    if "hmm" in plan.names and system.model.hydrodynamics is None:   # the batch kernel of the in-house engine too: on
-        # one thread for worker processes (a started thread pool would make forking unsafe)
-        simulate_batch([short, short], threads=jobs <= 1)
     for bs in plan.bem_systems[:1]:          # --bem: the hydrodynamic kernels too
         b_short = bs.with_scenario(t_end=bs.scenario.output_dt)
         engines.run(b_short, build_engine(BEM_ENGINE, b_short))
@@ -699,7 +694,10 @@ def _run(args, plan: Plan, out: Path) -> int:
 
     executor = Processes(jobs) if jobs > 1 else Serial(progress=lambda c, f: progress.fraction(f))
     try:
-        run_cases(cases, executor, on_outcome=on_outcome)
+        # every case alone: the single-case paths of the engines are what is compared (the
+        # batch kernel of many cases is tested against them, tests/test_batchkernel.py), and
+        # each run line then shows that run's own time
+        run_cases(cases, executor, batch=False, on_outcome=on_outcome)
     except Interrupted:
         interrupted = True
     finally:

@@ -82,9 +82,9 @@ def exercise(group: str) -> None:
     """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
 
     ``"inhouse"``: engine hmm (one call, one step, a run, its body states, the loads and
-    the schedule alone) on the paper model and its BEM variant; ``"adapters"``: every other
-    engine whose backend imports, on both; ``"batch"``: the batch kernel on one thread and
-    on several."""
+    the schedule alone) on the paper model and its BEM variant, and Drake's engines (so that
+    the two groups take about the same time); ``"adapters"``: the Pinocchio and MuJoCo
+    engines on both; ``"batch"``: the batch kernel on one thread and on several."""
     import numpy as np
 
     import engines
@@ -103,8 +103,9 @@ def exercise(group: str) -> None:
     bem = System.from_files(resolve_model("paper_4body_bem"),
                             resolve_scenario("waves-T15-tau4-H0.6"))
     bem = bem.with_scenario(t_end=2 * bem.scenario.output_dt)
-    names = (["hmm"] if group == "inhouse" else
-             [n for n in engines.available_engines() if n not in ("hmm", "hmm-reference")])
+    # drake's kernels go with the in-house ones: the two groups then take about the same time
+    names = [n for n in engines.available_engines() if n != "hmm-reference"
+             and (n in ("hmm", "drake", "drake-native")) == (group == "inhouse")]
     for s in (plain, bem):
         y = np.array(s.initial_base_state, dtype=float)
         aux = np.zeros(s.loads.aux_size) if s.loads.aux_size else None

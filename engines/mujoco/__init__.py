@@ -568,6 +568,12 @@ class MuJoCoEngine:
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The :class:`BodyStates` this engine hands to the loads at ``(t, base_state)``."""
+        if self.lean:
+            self.accelerations(t, base_state)      # the compiled call fills the state slots
+            tab, S = self._tab, MjSlot
+            return BodyStates(origin=tab.get(S.ORIGIN).copy(), angle=tab.get(S.ANGLE).copy(),
+                              com=tab.get(S.COM).copy(), com_vel=tab.get(S.COM_VEL).copy(),
+                              omega=tab.get(S.OMEGA).copy())
         q, qd, _ = self.schedule(t)
         d = self.mj_data
         self._set_state(d, base_state, q, qd)

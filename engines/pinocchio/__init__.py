@@ -283,8 +283,14 @@ class PinocchioEngine:
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The BodyStates this engine hands to the loads at ``(t, base_state)``."""
-        q, v, _ = self._configuration(t, base_state)
-        return self._states(q, v)[0]
+        if not self.lean:
+            q, v, _ = self._configuration(t, base_state)
+            return self._states(q, v)[0]
+        self.accelerations(t, base_state)          # the compiled call fills the state slots
+        tab, S = self._tab, PinSlot
+        return BodyStates(origin=tab.get(S.ORIGIN).copy(), angle=tab.get(S.ANGLE).copy(),
+                          com=tab.get(S.COM).copy(), com_vel=tab.get(S.COM_VEL).copy(),
+                          omega=tab.get(S.OMEGA).copy())
 
     # -- loads -> fext ----------------------------------------------------------------------
     def _set_fext(self, states: BodyStates, T, force, torque):
