@@ -26,6 +26,20 @@ The engine contract. An engine is an object built from a
    steps itself (``mujoco-native``); otherwise the common RK4 integrates it.
 6. No state between calls that changes the answer: the same inputs give the
    same outputs.
+7. Optionally, for speed: ``rate_into(t, y, dy)``, the common RK4's right side
+   ``dy ← [ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` (float64,
+   ``(6 + aux_size,)``) written in place and **unchecked** (the integrator
+   checks its inputs once; ``hmm_core.integrate.simulate`` uses it when present);
+   and ``native_calls()``, a zero-argument call of exactly the engine library's
+   calls that one ``accelerations`` makes, at the engine's current state, so that
+   ``validation/bench.py`` can report the adapter's cost against them.
+
+How the established engines' adapters keep their own cost small (a speed
+experiment must time the engines, not this harness): everything is
+preallocated when built; the inputs are checked once at the public call; the
+loads are computed from the engine's own poses and velocities by compiled
+kernels that read the engine's arrays in place and write its external forces in
+place, taking one ``int64`` table of named slots (``engines/common.py``).
 
 Engines are resolved by name through one registry (:data:`ENGINES`), imported
 lazily so that a missing optional backend is a clear error only when asked for.

@@ -65,8 +65,9 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
 
     key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power))
     if key not in _FITS:
-        disk = _fit_cache_path(db, key)
-        fit = _read_fit(disk)
+        full = _fit_key(db, key)
+        disk = None if full is None else fit_cache_dir() / f"{full[:32]}.npz"
+        fit = _read_fit(disk, full, _note)
         if fit is None:
             Bs = 0.5 * (db.B + np.transpose(db.B, (0, 2, 1)))
             t = radiation.time_grid(t_max, dt)
@@ -76,7 +77,7 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
             except ValueError as exc:
                 raise InputError(db.source, "radiation", f"a kernel that a stable state space "
                                  f"fits within {tolerance:g} of its peak ({exc})") from None
-            _write_fit(disk, fit)
+            _write_fit(disk, fit, full)
         _FITS[key] = fit
     return _FITS[key]
 
@@ -90,49 +91,130 @@ def fit_cache_dir() -> Path:
     return Path(base) / "floating-multibody" / "radiation"
 
 
-def _fit_cache_path(db, key) -> Path | None:
-    """The cache file of a fit: keyed by the database's bytes, the fit's settings and the
-    source of the fitting code (a change of either makes a new fit)."""
+#: the format of a cached fit; a change of it (or of the fitting code) makes a new key
+FIT_CACHE_FORMAT = "radiation-fit/npz/1"
+
+
+def _fit_key(db, key) -> str | None:
+    """The full key of a fit: the database file's bytes, the fit's settings, the source of
+    the fitting code and the cache format, hashed (None when the database cannot be read)."""
     import hashlib
 
     from . import radiation
 
     try:
-        h = hashlib.sha256(Path(db.source).read_bytes())
-        h.update(Path(radiation.__file__).read_bytes())
+        h = hashlib.sha256(FIT_CACHE_FORMAT.encode())
+        h.update(hashlib.sha256(Path(db.source).read_bytes()).digest())
+        h.update(hashlib.sha256(Path(radiation.__file__).read_bytes()).digest())
         h.update(repr(key[1:]).encode())
-        return fit_cache_dir() / f"{h.hexdigest()[:32]}.pkl"
+        return h.hexdigest()
     except OSError:
         return None
 
 
-def _read_fit(path):
-    import pickle
+def _fit_cache_path(db, key) -> Path | None:
+    """The cache file of a fit, named by its full key (:func:`_fit_key`)."""
+    full = _fit_key(db, key)
+    return None if full is None else fit_cache_dir() / f"{full[:32]}.npz"
 
+
+def _fit_arrays(fit) -> dict:
+    """A fit as plain arrays (no objects: the file is read with ``allow_pickle=False``)."""
+    entries = fit.entries
+    neg = sorted(fit.negligible.items())
+    out = {"A": fit.A, "B": fit.B, "C": fit.C, "tolerance": np.array(fit.tolerance),
+           "t": np.zeros(0) if fit.t is None else fit.t,
+           "K": np.zeros((0, 3, 3)) if fit.K is None else fit.K,
+           "entry_ijo": np.array([[e.i, e.j, e.order] for e in entries],
+                                 dtype=np.int64).reshape(-1, 3),
+           "entry_peak_error": np.array([[e.peak, e.error] for e in entries],
+                                        dtype=float).reshape(-1, 2),
+           "negligible_ij": np.array([k for k, _ in neg], dtype=np.int64).reshape(-1, 2),
+           "negligible_peak": np.array([v for _, v in neg], dtype=float)}
+    for n, e in enumerate(entries):
+        out[f"entry{n}_A"], out[f"entry{n}_b"], out[f"entry{n}_c"] = e.A, e.b, e.c
+    return {k: np.asarray(v, order="C") for k, v in out.items()}
+
+
+def _checksum(arrays: dict) -> str:
+    """sha256 over every array's name, dtype, shape and bytes, in name order."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.asarray(arrays[k], order="C")
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _fit_from_arrays(z: dict):
+    from .radiation import EntryFit, RadiationStateSpace
+
+    ijo, pe = z["entry_ijo"], z["entry_peak_error"]
+    entries = [EntryFit(int(i), int(j), int(o), float(pk), float(er), z[f"entry{n}_A"],
+                        z[f"entry{n}_b"], z[f"entry{n}_c"])
+               for n, ((i, j, o), (pk, er)) in enumerate(zip(ijo, pe))]
+    neg = {(int(i), int(j)): float(v) for (i, j), v in zip(z["negligible_ij"],
+                                                            z["negligible_peak"])}
+    return RadiationStateSpace(A=z["A"], B=z["B"], C=z["C"], entries=entries,
+                               tolerance=float(z["tolerance"]), t=z["t"], K=z["K"],
+                               negligible=neg)
+
+
+def _read_fit(path, full_key=None, note=None):
+    """The cached fit at ``path``, or None (then it is computed again). The file must be an
+    ``.npz`` without pickles whose stored key equals ``full_key`` (recomputed from the
+    inputs) and whose content matches its stored checksum; anything else — a fit of other
+    inputs, a damaged, truncated or foreign file — is not used, and ``note(line)`` says so."""
     if path is None or not path.is_file():
         return None
+    why = None
     try:
-        with open(path, "rb") as fh:
-            return pickle.load(fh)
-    except Exception:  # noqa: BLE001 - a damaged cache file is recomputed
-        return None
+        with np.load(path, allow_pickle=False) as f:
+            z = {k: f[k] for k in f.files}
+        stored_key = str(z.pop("__key__", ""))
+        stored_sum = str(z.pop("__checksum__", ""))
+        if stored_key != (full_key or ""):
+            why = "it was computed for other inputs (database, settings or fitting code)"
+        elif stored_sum != _checksum(z):
+            why = "its content does not match its checksum"
+        else:
+            return _fit_from_arrays(z)
+    except Exception as exc:  # noqa: BLE001 - damaged, truncated, foreign: recomputed
+        why = f"it cannot be read as a fit ({type(exc).__name__})"
+    if note is not None:
+        note(f"note: radiation-fit cache {path} not used: {why}; fitting again")
+    return None
 
 
-def _write_fit(path, fit) -> None:
+def _write_fit(path, fit, full_key=None) -> None:
     import os
-    import pickle
     import tempfile
 
     if path is None:
         return
     try:
+        arrays = _fit_arrays(fit)
+        arrays["__checksum__"] = np.array(_checksum(arrays))
+        arrays["__key__"] = np.array(full_key or "")
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            pickle.dump(fit, fh)
-        os.replace(tmp, path)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
     except OSError:          # a read-only home: the fit is simply made again next time
         pass
+
+
+def _note(line: str) -> None:
+    import sys
+
+    print(line, file=sys.stderr)
 
 
 class BaseHydro:

@@ -135,7 +135,7 @@ class System:
     def packed_case(self):
         """``(stages (S, 4), par (C_SIZE,), wind values (L,))``: the scenario and its loads as
         the compiled kernels take them (hmm_core.layout), ``par[C_PROFILE]`` set from the
-        schedule. A fresh ``par`` each call; ``stages`` and ``values`` are shared, read-only."""
+        schedule. A fresh ``par`` each call; ``stages`` and ``values`` are shared, never written."""
         from .layout import C_PROFILE
 
         par, values = self.loads.packed

@@ -19,6 +19,7 @@ import itertools
 import math
 
 import numpy as np
+from pathlib import Path
 import pytest
 from hypothesis import assume, given, note, settings
 from hypothesis import strategies as st
@@ -324,7 +325,7 @@ def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch)
     monkeypatch.setattr(cummins, "_FITS", {})
     db = cummins.database(DATABASE)
     fresh = cummins.radiation_model(db)
-    files = list((tmp_path / "floating-multibody" / "radiation").glob("*.pkl"))
+    files = list((tmp_path / "floating-multibody" / "radiation").glob("*.npz"))
     assert len(files) == 1
     monkeypatch.setattr(cummins, "_FITS", {})
     again = cummins.radiation_model(db)
@@ -335,3 +336,79 @@ def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch)
     monkeypatch.setattr(cummins, "_FITS", {})
     third = cummins.radiation_model(db)
     assert np.array_equal(third.A, fresh.A)
+
+
+def _small_fit():
+    from hmm_core.radiation import EntryFit, RadiationStateSpace
+
+    rng = np.random.default_rng(5)
+    e = EntryFit(1, 1, 2, 3.5e4, 12.0, -np.eye(2) * 0.7, rng.normal(size=2), rng.normal(size=2))
+    return RadiationStateSpace(A=-np.eye(2) * 0.7, B=rng.normal(size=(2, 3)),
+                               C=rng.normal(size=(3, 2)), entries=[e], tolerance=0.003,
+                               t=np.linspace(0.0, 1.0, 5), K=rng.normal(size=(5, 3, 3)),
+                               negligible={(0, 2): 1.5, (2, 0): 1.5})
+
+
+class _Poison:
+    """A pickle that would run code on load (it must never be loaded)."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (Path(self.marker),))
+
+
+def test_fit_cache_holds_plain_arrays_checked_against_their_key(tmp_path):
+    """The radiation-fit cache (hmm_core.cummins): a fit written and read back is the same
+    fit; a file of other inputs (another key), a changed byte, a truncated file, a pickle
+    (which would run code) and a foreign file are each refused with a one-line note and
+    never used."""
+    import pickle
+
+    from hmm_core import cummins
+
+    fit, key, path = _small_fit(), "k" * 64, tmp_path / "fit.npz"
+    cummins._write_fit(path, fit, key)
+    back = cummins._read_fit(path, key)
+    for name in ("A", "B", "C", "t", "K"):
+        assert np.array_equal(getattr(back, name), getattr(fit, name)), name
+    assert back.tolerance == fit.tolerance and back.negligible == fit.negligible
+    e0, e1 = fit.entries[0], back.entries[0]
+    assert (e1.i, e1.j, e1.order, e1.peak, e1.error) == (e0.i, e0.j, e0.order, e0.peak, e0.error)
+    assert np.array_equal(e1.A, e0.A) and np.array_equal(e1.c, e0.c)
+
+    notes = []
+    assert cummins._read_fit(path, "x" * 64, notes.append) is None        # other inputs
+    assert "other inputs" in notes[-1] and str(path) in notes[-1]
+
+    raw = bytearray(path.read_bytes())                   # one byte of one array changed
+    with np.load(path) as f:
+        block = np.ascontiguousarray(f["B"]).tobytes()
+    at = bytes(raw).find(block)
+    assert at > 0
+    raw[at + 3] ^= 0x40
+    bad = tmp_path / "flipped.npz"
+    bad.write_bytes(bytes(raw))
+    assert cummins._read_fit(bad, key, notes.append) is None
+    assert "checksum" in notes[-1] or "cannot be read" in notes[-1]
+
+    with np.load(path) as f:                             # values ×3, key and checksum kept
+        z = {k: f[k] for k in f.files}
+    z["B"] = 3.0 * z["B"]
+    forged = tmp_path / "forged.npz"
+    np.savez(forged, **z)
+    assert cummins._read_fit(forged, key, notes.append) is None
+    assert "checksum" in notes[-1]
+
+    cut = tmp_path / "truncated.npz"
+    cut.write_bytes(path.read_bytes()[:200])
+    assert cummins._read_fit(cut, key, notes.append) is None
+    assert "cannot be read" in notes[-1]
+
+    marker = tmp_path / "ran"
+    poison = tmp_path / "poison.npz"
+    poison.write_bytes(pickle.dumps(_Poison(marker)))
+    assert cummins._read_fit(poison, key, notes.append) is None
+    assert not marker.exists()                           # the pickle's code never ran
+    assert len(notes) == 5 and all(n.count("\n") == 0 for n in notes)
