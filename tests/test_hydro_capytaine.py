@@ -124,7 +124,11 @@ def test_frequency_grid():
     assert set(H.frequency_grid(0.05, 6.0)) <= set(g)
 
 
-def test_cache_makes_a_rerun_free(hull, tmp_path, monkeypatch):
+def capsys_err(capfd) -> str:
+    return capfd.readouterr().err
+
+
+def test_cache_makes_a_rerun_free(hull, tmp_path, monkeypatch, capfd):
     st = H.Settings(mesh_size=0.8, omegas=(0.5, 1.0))
     ds, path, hit = H.database(hull, st, cache_dir=tmp_path, progress=False)
     assert not hit and path.is_file() and path.stem == H.cache_key(hull, st)
@@ -132,10 +136,37 @@ def test_cache_makes_a_rerun_free(hull, tmp_path, monkeypatch):
     def no_solve(*a, **k):
         raise AssertionError("the cache should have answered")
 
+    real = H.compute_dataset
     monkeypatch.setattr(H, "compute_dataset", no_solve)
     ds2, path2, hit2 = H.database(hull, st, cache_dir=tmp_path, progress=False)
     assert hit2 and path2 == path
     assert np.array_equal(ds2["added_mass"].values, ds["added_mass"].values)
+    assert H._trusted(ds2, H.cache_key(hull, st)) is None
+
+    # a cached file that lies is never used: values ×3 with the key kept (checksum), another
+    # key, an empty file; each is computed again with a one-line note
+    import xarray as xr
+
+    monkeypatch.setattr(H, "compute_dataset", real)
+    good = path.read_bytes()
+    with xr.open_dataset(path, engine="scipy") as raw:
+        raw = raw.load()
+    forged = raw.copy()
+    forged["added_mass"] = 3.0 * forged["added_mass"]
+    other = raw.copy()
+    other.attrs = dict(raw.attrs, cache_key="0" * 16)
+    for name, write in (("checksum", lambda: forged.to_netcdf(path, engine="scipy")),
+                        ("other inputs", lambda: other.to_netcdf(path, engine="scipy")),
+                        ("cannot be read", lambda: path.write_bytes(b""))):
+        path.unlink()
+        write()
+        ds3, _, hit3 = H.database(hull, st, cache_dir=tmp_path, progress=False)
+        err = capsys_err(capfd)
+        assert not hit3, name
+        assert name in err and str(path) in err and err.count("\n") == 1, (name, err)
+        assert np.array_equal(ds3["added_mass"].values, ds["added_mass"].values), name
+        assert path.read_bytes() != b""
+    assert len(good) > 0
     # any input that changes the coefficients changes the key
     keys = {H.cache_key(hull, s) for s in (st, H.Settings(0.7, (0.5, 1.0)),
                                            H.Settings(0.8, (0.5, 1.1)),

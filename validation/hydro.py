@@ -545,6 +545,38 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
     return ds
 
 
+def content_checksum(ds) -> str:
+    """sha256 over every numeric data variable of a dataset (name, shape and values as
+    float64 or complex128, in name order): stored as the ``content_sha256`` attribute when a
+    database is written, checked when a cached one is read back."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in sorted(ds.data_vars):
+        v = np.asarray(ds[name].values)
+        if v.dtype.kind not in "biufc":
+            continue
+        v = np.ascontiguousarray(v, dtype=complex if v.dtype.kind == "c" else float)
+        h.update(f"{name}|{v.dtype.str}|{v.shape}|".encode())
+        h.update(v.tobytes())
+    return h.hexdigest()
+
+
+def _trusted(ds, key: str, require_checksum: bool = True) -> str | None:
+    """Why ``ds`` cannot be used as the database of cache key ``key`` (None: it can): its
+    recorded key must be ``key`` and its content must match its recorded checksum
+    (``require_checksum=False``: a file without one, such as a shipped database, is taken on
+    its key)."""
+    if ds.attrs.get("cache_key") != key:
+        return "it was computed for other inputs (another cache key)"
+    stored = ds.attrs.get("content_sha256")
+    if stored is None:
+        return "it has no checksum of its content" if require_checksum else None
+    if stored != content_checksum(ds):
+        return "its content does not match its checksum"
+    return None
+
+
 def write_dataset(ds, path) -> None:
     """Write a Capytaine dataset as NetCDF3 (what ``export_dataset`` writes, scipy engine).
 
@@ -557,6 +589,8 @@ def write_dataset(ds, path) -> None:
     from capytaine.io.xarray import separate_complex_values
 
     path = Path(path)
+    ds = ds.copy()
+    ds.attrs = dict(ds.attrs, content_sha256=content_checksum(ds))
     out = separate_complex_values(ds)
     out["radiating_dof"] = out["radiating_dof"].astype("str")
     out["influenced_dof"] = out["influenced_dof"].astype("str")
@@ -596,7 +630,15 @@ def database(hull: StowedHull, settings: Settings, *, cache_dir=None, progress: 
     key = cache_key(hull, settings)
     cached = cache_dir / f"{key}.nc"
     if cached.is_file():
-        return read_dataset(cached), cached, True
+        try:
+            ds = read_dataset(cached)
+            why = _trusted(ds, key)
+        except Exception as exc:  # noqa: BLE001 - empty, truncated, not a database
+            why = f"it cannot be read as a database ({type(exc).__name__})"
+        if why is None:
+            return ds, cached, True
+        print(f"note: cached database {cached} not used: {why}; computing it again",
+              file=sys.stderr)
     for cand in candidates:
         cand = Path(cand)
         if cand.is_file():
@@ -604,7 +646,7 @@ def database(hull: StowedHull, settings: Settings, *, cache_dir=None, progress: 
                 ds = read_dataset(cand)
             except Exception:  # not a database: ignore it, compute
                 continue
-            if ds.attrs.get("cache_key") == key:
+            if _trusted(ds, key, require_checksum=False) is None:
                 write_dataset(ds, cached)
                 return ds, cached, True
     ds = compute_dataset(hull, settings, progress=progress, model_name=model_name)
