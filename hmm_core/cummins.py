@@ -217,6 +217,62 @@ def _note(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+#: how far a database's recorded hull may be from the model's (see :func:`check_hull`)
+HULL_TOLERANCE = {"length": 1e-3, "draft_fraction": 0.01, "point": 1e-3,
+                  "area_fraction": 0.01}
+
+
+def check_hull(db, model, equilibrium) -> None:
+    """Raise a one-line :class:`InputError` when the database ``db`` was computed for
+    another hull than ``model``'s base hull at its stowed equilibrium: its recorded hull
+    length (1 mm), draft (1 % of it), reference point (the base COM, 1 mm) and submerged
+    section (its extent to 1 mm, its area to 1 %) are compared with the model's. The message
+    names the database, the quantity, both values and the command that computes a matching
+    database."""
+    from .geometry import area_centroid, clip_below, transform
+
+    base = model.bodies[0]
+    if base.hull is None:
+        raise InputError(model.source, "hydrodynamics", "a model whose base body has a hull")
+    th = equilibrium.theta
+    world = transform(base.hull, np.array([0.0, equilibrium.y]), th)
+    c, s = math.cos(th), math.sin(th)
+    com = np.array([-s * base.com[1] + c * base.com[0], equilibrium.y + s * base.com[0]
+                    + c * base.com[1]])
+    draft = float(-world[:, 1].min())
+    tol = HULL_TOLERANCE
+    cmd = f"python validation/hydro.py {model.source} --out NEW.nc"
+
+    def refuse(what, recorded, here):
+        raise InputError(db.source, "hydrodynamics.database", "", message=(
+            f"the database was computed for another hull: {what} {recorded} in the database, "
+            f"{here} for the base hull of {model.source} at its stowed equilibrium; compute "
+            f"a matching one with {cmd}"))
+
+    if math.isfinite(db.length) and abs(db.length - float(base.length)) > tol["length"]:
+        refuse("hull length", f"{db.length:.4g} m", f"{float(base.length):.4g} m")
+    if math.isfinite(db.draft) and abs(db.draft - draft) > tol["draft_fraction"] * draft:
+        refuse("draft", f"{db.draft:.4g} m", f"{draft:.4g} m")
+    ref = np.asarray(db.reference, dtype=float)
+    if np.all(np.isfinite(ref)) and float(np.hypot(*(ref - com))) > tol["point"]:
+        refuse("reference point", f"({ref[0]:.4g}, {ref[1]:.4g}) m",
+               f"({com[0]:.4g}, {com[1]:.4g}) m")
+    sx, sy = db.attrs.get("section_x"), db.attrs.get("section_y")
+    if sx is not None and sy is not None:
+        rec = np.column_stack((np.atleast_1d(np.asarray(sx, float)),
+                               np.atleast_1d(np.asarray(sy, float))))
+        sub = np.asarray(clip_below(world, 0.0), dtype=float)
+        if len(rec) >= 3 and len(sub) >= 3:
+            ext = lambda p: np.array([p[:, 0].min(), p[:, 0].max(), p[:, 1].min()])  # noqa: E731
+            a_rec, a_sub = abs(area_centroid(rec)[0]), abs(area_centroid(sub)[0])
+            if float(np.abs(ext(rec) - ext(sub)).max()) > tol["point"]:
+                e1, e2 = ext(rec), ext(sub)
+                refuse("submerged section x from … to, keel y", f"{e1[0]:.4g} … {e1[1]:.4g}, "
+                       f"{e1[2]:.4g} m", f"{e2[0]:.4g} … {e2[1]:.4g}, {e2[2]:.4g} m")
+            if abs(a_rec - a_sub) > tol["area_fraction"] * a_sub:
+                refuse("submerged section area", f"{a_rec:.4g} m²", f"{a_sub:.4g} m²")
+
+
 class BaseHydro:
     """The time-domain hydrodynamics of one system (model + scenario).
 
@@ -231,6 +287,7 @@ class BaseHydro:
 
     def __init__(self, spec: HydroSpec, model, equilibrium, waves=None):
         db = database(spec.database)
+        check_hull(db, model, equilibrium)
         th = equilibrium.theta
         c, s = math.cos(th), math.sin(th)
         d = np.asarray(db.reference, dtype=float) - np.array([0.0, equilibrium.y])

@@ -412,3 +412,44 @@ def test_fit_cache_holds_plain_arrays_checked_against_their_key(tmp_path):
     assert cummins._read_fit(poison, key, notes.append) is None
     assert not marker.exists()                           # the pickle's code never ran
     assert len(notes) == 5 and all(n.count("\n") == 0 for n in notes)
+
+
+@pytest.mark.parametrize("change, quantity", [
+    (("hull = [[-1.65, 0.0], [1.65, 0.0], [1.65, 1.64], [-1.65, 1.64]]",
+      "hull = [[-4.0, 0.0], [4.0, 0.0], [4.0, 1.64], [-4.0, 1.64]]"), "draft"),   # 8 m wide
+    (("mass = 27000.0", "mass = 18900.0"), "draft"),                             # 30 % lighter
+    (("length = 13.0                   # m, out of plane",
+      "length = 13.5                   # m, out of plane"), "hull length"),
+])
+def test_a_database_of_another_hull_is_refused_in_one_line(tmp_path, change, quantity):
+    """The [hydrodynamics] database records the hull it was computed for (length, draft,
+    reference point, submerged section); a model whose base hull differs beyond the stated
+    tolerances (hmm_core.cummins.HULL_TOLERANCE: 1 mm, 1 % of the draft) is refused with one
+    line naming the database, the quantity, both values and the command that computes a
+    matching one."""
+    from hmm_core.errors import InputError
+
+    src = (ROOT / "models" / "paper_4body_bem.toml").read_text(encoding="utf-8")
+    old, new = change
+    assert src.count(old) >= 1
+    text = src.replace(old, new, 1).replace('database = "paper_4body.hydro.nc"',
+                                            f'database = "{DATABASE.as_posix()}"')
+    path = tmp_path / "other_hull.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as err:
+        System.from_files(path, ROOT / "validation" / "scenarios" / "static-seq-15.toml")
+    msg = str(err.value)
+    assert "\n" not in msg and quantity in msg, msg
+    assert DATABASE.name in msg and "validation/hydro.py" in msg and "other_hull.toml" in msg
+
+
+def test_the_shipped_database_belongs_to_the_shipped_hull():
+    """The paper's database against the paper's base hull: within every tolerance."""
+    from hmm_core import cummins
+    from hmm_core.hydrostatics import solve_equilibrium
+
+    sysm = System.from_files(ROOT / "models" / "paper_4body_bem.toml",
+                             ROOT / "validation" / "scenarios" / "static-seq-15.toml")
+    db = cummins.database(DATABASE)
+    cummins.check_hull(db, sysm.model, solve_equilibrium(sysm.model))
+    assert abs(db.length - 13.0) < 1e-9

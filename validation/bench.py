@@ -977,6 +977,8 @@ def _md_table(header, body) -> str:
 
 
 def _cell(r) -> str:
+    if r["status"] == "derived" and math.isfinite(r["median_s"]):
+        return fmt_time(r["median_s"])
     if r["status"] != "ok":
         return r["status"]
     return f"{fmt_time(r['median_s'])} (×{r['ratio']:.2f})"
@@ -1139,7 +1141,8 @@ def bench_figure(rows, names):
                 ax.bar(x[ok], v[ok] / scale, bottom=base[ok] / scale, color=shade,
                        edgecolor="black", lw=0.5, label=PART_LABELS[part])
                 base += v
-            ax.legend(fontsize=7, loc="upper left")
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.32), ncol=3,
+                      frameon=False)
         else:
             ax.bar(x[ok], med[ok] / scale, color=[colors[i % len(colors)] for i in x[ok]])
         ax.errorbar(x[ok], med[ok] / scale,
