@@ -27,6 +27,7 @@ from llvmlite import ir
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
+from hmm_core import checks
 from hmm_core.cummins import added_mass_of
 from hmm_core.kernels import loads_into, schedule_into
 from hmm_core.layout import C_PROFILE
@@ -93,25 +94,25 @@ def c_call3(typingctx, fn, a, b, c):
     return sig, codegen
 
 
-@njit
+@njit(inline="always")
 def f2(tab, s):
     """Slot ``s`` of a table as a 2-D float64 array (rows, cols)."""
     return carray(_f64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
 
 
-@njit
+@njit(inline="always")
 def f1(tab, s):
     """Slot ``s`` of a table as a flat float64 array (rows · cols)."""
     return carray(_f64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))
 
 
-@njit
+@njit(inline="always")
 def f2i(tab, s):
     """Slot ``s`` of a table as a 2-D int64 array (rows, cols)."""
     return carray(_i64_at(tab[s, 0]), (tab[s, 1], tab[s, 2]))
 
 
-@njit
+@njit(inline="always")
 def i1(tab, s):
     """Slot ``s`` of a table as a flat int64 array."""
     return carray(_i64_at(tab[s, 0]), (tab[s, 1] * tab[s, 2],))
@@ -349,15 +350,13 @@ def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
     out[2] = x2
 
 
-def full_input(engine, t, base_state, aux):
-    """``(t, y)`` of a public call, checked once: ``y`` the full state ``[base (6), aux (m)]``
-    in the engine's preallocated buffer (``engine._y``)."""
-    from hmm_core import checks
-
-    y = engine._y
-    y[:6] = checks.base_state(base_state)
-    m = y.shape[0] - 6
-    if m:
-        y[6:] = 0.0 if aux is None else checks.float_array(
-            aux, (m,), "aux", "the loads' auxiliary states")
-    return float(t), y
+def checked_state(buffer, base_state, aux):
+    """The full state ``[base (6), aux (m)]`` of a public call, checked once: the base state
+    alone when ``buffer`` has no room for auxiliary states (m = 0), else copied into
+    ``buffer`` (6 + m,) with ``aux`` (None: the memory at rest)."""
+    if buffer.shape[0] == 6:
+        return checks.base_state(base_state)
+    buffer[:6] = checks.base_state(base_state)
+    buffer[6:] = 0.0 if aux is None else checks.float_array(
+        aux, (buffer.shape[0] - 6,), "aux", "the loads' auxiliary states")
+    return buffer

@@ -14,7 +14,10 @@ reach first (a BEM model, another engine). :func:`ensure` instead *exercises eve
 a tier once* on tiny cases of the shipped models and writes a marker file keyed by the
 tier, the source of every compiled module and the numba version. Later runs find the marker
 and skip all this; a change of any compiled module (or of numba) makes a new key, and the
-next run compiles again, once. Every kernel has one array type per argument on every path
+next run compiles again, once — and first removes every cached kernel of the project
+(:func:`purge_stale`), because numba checks a cached kernel against its own source file
+only, not against the callees it was compiled with. Every kernel has one array type per
+argument on every path
 (the packed model and case are writable arrays everywhere), so what one path compiled the
 others load.
 
@@ -78,6 +81,30 @@ def compiled(tier: str = "engines") -> bool:
         return False
 
 
+def purge_stale() -> list:
+    """Remove numba's cache files of the project's modules and the markers of earlier
+    versions of the code (returns the paths removed).
+
+    numba keys a cached kernel by its own source file only: a kernel whose callee in
+    *another* module changed would be loaded as it was compiled, with the old callee. So
+    when the compiled sources change (a new marker key), every cached kernel of the project
+    is compiled anew. Only the default cache location (``__pycache__`` beside the sources)
+    is purged; with ``NUMBA_CACHE_DIR`` set, clear that folder by hand after an update."""
+    removed = []
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return removed
+    for pkg in ("hmm_core", "engines"):
+        for f in (ROOT / pkg).rglob("__pycache__/*"):
+            if f.suffix in (".nbi", ".nbc") or (f.name.startswith("floating-multibody-compiled-")
+                                                and f.suffix == ".ok"):
+                try:
+                    f.unlink()
+                    removed.append(f)
+                except OSError:
+                    pass
+    return removed
+
+
 def exercise(group: str) -> None:
     """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
 
@@ -137,6 +164,8 @@ def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
     todo = [t for t in tiers if force or not compiled(t)]
     if not todo:
         return None
+    if force or not any(compiled(t) for t in TIERS):
+        purge_stale()              # a new version of the code: no cached kernel survives
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
     groups = [g for t in todo for g in TIERS[t]]
     say("first run on this machine (or of this code): compiling the numba kernels once ("

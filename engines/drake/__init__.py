@@ -117,8 +117,8 @@ from hmm_core.integrate import Result, check_state, stopped
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
-from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
-                            f2, fill_case, i1, lean_loads, slots)
+from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
+                            checked_state, f1, f2, fill_case, i1, lean_loads, slots)
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
            "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY", "default_rotor_inertia"]
@@ -468,13 +468,7 @@ class DrakeEngine:
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around Drake's ``SetPositionsAndVelocities``, body poses, ``CalcMassMatrix`` and
         ``CalcInverseDynamics``)."""
-        if self._m:
-            y = self._y
-            y[:6] = checks.base_state(base_state)
-            y[6:] = 0.0 if aux is None else checks.float_array(
-                aux, (self._m,), "aux", "the loads' auxiliary states")
-        else:
-            y = checks.base_state(base_state)
+        y = checked_state(self._y, base_state, aux)
         out = np.empty(self._nout)
         self._evaluate(float(t), y, out)
         return out[:3], out[3:]

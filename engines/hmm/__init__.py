@@ -28,7 +28,7 @@ from hmm_core.schedule import Schedule
 from hmm_core.solver import HMMSolver
 from numba import njit
 
-from engines.common import Table, f1, f2, fill_case, i1, slots
+from engines.common import Table, checked_state, f1, f2, fill_case, i1, slots
 
 #: The table of the compiled per-call solve (engines.common): the shared slots (the model,
 #: the case, the hydrodynamics), then WORK, the plane solver's flat work buffer
@@ -105,21 +105,10 @@ class HMMEngine:
         ``aux``: the loads' auxiliary states (``Loads.aux_size``: the base hull's radiation
         memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call
         (:func:`_solve`) after the input check."""
-        if self._m:
-            y = self._full(base_state, aux)
-        else:
-            y = checks.base_state(base_state)
+        y = checked_state(self._y, base_state, aux)
         out = np.empty(self._nout)
         _solve(float(t), y, self._rows, out)
         return out[:3], out[3:]
-
-    def _full(self, base_state, aux):
-        y = np.empty(6 + self._m)
-        y[:6] = checks.base_state(base_state)
-        if self._m:
-            y[6:] = 0.0 if aux is None else checks.float_array(
-                aux, (self._m,), "aux", "the loads' auxiliary states")
-        return y
 
     def _simulate_compiled(self, progress=None, initial_state=None):
         """The compiled RK4 of the full state (``stepping.run_rows``), row chunks for

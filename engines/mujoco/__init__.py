@@ -50,7 +50,8 @@ from hmm_core.layout import B_CX, B_CY, B_HX, B_HY
 from hmm_core.loads import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
-                            case_schedule, f1, f2, f2i, fill_case, i1, lean_loads, slots)
+                            case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
+                            lean_loads, slots)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -491,13 +492,7 @@ class MuJoCoEngine:
 
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM``)."""
-        if self._m:
-            y = self._y
-            y[:6] = checks.base_state(base_state)
-            y[6:] = 0.0 if aux is None else checks.float_array(
-                aux, (self._m,), "aux", "the loads' auxiliary states")
-        else:
-            y = checks.base_state(base_state)
+        y = checked_state(self._y, base_state, aux)
         t = float(t)
         out = np.empty(self._nout)
         if self.direct:                            # one compiled call, MuJoCo's C inside
@@ -813,17 +808,27 @@ class MuJoCoNativeEngine(MuJoCoEngine):
 
 @njit(cache=True, error_model="numpy")
 def _body_states(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, n):
-    """World states of the model bodies that are MuJoCo bodies (row ``r`` = MuJoCo body ``r+1``).
-
-    ``mi[r]``: the model body of MuJoCo body ``r + 1``; ``chain_qpos[r]``: the
-    qpos entries (padded with −1) whose sum is that body's angle. Rows of
-    bodies that are not MuJoCo bodies (massless) are left for ``_aux_states``.
-    """
+    """World states of the model bodies that are MuJoCo bodies (row ``r`` = MuJoCo body ``r+1``),
+    as new arrays (:func:`_mj_states_into`); rows of bodies that are not MuJoCo bodies
+    (massless) are left for ``_aux_states``."""
     origin = np.zeros((n, 2))
     angle = np.zeros(n)
     com = np.zeros((n, 2))
     com_vel = np.zeros((n, 2))
     omega = np.zeros(n)
+    _mj_states_into(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, origin, angle,
+                    com, com_vel, omega)
+    return origin, angle, com, com_vel, omega
+
+
+@njit(cache=True, error_model="numpy")
+def _mj_states_into(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, origin, angle,
+                    com, com_vel, omega):
+    """The world states of the MuJoCo bodies from ``xmat``, ``xpos``, ``xipos``, ``cvel``
+    (``mi[r]``: the model body of MuJoCo body ``r + 1``; ``chain_qpos[r]``: the qpos entries,
+    −1 padded, whose sum is that body's angle): angles from ``xmat`` unwrapped to the branch
+    of ``θ + Σ q``; COM velocity = velocity of the body point at ``root_com`` (cvel's
+    reference point, the root's subtree COM) + ω ẑ × (c − r)."""
     rx, ry = root_com[0], root_com[1]
     for r in range(mi.shape[0]):
         k = mi[r]
@@ -839,10 +844,8 @@ def _body_states(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, n):
         com[k, 0], com[k, 1] = cx, cy
         w, vx, vy = cvel[b, 2], cvel[b, 3], cvel[b, 4]
         omega[k] = w
-        # COM velocity = velocity of the body point at subtree_com + ω ẑ × (c − r)
         com_vel[k, 0] = vx - w * (cy - ry)
         com_vel[k, 1] = vy + w * (cx - rx)
-    return origin, angle, com, com_vel, omega
 
 
 # ------------------------------------------------------------------ the compiled calls
@@ -868,28 +871,11 @@ def _states_loads_xfrc(t, y, tab):
     """Body states from MuJoCo's kinematics (as :func:`_body_states`), the common loads on
     them, and the loads into ``xfrc_applied`` (world axes, force at the COM)."""
     S = MjSlot
-    xmat, xpos, xipos, cvel = f2(tab, S.XMAT), f2(tab, S.XPOS), f2(tab, S.XIPOS), f2(tab, S.CVEL)
-    qpos, mi, chain = f1(tab, S.QPOS), i1(tab, S.MI), f2i(tab, S.CHAIN)
-    root = f2(tab, S.SUBCOM)[i1(tab, S.ROOT)[0]]
     origin, angle, com = f2(tab, S.ORIGIN), f1(tab, S.ANGLE), f2(tab, S.COM)
     com_vel, omega = f2(tab, S.COM_VEL), f1(tab, S.OMEGA)
-    rx, ry = root[0], root[1]
-    for r in range(mi.shape[0]):
-        k = mi[r]
-        b = r + 1
-        ref = 0.0
-        for j in chain[r]:
-            if j >= 0:
-                ref += qpos[j]
-        dl = math.atan2(xmat[b, 3], xmat[b, 0]) - ref
-        angle[k] = ref + (dl - _TWO_PI * np.round(dl / _TWO_PI))
-        origin[k, 0], origin[k, 1] = xpos[b, 0], xpos[b, 1]
-        cx, cy = xipos[b, 0], xipos[b, 1]
-        com[k, 0], com[k, 1] = cx, cy
-        w, vx, vy = cvel[b, 2], cvel[b, 3], cvel[b, 4]
-        omega[k] = w
-        com_vel[k, 0] = vx - w * (cy - ry)
-        com_vel[k, 1] = vy + w * (cx - rx)
+    _mj_states_into(f2(tab, S.XMAT), f2(tab, S.XPOS), f2(tab, S.XIPOS), f2(tab, S.CVEL),
+                    f2(tab, S.SUBCOM)[i1(tab, S.ROOT)[0]], f1(tab, S.QPOS), i1(tab, S.MI),
+                    f2i(tab, S.CHAIN), origin, angle, com, com_vel, omega)
     auxb = f2i(tab, S.AUXB)
     if auxb.shape[0]:
         _aux_states(tab, auxb, origin, angle, com, com_vel, omega)
@@ -897,6 +883,7 @@ def _states_loads_xfrc(t, y, tab):
     force, torque, xf = f2(tab, S.FORCE), f1(tab, S.TORQUE), f2(tab, S.XFRC)
     if auxb.shape[0]:
         _aux_forces(tab, auxb, origin, com, force, torque)
+    mi = i1(tab, S.MI)
     for r in range(mi.shape[0]):
         k = mi[r]
         xf[r + 1, 0] = force[k, 0]

@@ -65,8 +65,8 @@ from hmm_core.cummins import added_mass_of
 from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
-from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule, f1,
-                            f2, fill_case, i1, lean_loads, slots)
+from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
+                            checked_state, f1, f2, fill_case, i1, lean_loads, slots)
 
 #: The table of the compiled calls (engines.common): the shared slots, then
 #: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
@@ -344,10 +344,7 @@ class PinocchioEngine:
 
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around Pinocchio's ``forwardKinematics``, ``crba`` and ``rnea``)."""
-        if self._m:
-            y = self._full(base_state, aux)
-        else:
-            y = checks.base_state(base_state)
+        y = checked_state(self._y, base_state, aux)
         t = float(t)
         out = np.empty(self._nout)
         pm, pd, rows, q = self.pmodel, self.pdata, self._rows, self._q   # _evaluate, inlined
@@ -359,34 +356,22 @@ class PinocchioEngine:
         _hybrid(y, rows, out, 0)
         return out[:3], out[3:]
 
-    def _full(self, base_state, aux):
-        y = self._y
-        y[:6] = checks.base_state(base_state)
-        y[6:] = 0.0 if aux is None else checks.float_array(
-            aux, (self._m,), "aux", "the loads' auxiliary states")
-        return y
-
-    def _evaluate(self, t, y, out):
-        """One solve, unchecked: ``t`` a float, ``y`` the full state (float64, (6 + m,)),
-        ``out`` (n + 2,) ← ``[base_acc (3), joint_torques (n − 1)]``."""
+    def _evaluate(self, t, y, out, rate=0):
+        """One solve, unchecked: ``t`` a float, ``y`` the full state (float64, (6 + m,));
+        ``rate = 0``: ``out`` (n + 2,) ← ``[base_acc (3), joint_torques (n − 1)]``;
+        ``rate = 1``: ``out`` (6 + m,) ← ``[ẋ, ẏ, θ̇, base_acc, aux rates]``."""
         pm, pd, rows = self.pmodel, self.pdata, self._rows
         _configure(t, y, rows)
         _fk(pm, pd, self._q, self._v)
         _loads_to_fext(t, y, rows)
         _crba(pm, pd, self._q)
         _rnea(pm, pd, self._q, self._v, self._a, self._fext)
-        _hybrid(y, rows, out, 0)
+        _hybrid(y, rows, out, rate)
 
     def rate_into(self, t, y, dy):
         """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
-        pm, pd, rows = self.pmodel, self.pdata, self._rows
-        _configure(t, y, rows)
-        _fk(pm, pd, self._q, self._v)
-        _loads_to_fext(t, y, rows)
-        _crba(pm, pd, self._q)
-        _rnea(pm, pd, self._q, self._v, self._a, self._fext)
-        _hybrid(y, rows, dy, 1)
+        self._evaluate(t, y, dy, 1)
 
     def native_calls(self):
         """For speed experiments (``validation/bench.py``): a zero-argument call of the raw
