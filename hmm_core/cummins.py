@@ -224,7 +224,9 @@ HULL_TOLERANCE = {"length": 1e-3, "draft_fraction": 0.01, "point": 1e-3,
 
 def check_hull(db, model, equilibrium) -> None:
     """Raise a one-line :class:`InputError` when the database ``db`` was computed for
-    another hull than ``model``'s base hull at its stowed equilibrium: its recorded hull
+    another hull than ``model``'s base hull at its stowed equilibrium (for every model read
+    from a file; a model built in code takes its database as given, as the studies of the
+    option's algebra on random hulls do on purpose): its recorded hull
     length (1 mm), draft (1 % of it), reference point (the base COM, 1 mm) and submerged
     section (its extent to 1 mm, its area to 1 %) are compared with the model's. The message
     names the database, the quantity, both values and the command that computes a matching
@@ -287,7 +289,8 @@ class BaseHydro:
 
     def __init__(self, spec: HydroSpec, model, equilibrium, waves=None):
         db = database(spec.database)
-        check_hull(db, model, equilibrium)
+        if Path(str(model.source)).is_file():   # a model file: its database, its hull's
+            check_hull(db, model, equilibrium)
         th = equilibrium.theta
         c, s = math.cos(th), math.sin(th)
         d = np.asarray(db.reference, dtype=float) - np.array([0.0, equilibrium.y])

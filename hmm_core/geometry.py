@@ -7,6 +7,7 @@ quadrature).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def area_centroid(poly):
@@ -80,35 +81,61 @@ def waterline_segments(poly, level=0.0):
     return [(xs[i], xs[i + 1]) for i in range(0, len(xs) - 1, 2) if xs[i + 1] > xs[i]]
 
 
-def _segments_cross(a, b, c, d):
-    """True when the closed segments ab and cd intersect (exact orientation tests)."""
-    def orient(p, q, r):
-        v = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-        return (v > 0) - (v < 0)
-
-    def on_seg(p, q, r):
-        return (min(p[0], q[0]) <= r[0] <= max(p[0], q[0])
-                and min(p[1], q[1]) <= r[1] <= max(p[1], q[1]))
-
-    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
-    if o1 != o2 and o3 != o4:
-        return True
-    return ((o1 == 0 and on_seg(a, b, c)) or (o2 == 0 and on_seg(a, b, d))
-            or (o3 == 0 and on_seg(c, d, a)) or (o4 == 0 and on_seg(c, d, b)))
+#: the most vertices a hull may have: the simplicity check is compiled O(k²) (about 0.2 s at
+#: 10,000 vertices on this project's 2-core machine), and every load evaluation is O(k)
+MAX_HULL_VERTICES = 20000
 
 
 def is_simple(poly) -> bool:
-    """True when no two non-adjacent edges of the polygon meet and no vertex repeats."""
-    p = [(float(v[0]), float(v[1])) for v in np.asarray(poly, dtype=float)]
+    """True when no two non-adjacent edges of the polygon meet and no vertex repeats.
+
+    Exact orientation tests on every pair of edges (compiled, O(k²) with a bounding-box
+    test first; :data:`MAX_HULL_VERTICES` is the stated limit for hulls)."""
+    p = np.ascontiguousarray(np.asarray(poly, dtype=float).reshape(-1, 2))
     k = len(p)
-    if k < 3 or len(set(p)) != k:
+    if k < 3 or len(np.unique(p, axis=0)) != k:
         return False
+    return bool(_edges_simple(p))
+
+
+@njit(cache=True, error_model="numpy")
+def _orient(px, py, qx, qy, rx, ry):
+    v = (qx - px) * (ry - py) - (qy - py) * (rx - px)
+    return (v > 0.0) - (v < 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _on_seg(px, py, qx, qy, rx, ry):
+    return min(px, qx) <= rx <= max(px, qx) and min(py, qy) <= ry <= max(py, qy)
+
+
+@njit(cache=True, error_model="numpy")
+def _edges_simple(p):
+    """No two non-adjacent closed edges of ``p`` (k, 2) meet."""
+    k = p.shape[0]
     for i in range(k):
-        a, b = p[i], p[(i + 1) % k]
+        i1 = i + 1 if i + 1 < k else 0
+        ax, ay, bx, by = p[i, 0], p[i, 1], p[i1, 0], p[i1, 1]
+        lox, hix = min(ax, bx), max(ax, bx)
+        loy, hiy = min(ay, by), max(ay, by)
         for j in range(i + 1, k):
-            if j == i or (j + 1) % k == i or j == (i + 1) % k:
+            j1 = j + 1 if j + 1 < k else 0
+            if j1 == i or j == i1:
                 continue
-            if _segments_cross(a, b, p[j], p[(j + 1) % k]):
+            cx, cy, dx, dy = p[j, 0], p[j, 1], p[j1, 0], p[j1, 1]
+            if (max(cx, dx) < lox or min(cx, dx) > hix or max(cy, dy) < loy
+                    or min(cy, dy) > hiy):
+                continue                            # the boxes are apart: no contact
+            o1 = _orient(ax, ay, bx, by, cx, cy)
+            o2 = _orient(ax, ay, bx, by, dx, dy)
+            o3 = _orient(cx, cy, dx, dy, ax, ay)
+            o4 = _orient(cx, cy, dx, dy, bx, by)
+            if o1 != o2 and o3 != o4:
+                return False
+            if ((o1 == 0 and _on_seg(ax, ay, bx, by, cx, cy))
+                    or (o2 == 0 and _on_seg(ax, ay, bx, by, dx, dy))
+                    or (o3 == 0 and _on_seg(cx, cy, dx, dy, ax, ay))
+                    or (o4 == 0 and _on_seg(cx, cy, dx, dy, bx, by))):
                 return False
     return True
 

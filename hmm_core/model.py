@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MODEL_IN_CODE, InputError
-from .geometry import area_centroid, is_simple
+from .geometry import MAX_HULL_VERTICES, area_centroid, is_simple
 from .tomlio import Table, read_toml, suggest
 
 
@@ -449,6 +449,9 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
             pts = h.tolist()
             if h.ndim != 2 or h.shape[1] != 2 or len(h) < 3 or not _finite(h):
                 raise InputError(path, f"{key}.hull", "a list of at least 3 [x, y] points (m)", pts)
+            if len(h) > MAX_HULL_VERTICES:
+                raise InputError(path, f"{key}.hull", f"at most {MAX_HULL_VERTICES} vertices "
+                                 "(the stated limit of the polygon checks)", f"{len(h)} vertices")
             if not is_simple(h):
                 raise InputError(path, f"{key}.hull", "a simple polygon (edges must not cross, "
                                  "vertices must not repeat)", pts)

@@ -206,3 +206,76 @@ def test_relisting_keeps_the_physics():
         mapped = np.empty_like(t1)
         mapped[np.array(order[1:]) - 1] = t2
         assert _rel(a1, a2, 1e-9) <= 1e-12 and _rel(t1, mapped, 1e-6) <= 1e-12, e
+
+
+# --- hulls of many vertices (the polygon checks are compiled O(k²) with a stated limit) ------
+
+def _edge_points(count: int) -> list:
+    """The paper's base rectangle with ``count`` vertices, evenly along its four edges."""
+    corners = np.array([[-1.65, 0.0], [1.65, 0.0], [1.65, 1.64], [-1.65, 1.64]])
+    per = count // 4
+    pts = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        pts += [a + (b - a) * i / per for i in range(per)]
+    return pts
+
+
+def _big_hull_model(tmp_path, count: int):
+    from conftest import PAPER
+
+    src = PAPER.read_text(encoding="utf-8")
+    square = "hull = [[-1.65, 0.0], [1.65, 0.0], [1.65, 1.64], [-1.65, 1.64]]"
+    text = "[" + ", ".join(f"[{p[0]:.17g}, {p[1]:.17g}]" for p in _edge_points(count)) + "]"
+    path = tmp_path / f"hull{count}.toml"
+    path.write_text(src.replace(square, "hull = " + text, 1), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("names", [
+    ["hmm"],
+    pytest.param(["pinocchio", "mujoco", "mujoco-native"], marks=pytest.mark.slow),
+])
+def test_a_hull_of_ten_thousand_vertices_runs_as_its_four_corners(tmp_path, names):
+    """The paper's base hull with 10,000 vertices along its edges (the same polygon) loads
+    (the simplicity check compiled) and runs 2 s of spreading with the same rows as the
+    4-vertex hull, to 1e-10 of each signal's range (only round-off differs: the submerged
+    area is summed over 10,000 edges instead of 4)."""
+    from conftest import PAPER, SCEN
+
+    big = System.from_files(_big_hull_model(tmp_path, 10000), SCEN / "static-seq-15.toml")
+    assert len(big.model.bodies[0].hull) == 10000
+    small = System.from_files(PAPER, SCEN / "static-seq-15.toml")
+    big, small = (s.with_scenario(t_end=2.0) for s in (big, small))
+    for name in names:
+        a, b = engines.simulate(big, name), engines.simulate(small, name)
+        span = (b.max() - b.min()).replace(0.0, 1.0)
+        assert float(((a - b).abs().max() / span).max()) <= 1e-10, name
+
+
+def test_a_hull_above_the_vertex_limit_is_one_line(tmp_path):
+    """Above the stated limit (hmm_core.geometry.MAX_HULL_VERTICES) a hull is refused with
+    one line naming the limit, before any O(k²) check runs."""
+    from hmm_core.geometry import MAX_HULL_VERTICES
+    from hmm_core.model import load_model
+
+    path = _big_hull_model(tmp_path, 4 * (MAX_HULL_VERTICES // 4 + 1))
+    with pytest.raises(InputError) as err:
+        load_model(path)
+    msg = str(err.value)
+    assert "\n" not in msg and f"at most {MAX_HULL_VERTICES} vertices" in msg
+    assert "body[0].hull" in msg
+
+
+def test_the_compiled_simplicity_check_finds_a_crossing_among_many_vertices():
+    """A bow tie hidden in a 4,000-vertex polygon (two vertices swapped) is not simple; the
+    same polygon in order is; a repeated vertex is not."""
+    from hmm_core.geometry import is_simple
+
+    p = np.array(_edge_points(4000))
+    assert is_simple(p)
+    q = p.copy()
+    q[[10, 2500]] = q[[2500, 10]]
+    assert not is_simple(q)
+    r = p.copy()
+    r[7] = r[3]
+    assert not is_simple(r)

@@ -230,9 +230,34 @@ def _triangulate(poly) -> list[tuple[int, int, int]]:
     return tris
 
 
-def _hull_mesh(hull, length: float) -> tuple[str, str]:
-    """Vertices and faces of the hull polygon extruded to ``z ∈ [−length/2, length/2]``."""
+#: the most vertices of a hull's visual mesh (the geoms are visual only: a hull of many
+#: vertices is drawn with its collinear vertices dropped, then every n-th vertex kept, so that
+#: MuJoCo's mesh processing and the ear-clipping stay quick; the physics never sees the mesh)
+MAX_VISUAL_VERTICES = 256
+
+
+def visual_polygon(hull) -> np.ndarray:
+    """The hull polygon as drawn (:data:`MAX_VISUAL_VERTICES`): the polygon itself when it
+    is small, else without its collinear vertices and, if still too many, every n-th one."""
     p = np.asarray(hull, float)
+    if len(p) <= MAX_VISUAL_VERTICES:
+        return p
+    prev, nxt = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
+    cross = ((p[:, 0] - prev[:, 0]) * (nxt[:, 1] - p[:, 1])
+             - (p[:, 1] - prev[:, 1]) * (nxt[:, 0] - p[:, 0]))
+    scale = np.abs(p).max() or 1.0
+    q = p[np.abs(cross) > 1e-12 * scale * scale]
+    if len(q) < 3:
+        q = p
+    if len(q) > MAX_VISUAL_VERTICES:
+        q = q[np.linspace(0, len(q), MAX_VISUAL_VERTICES, endpoint=False).astype(int)]
+    return q
+
+
+def _hull_mesh(hull, length: float) -> tuple[str, str]:
+    """Vertices and faces of the hull polygon (as drawn, :func:`visual_polygon`) extruded to
+    ``z ∈ [−length/2, length/2]``."""
+    p = visual_polygon(hull)
     k = len(p)
     h = 0.5 * length
     verts = [(x, y, -h) for x, y in p] + [(x, y, h) for x, y in p]
