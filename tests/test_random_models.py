@@ -50,6 +50,25 @@ PER_CALL = 1e-12
 ACC_FLOOR, TORQUE_FLOOR = 1e-9, 1e-6
 
 
+def torque_floor(system) -> float:
+    """The scale floor of the joint torques of ``system`` (N·m): :data:`TORQUE_FLOOR`, or
+    1e-3 of the model's moment scale ``W L`` (total weight, N, times its largest extent from
+    the base origin, m) when that is larger. A joint torque can be a small residual of large
+    moments (a massless hull's buoyancy about its hinge, found by the property tests: 0.10 N·m
+    out of terms of about 1e4 N·m), and then it carries their round-off, about 1e-16 W L per
+    term; against this floor the per-call limit is 1e-15 W L, a few ulps of the moment scale,
+    while a torque of the system's own size is still compared to 1e-12 of itself."""
+    m = system.model
+    weight = m.environment.g * sum(b.mass for b in m.bodies)
+    reach = 0.0
+    for b in m.bodies:
+        r = float(np.hypot(*b.hinge)) + float(np.hypot(*b.com))
+        if b.hull is not None:
+            r += float(np.max(np.hypot(b.hull[:, 0], b.hull[:, 1])))
+        reach += r
+    return max(TORQUE_FLOOR, 1e-3 * weight * reach)
+
+
 def rel_diff(a, b, floor):
     """``max |a − b| / max(|a|, |b|, floor)`` over the entries (0 for empty vectors)."""
     if a.size == 0:
@@ -87,7 +106,7 @@ def test_every_engine_pair_agrees_per_call(data):
             assert np.all(np.isfinite(a)) and np.all(np.isfinite(tq)), e
         for x, z in itertools.combinations(PER_CALL_ENGINES, 2):
             ea = rel_diff(got[x][0], got[z][0], ACC_FLOOR)
-            et = rel_diff(got[x][1], got[z][1], TORQUE_FLOOR)
+            et = rel_diff(got[x][1], got[z][1], torque_floor(system))
             worst[f"{x}~{z}"] = max(worst.get(f"{x}~{z}", 0.0), ea, et)
             assert ea <= PER_CALL, (x, z, "base acceleration", ea, t, y)
             assert et <= PER_CALL, (x, z, "joint torques", et, t, y)
@@ -117,7 +136,7 @@ def test_answer_does_not_depend_on_the_listing_order(data):
             (a1, t1), (a2, t2) = first[e], second[e]
             mapped = np.empty_like(t1)
             mapped[back] = t2
-            ea, et = rel_diff(a1, a2, ACC_FLOOR), rel_diff(t1, mapped, TORQUE_FLOOR)
+            ea, et = rel_diff(a1, a2, ACC_FLOOR), rel_diff(t1, mapped, torque_floor(system))
             worst = max(worst, ea, et)
             assert ea <= PER_CALL and et <= PER_CALL, (e, ea, et, order)
     target(worst, label="listing order, worst engine")
