@@ -543,3 +543,25 @@ def test_native_initial_state_and_progress(short_system):
     assert np.all(np.abs(bn - bh).max(axis=0) <= 1e-6 * span)
     th, tn = np.array(res_h.torques), np.array(res_n.torques)
     assert np.all(np.abs(tn - th).max(axis=0) <= 1e-6 * (th.max(axis=0) - th.min(axis=0)))
+
+
+def test_the_bindings_path_gives_the_direct_path_s_answers(monkeypatch):
+    """The adapter makes MuJoCo's four native calls from its compiled call through MuJoCo's C
+    entry points (prototypes checked against mujoco.h); where that is not possible it calls
+    the Python bindings. Both paths answer the same to 1e-13 of each vector's size, and the
+    massless link of the paper model (a merged hinge) is in both."""
+    import engines.mujoco as em
+
+    system = System.from_files(PAPER, ROOT / "validation" / "scenarios" / "all-loads-T15.toml")
+    direct = MuJoCoEngine(system)
+    assert direct.direct and direct.lean
+    monkeypatch.setattr(em, "_ENTRY", [(None, "disabled by the test")])
+    bound = MuJoCoEngine(system)
+    assert not bound.direct and bound.lean
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        t = float(rng.uniform(0.0, 15.0))
+        y = system.initial_base_state + rng.normal(0.0, 0.1, 6)
+        (a1, t1), (a2, t2) = direct.accelerations(t, y), bound.accelerations(t, y)
+        assert np.max(np.abs(a1 - a2)) <= 1e-13 * max(1.0, np.max(np.abs(a1)))
+        assert np.max(np.abs(t1 - t2)) <= 1e-13 * max(1.0, np.max(np.abs(t1)))

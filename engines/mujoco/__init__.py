@@ -497,15 +497,8 @@ class MuJoCoEngine:
         out = np.empty(self._nout)
         if self.direct:                            # one compiled call, MuJoCo's C inside
             _solve_direct(t, y, self._rows, out, 0)
-            return out[:3], out[3:]
-        m, d, rows = self.mj_model, self.mj_data, self._rows       # _evaluate, inlined
-        _configure(t, y, rows)
-        _fwd_position(m, d)
-        _fwd_velocity(m, d)
-        _loads_to_xfrc(t, y, rows)
-        _fwd_acceleration(m, d)
-        _full_m(m, d, self._M)
-        _hybrid(y, rows, out, 0)
+        else:
+            self._evaluate(t, y, out, 0)
         return out[:3], out[3:]
 
     def _evaluate(self, t, y, out, rate):
