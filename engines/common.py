@@ -35,28 +35,22 @@ from hmm_core.loads import Loads
 from hmm_core.plane import aux_rate_into, hydro_wrench_into
 
 
-@intrinsic
-def _f64_at(typingctx, address):
-    """The ``float64*`` at an integer address."""
-    if not isinstance(address, types.Integer):
-        return None
-    sig = types.CPointer(types.float64)(address)
+def _pointer_at(dtype):
+    """An intrinsic ``address -> dtype*`` (the pointer at an integer address)."""
+    def cast(typingctx, address):
+        if not isinstance(address, types.Integer):
+            return None
+        sig = types.CPointer(dtype)(address)
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-    return sig, codegen
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+        return sig, codegen
+    cast.__name__ = f"_{dtype}_at"
+    return intrinsic(cast)
 
 
-@intrinsic
-def _i64_at(typingctx, address):
-    """The ``int64*`` at an integer address."""
-    if not isinstance(address, types.Integer):
-        return None
-    sig = types.CPointer(types.int64)(address)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-    return sig, codegen
+_f64_at = _pointer_at(types.float64)
+_i64_at = _pointer_at(types.int64)
 
 
 @intrinsic
@@ -190,14 +184,6 @@ class Table:
         data object) holds and keeps in place for its lifetime."""
         self.rows[slot] = (int(address), shape[0], shape[1])
         self._keep[slot] = (None, owner)
-
-    def view(self, slot) -> np.ndarray:
-        """A numpy view (rows, cols) of the float64 memory of ``slot`` (for checks)."""
-        import ctypes
-
-        addr, r, c = (int(v) for v in self.rows[slot])
-        buf = (ctypes.c_double * (r * c)).from_address(addr)
-        return np.ctypeslib.as_array(buf).reshape(r, c)
 
     def new(self, slot, shape, dtype=np.float64):
         """A new zero array of ``shape`` in ``slot``."""

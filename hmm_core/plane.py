@@ -301,7 +301,6 @@ def _added_mass(P, Hs, am, B, rhs):
 #: the packed hydrodynamics of :func:`hydro_into` (``hmm_core.cummins.BaseHydro.packed``):
 #: ``[P_x, P_y (body 1's frame), Re F (3), Im F (3), ω, waves on (0/1)]``
 HY_SIZE = 10
-NO_HYDRO = np.zeros(HY_SIZE)
 
 
 @njit(cache=True, error_model="numpy")

@@ -512,7 +512,7 @@ class MuJoCoEngine:
         _configure(t, y, rows)
         _fwd_position(m, d)
         _fwd_velocity(m, d)
-        _loads_to_xfrc(t, y, rows)
+        _states_loads_xfrc(t, y, rows)
         _fwd_acceleration(m, d)
         _full_m(m, d, self._M)
         _hybrid(y, rows, out, rate)
@@ -966,12 +966,6 @@ def _aux_forces(tab, auxb, origin, com, force, torque):
                 acc += (torque[i] + (com[i, 0] - ox) * force[i, 1]
                         - (com[i, 1] - oy) * force[i, 0])
         droptq[k - 1] = -acc
-
-
-@njit(cache=True, error_model="numpy")
-def _loads_to_xfrc(t, y, tab):
-    """:func:`_states_loads_xfrc` after :func:`_configure` (the per-call path)."""
-    _states_loads_xfrc(t, y, tab)
 
 
 @njit(cache=True, error_model="numpy")
