@@ -127,3 +127,128 @@ def test_next_run_removes_leftovers_of_a_killed_run(tmp_path):
     assert f"removed {n} temporary file(s)" in r.stderr
     assert not any(p.exists() for p in left + killed) and mine.exists()
     assert [p.name for p in out.rglob("*.tmp")] == ["my-notes.tmp"]
+
+
+# --------------------------------------------------------------------------- start-up
+
+#: a sitecustomize that makes one import of the package's start-up slow (a slow disk, a loaded
+#: machine): it says so on stderr and sleeps, so that a signal arrives inside the import
+SLOW_IMPORT = """
+import importlib.abc, sys, time
+class _Slow(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "hmm_core.shipped":
+            sys.stderr.write("SLOW-IMPORT\\n"); sys.stderr.flush(); time.sleep(30)
+        return None
+sys.meta_path.insert(0, _Slow())
+"""
+
+
+def _start_and_signal_while_importing(argv, cwd, sig):
+    """Start ``python ARGV`` with an import of the package's start-up made slow (imported by
+    ``validation/__init__.py`` after its start-up handling is installed, long before main()
+    runs), and send ``sig`` to its group while the process is inside that import."""
+    hook = cwd / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(SLOW_IMPORT)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(hook), str(ROOT)]))
+    proc = subprocess.Popen([sys.executable, *argv], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    first = proc.stderr.readline()
+    if first.strip() != "SLOW-IMPORT":
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail(f"the slow import was never reached: {first!r}")
+    t0 = time.monotonic()
+    os.killpg(proc.pid, sig)
+    try:
+        stdout, rest = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail(f"{argv} did not stop within 30 s of the signal")
+    return proc.returncode, time.monotonic() - t0, stdout, rest
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+@pytest.mark.parametrize("form", ["module", "script", "sweep"])
+def test_signal_while_starting_exits_130_quietly(tmp_path, sig, form):
+    """Ctrl-C or SIGTERM while the CLI is still importing: exit status 130 within seconds, no
+    traceback (a SIGINT would otherwise raise KeyboardInterrupt inside an import), no output
+    folder, and the line that says so."""
+    argv = {"module": ["-m", "validation.compare", "--out", "out"],
+            "script": [str(ROOT / "validation" / "compare.py"), "--out", "out"],
+            "sweep": ["-m", "validation.sweep", "missing.toml", "--out", "out"]}[form]
+    rc, took, stdout, stderr = _start_and_signal_while_importing(argv, tmp_path, sig)
+    assert rc == 130, stderr[-2000:]
+    assert took < 5.0
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    assert "interrupted" in stderr.splitlines()[-1]
+    assert not (tmp_path / "out").exists()
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+@pytest.mark.parametrize("argv,cli", [
+    (["python", "-m", "validation.compare", "--out", "x"], True),
+    (["python", "-X", "importtime", "-m", "validation.sweep", "s.toml"], True),
+    (["python", "-mvalidation.compare"], True),
+    (["/venv/bin/python", "/venv/bin/fmb-compare", "--suite", "paper"], True),
+    (["python", "-u", "/repo/validation/compare.py"], True),
+    (["python", "/repo/validation/sweep.py", "s.toml"], True),
+    (["python", "-m", "validation.bench"], False),          # no signal handling of its own
+    (["python", "-m", "pytest", "-q"], False),
+    (["python", "-c", "import validation"], False),
+    (["python", "my_study.py"], False),                     # a user's program importing it
+    (["python", "/home/u/validation/other.py"], False),
+    (["python"], False),
+])
+def test_startup_handler_only_in_the_clis(argv, cli):
+    """The start-up handler is installed only when the process is one of the CLIs that handle
+    signals themselves; a program that imports the package keeps its own signal handling."""
+    from validation._startup import launched_as_cli
+
+    assert launched_as_cli(argv) is cli
+
+
+def test_importing_the_package_leaves_signal_handling_alone():
+    """In this (pytest) process the package is imported as a library: SIGINT keeps Python's
+    handler (KeyboardInterrupt)."""
+    import validation  # noqa: F401
+    from validation._startup import is_installed
+
+    assert not is_installed(signal.SIGINT) and not is_installed(signal.SIGTERM)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_interrupted_suite_marks_its_table(tmp_path):
+    """``--suite paper`` interrupted after a few runs: the reproduction table lists every item
+    of the complete table, the ones whose scenarios did not finish as "not run (interrupted)"
+    (none of them "held"), and says INTERRUPTED in its count; the report says so too."""
+    from validation import paper
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "validation.compare", "--suite", "paper", "--engines", "hmm",
+         "--jobs", "1", "--no-plots", "--out", "out"], cwd=tmp_path, env=env,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for_csvs(proc, out, 3)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    table = pd.read_csv(out / "paper_reproduction.csv")
+    full = paper.full_item_list()
+    assert len(full) == 74
+    assert list(table["item"]) == [r["item"] for r in full]
+    finished = {p.parent.name for p in out.glob("*/hmm.csv")}
+    not_run = table[table["held"] == paper.NOT_RUN]
+    assert 0 < len(not_run) < len(table)
+    # an item not run is one whose scenarios did not all finish: the static items of the
+    # finished scenarios are evaluated, the wave, wind and pulse items are not
+    assert not any(t.startswith("static sequential T=15s") for t in not_run["item"]) \
+        or "static-seq-15" not in finished
+    assert all(table.loc[table["item"].str.startswith("Table 3"), "held"] == paper.NOT_RUN)
+    md = (out / "paper_reproduction.md").read_text()
+    assert md.splitlines()[2].startswith("**INTERRUPTED:")
+    assert f"{len(not_run)} of 74 items not run" in md
+    assert "INTERRUPTED" in (out / "report.md").read_text()
+    assert "INTERRUPTED" in stdout and "Traceback" not in stderr

@@ -1,10 +1,14 @@
 """Validation: the paper's scenarios, the comparison CLI, reports, benchmarks and sweeps."""
 from __future__ import annotations
 
-from pathlib import Path
+from validation import _startup
 
-from hmm_core import shipped
-from hmm_core.errors import InputError
+_startup.install()   # first: Ctrl-C / SIGTERM while a CLI is still importing (_startup.py)
+
+from pathlib import Path  # noqa: E402
+
+from hmm_core import shipped  # noqa: E402
+from hmm_core.errors import InputError  # noqa: E402
 
 #: the folder holding this package (the repository root in a checkout, site-packages when
 #: installed); paths for people are shown relative to it

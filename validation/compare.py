@@ -34,6 +34,7 @@ from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    import validation  # noqa: E402,F401 - first: its start-up signal handling (_startup.py)
 
 # Only what the listings and --help need is imported here (they answer in a fraction of a
 # second: docs/cli.md); the solver, the numba kernels, the engines' backends, pandas and the
@@ -566,26 +567,28 @@ def _internal_message(what: str, log: Path) -> str:
 # --------------------------------------------------------------------------- main
 
 def main(argv=None) -> int:
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:          # --help (0) or a one-line usage error (2)
-        return int(exc.code or 0)
-    args.argv = list(sys.argv) if argv is None else [prog_name(), *argv]
-    args.t_main = time.perf_counter()
-    if args.list_scenarios or args.list_engines or args.list_models:
-        blocks = []
-        if args.list_scenarios:
-            blocks.append(list_scenarios())
-        if args.list_models:
-            blocks.append(list_models())
-        if args.list_engines:
-            blocks.append(list_engines())
-        print("\n\n".join(blocks))
-        return EXIT_OK
     out = None
     try:
+        # the signal handling covers everything main does, the option parsing and the
+        # listings included (before main, validation/_startup.py covers the imports)
         with _Signals():
             try:
+                try:
+                    args = parse_args(argv)
+                except SystemExit as exc:          # --help (0) or a one-line usage error (2)
+                    return int(exc.code or 0)
+                args.argv = list(sys.argv) if argv is None else [prog_name(), *argv]
+                args.t_main = time.perf_counter()
+                if args.list_scenarios or args.list_engines or args.list_models:
+                    blocks = []
+                    if args.list_scenarios:
+                        blocks.append(list_scenarios())
+                    if args.list_models:
+                        blocks.append(list_models())
+                    if args.list_engines:
+                        blocks.append(list_engines())
+                    print("\n\n".join(blocks))
+                    return EXIT_OK
                 plan = make_plan(args)
                 out = prepare_out(args.out)
                 return _run(args, plan, out)
@@ -780,6 +783,10 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
         if plan.bem_systems:
             rows = paper.with_bem(rows, paper.reproduction(getattr(args, "bem_frames", {})))
             context.reproduction_bem = f"{plan.bem_model.name} on engine {BEM_ENGINE}"
+        if interrupted:
+            # a partial table says what it leaves out; none at all when no item could be
+            # evaluated (interrupted before any of its scenarios finished)
+            rows = paper.with_not_run(rows) if rows else None
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
@@ -804,9 +811,11 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
             ref_path = REFERENCE_DIR / "paper_reproduction.csv"
             write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), ref_path)
             print(f"updated the regression reference {ref_path}")
-        held = sum(r["held"] == "held" for r in rows)
-        print(f"paper reproduction ({ref}): {held} of {len(rows)} items held; "
+        print(f"paper reproduction ({ref}): {paper.count_text(rows)}; "
               f"wrote {out / 'paper_reproduction.csv'} and .md")
+    elif args.suite == "paper":
+        print("paper reproduction: not written (interrupted before any of its items could be "
+              "evaluated)")
     if data is not None:
         print(data["verdict"])
     n_tables = sum(len(r.frames) for r in ordered)

@@ -185,9 +185,13 @@ def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
                                      text=True)
         try:
             exercise(here)
-        finally:
             if child is not None:
                 _, err = child.communicate()
+        except BaseException:
+            if child is not None and child.poll() is None:   # Ctrl-C, SIGTERM or an error
+                child.kill()                   # here: the other group's compilation stops too
+                child.communicate()
+            raise
         if child is not None and child.returncode != 0:
             raise RuntimeError(f"compiling the kernels of group {other} failed:\n"
                                + (err or "")[-2000:])

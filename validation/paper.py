@@ -289,6 +289,60 @@ def bem_changes(rows) -> list[str]:
     return out
 
 
+#: the verdict of an item whose scenarios did not finish (an interrupted suite)
+NOT_RUN = "not run (interrupted)"
+
+
+def full_item_list() -> list[dict]:
+    """Every item of the complete table, in order, with the paper's number and the unit: the
+    rows of the shipped regression reference (validation/reference/paper_reproduction.csv,
+    columns item, paper, unit); [] when it cannot be read."""
+    import csv
+
+    from validation import REFERENCE_DIR
+
+    try:
+        with open(REFERENCE_DIR / "paper_reproduction.csv", newline="", encoding="utf-8") as fh:
+            return [{"item": r["item"], "paper": r.get("paper") or "—", "unit": r.get("unit") or ""}
+                    for r in csv.DictReader(fh) if r.get("item")]
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return []
+
+
+def with_not_run(rows) -> list[dict]:
+    """An interrupted suite's table: ``rows`` (the items whose scenarios finished) and, in the
+    complete table's order, a row for every other item (the paper's number, ``ours`` "—",
+    ``held`` :data:`NOT_RUN`), so that the table says what it does not cover."""
+    by = {r["item"]: r for r in rows}
+    bem = any("ours_bem" in r for r in rows)
+    out = []
+    for ref in full_item_list():
+        if ref["item"] in by:
+            out.append(by.pop(ref["item"]))
+            continue
+        paper_value = ref["paper"]
+        try:
+            paper_value = float(paper_value)
+        except ValueError:
+            pass                                # a conclusion's text
+        row = {"item": ref["item"], "paper": paper_value, "ours": "—", "unit": ref["unit"],
+               "held": NOT_RUN, "compared": ""}
+        if bem:
+            row.update(ours_bem="—", held_bem=NOT_RUN)
+        out.append(row)
+    return out + list(by.values())      # items the reference does not know (a newer table)
+
+
+def count_text(rows) -> str:
+    """``"54 of 74 items held"``, with the items not run of an interrupted suite."""
+    held = sum(r["held"] == "held" for r in rows)
+    not_run = sum(r["held"] == NOT_RUN for r in rows)
+    if not_run:
+        return (f"INTERRUPTED: {held} of {len(rows) - not_run} evaluated items held; "
+                f"{not_run} of {len(rows)} items not run (their scenarios did not finish)")
+    return f"{held} of {len(rows)} items held"
+
+
 def _cell(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
@@ -308,6 +362,7 @@ def to_markdown(rows) -> str:
         if bem:
             cells += [_cell(r.get("ours_bem", "—")), r.get("held_bem", "—")]
         L.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
-    n = sum(r["held"] == "held" for r in rows)
-    L += ["", f"{n} of {len(rows)} items held.", ""]
+    L += ["", count_text(rows) + ".", ""]
+    if any(r["held"] == NOT_RUN for r in rows):
+        L[1:1] = ["", "**" + count_text(rows) + ".**"]
     return "\n".join(L)

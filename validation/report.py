@@ -756,7 +756,7 @@ class Figure:
 #: the colour class of a verdict word
 VERDICT_KIND = {"PASS": "pass", "FAIL": "fail", "ERROR": "fail", "STOPPED": "stopped",
                 "INTERRUPTED": "interrupted", "ONE ENGINE": "neutral", "held": "pass",
-                "not held": "miss"}
+                "not held": "miss", "not run (interrupted)": "interrupted"}
 
 
 def _num(x, fmt=".3e") -> str:
@@ -814,11 +814,10 @@ def _reproduction(ctx) -> list:
     from validation import paper
 
     rows = ctx.reproduction or []
-    held = sum(r["held"] == "held" for r in rows)
     engine = ctx.reproduction_engine or ("hmm" if "hmm" in ctx.engines or not ctx.engines
                                          else ctx.engines[0])
     B = [Heading(2, "Paper reproduction", "reproduction"),
-         Para([Strong(f"{held} of {len(rows)} items held"),
+         Para([Strong(paper.count_text(rows)),
                f" (our numbers from engine {engine} beside every number "
                "the paper gives, and each of its conclusions tested on our results)."]),
          Para(paper.RULE_TEXT),

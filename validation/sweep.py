@@ -49,6 +49,7 @@ from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    import validation  # noqa: E402,F401 - first: its start-up signal handling (_startup.py)
 
 import numpy as np  # noqa: E402
 
@@ -1056,16 +1057,19 @@ def main(argv=None) -> int:
     import signal
     import threading
 
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:           # --help (0) or a one-line usage error (2)
-        return int(exc.code or 0)
-    saved = None
+    saved = {}
     if threading.current_thread() is threading.main_thread():
         def _term(signum, frame):
             raise KeyboardInterrupt
-        saved = signal.signal(signal.SIGTERM, _term)   # SIGTERM behaves like Ctrl-C
+        # first (before the option parsing): Ctrl-C raises KeyboardInterrupt again (it replaces
+        # the start-up handler of validation/_startup.py) and SIGTERM behaves like Ctrl-C
+        saved = {signal.SIGTERM: signal.signal(signal.SIGTERM, _term),
+                 signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler)}
     try:
+        try:
+            args = parse_args(argv)
+        except SystemExit as exc:           # --help (0) or a one-line usage error (2)
+            return int(exc.code or 0)
         if args.workers is not None and args.workers < 1:
             raise OptionError("--workers", "an integer >= 1", args.workers)
         if args.workers is not None and (args.scheduler or args.serial):
@@ -1082,8 +1086,8 @@ def main(argv=None) -> int:
               "to continue", file=sys.stderr)
         return 130
     finally:
-        if saved is not None:
-            signal.signal(signal.SIGTERM, saved)
+        for s, h in saved.items():
+            signal.signal(s, h)
     print(report.text, end="")
     return 1 if report.failed else 0
 
