@@ -790,7 +790,14 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
-    data = (write_report(out, ordered, plots=not args.no_plots, context=context,
+    plots = not args.no_plots
+    if interrupted and plots and ordered:
+        # the figures take about half a second per scenario: an interrupted run exits within
+        # seconds with the tables and the numbers of the report, without its figures
+        plots = False
+        notes.append("figures left out: the run was interrupted (run it again, or with "
+                     "--scenario for the finished ones, to get them)")
+    data = (write_report(out, ordered, plots=plots, context=context,
                          jobs=args.jobs or cores()) if ordered else None)
     if args.animate and not interrupted:
         from validation.animate import animate
