@@ -80,10 +80,32 @@ def _stop(signum, frame):  # pragma: no cover - runs in a process being stopped
     os._exit(EXIT_INTERRUPTED)
 
 
+def spawned_by_cli(orig_argv=None, argv=None) -> bool:
+    """Whether this process is a ``multiprocessing`` "spawn" child (a local Dask worker of
+    ``sweep.py``) of one of the CLIs: its interpreter runs ``--multiprocessing-fork``, and
+    ``sys.argv`` (which the child takes over from its parent before importing the parent's
+    main module, and with it this package) is a CLI's command line."""
+    orig = list(sys.orig_argv if orig_argv is None else orig_argv)
+    argv = list(sys.argv if argv is None else argv)
+    return ("--multiprocessing-fork" in orig and bool(argv)
+            and launched_as_cli([orig[0] if orig else "python", *argv]))
+
+
 def install() -> bool:
-    """Install the start-up handler when this process is one of the CLIs (see the module
-    docstring); returns whether it did."""
-    if threading.current_thread() is not threading.main_thread() or not launched_as_cli():
+    """Install the start-up handling when this process is one of the CLIs (see the module
+    docstring); returns whether it did.
+
+    A worker process the CLI spawned (``sweep.py``'s local Dask workers) ignores SIGINT from
+    its first line: the terminal's Ctrl-C goes to the whole process group, and the CLI itself
+    stops its workers (otherwise each would print a KeyboardInterrupt traceback from inside
+    its imports, and Dask's own shutdown would fail on a worker that never started).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    if spawned_by_cli():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return True
+    if not launched_as_cli():
         return False
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, _stop)
