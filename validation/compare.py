@@ -46,7 +46,7 @@ from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.files import (prepare_out, remove_stale_tmp, unique_names,  # noqa: E402
+from validation.files import (OutputFolder, remove_stale_tmp, unique_names,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -582,14 +582,22 @@ def main(argv=None) -> int:
             blocks.append(list_engines())
         print("\n\n".join(blocks))
         return EXIT_OK
-    out = None
+    out = folder = None
     try:
         with _Signals():
             try:
                 plan = make_plan(args)
-                out = prepare_out(args.out)
-                return _run(args, plan, out)
+                # the run's hold on its folder: a lock (a second run into it is refused), the
+                # record of what it writes, the manifest and the clean-up at the end (files.py)
+                folder = OutputFolder(args.out, "fmb-compare", args.argv,
+                                      replaces_earlier=True).open()
+                out = folder.path
+                code = _run(args, plan, out, folder)
+                folder.status = "interrupted" if code == EXIT_INTERRUPTED else "complete"
+                return code
             except Interrupted:
+                if folder is not None:
+                    folder.status = "interrupted"
                 print("interrupted before any run started", file=sys.stderr)
                 return EXIT_INTERRUPTED
     except InputError as exc:
@@ -599,21 +607,32 @@ def main(argv=None) -> int:
         log = _log_internal(out, [traceback.format_exc()])
         print(f"error: {_internal_message(one_line(exc), log)}", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        if folder is not None:             # on every exit path: the manifest, the lock
+            for note in folder.close():
+                print(f"note: {note}", file=sys.stderr)
 
 
-def _run(args, plan: Plan, out: Path) -> int:
-    """Warm up, run every task, then :func:`_finish` (the report, the exit status)."""
+def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int:
+    """Warm up, run every task, then :func:`_finish` (the report, the exit status).
+
+    ``folder``: the run's :class:`~validation.files.OutputFolder` (open, locked); None: the
+    temporary files of a killed run are removed here.
+    """
     from validation.report import ScenarioRuns, spreading_interval
 
-    stale = remove_stale_tmp(out)
+    stale = folder.stale if folder is not None else remove_stale_tmp(out)
     if (out / ERROR_LOG).is_file():                  # the log of an earlier run's bug
         (out / ERROR_LOG).unlink()
-    for n in plan.notes:
+    folder_notes = list(folder.notes) if folder is not None else []
+    if folder is not None:
+        folder.notes = []                  # printed here (close() would print them again)
+    for n in plan.notes + folder_notes:
         print(f"note: {n}", file=sys.stderr)
     if stale:
         print(f"note: removed {len(stale)} temporary file(s) left in {out} by an interrupted "
               "run", file=sys.stderr)
-    notes = list(plan.notes)
+    notes = list(plan.notes) + folder_notes
     jobs = min(args.jobs or cores(), len(plan.tasks))
     from validation.compile import ensure as compile_kernels
 
@@ -709,7 +728,8 @@ def _run(args, plan: Plan, out: Path) -> int:
     args.timing = {"set-up": t_start - args.t_main, "runs": wall, "jobs": jobs}
     args.bem_frames = bem_frames
     try:
-        return _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
+        return _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
+                       folder)
     except Interrupted:
         print(f"interrupted again: the report was not written; the finished runs' tables are "
               f"in {out}", file=sys.stderr)
@@ -739,7 +759,8 @@ def _truncation(runs, plan, names) -> None:
                                            "ratio": e.ratio} for q, e in te.quantities.items()}}
 
 
-def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall) -> int:
+def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
+            folder=None) -> int:
     from validation import paper
     from validation.report import ReportContext, write_report
 
@@ -783,6 +804,15 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
+    if folder is not None:
+        # result-like files no manifest lists (a folder of a version without manifests, or the
+        # user's): listed, never removed; the report's own files and figures are rewritten
+        other = folder.unlisted(skip={"report.md", "report.html", "agreement.json"},
+                                skip_dirs={"figures"})
+        if other:
+            notes.append(f"{_n(len(other), 'file')} in this folder not from this run (no "
+                         "manifest lists them; left as they are): " + ", ".join(other[:20])
+                         + (" …" if len(other) > 20 else ""))
     data = (write_report(out, ordered, plots=not args.no_plots, context=context,
                          jobs=args.jobs or cores()) if ordered else None)
     if args.animate and not interrupted:
