@@ -85,7 +85,8 @@ from hmm_core.errors import NotApplicable as EngineNotApplicable  # noqa: E402
 from hmm_core.integrate import rk4_step  # noqa: E402
 from validation import (OptionError, PAPER_MODEL, SCENARIO_DIR, resolve_model,  # noqa: E402
                         resolve_scenario)
-from validation.files import write_atomic, write_csv_atomic, write_text_atomic  # noqa: E402
+from validation.files import (OutputFolder, write_atomic, write_csv_atomic,  # noqa: E402
+                              write_text_atomic)
 
 #: default scenario of the per-call measures: the paper model with every load on
 ALL_LOADS = SCENARIO_DIR / "all-loads-T15.toml"
@@ -1388,17 +1389,33 @@ def main(argv=None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    # the run's hold on its folder: a lock (a second run into it is refused) and the manifest
+    # of what it wrote; the sections are independent, so an earlier run's files are kept
+    try:
+        folder = OutputFolder(opts.out, "fmb-bench",
+                              list(sys.argv) if argv is None else ["fmb-bench", *argv]).open()
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     failed = False
     written = []
-    for s in SECTIONS:
-        if s.name not in opts.sections:
-            continue
-        res = s.run(opts)
-        for line in res.lines:
-            print(line)
-        print()
-        failed |= res.failed
-        written += res.files
+    try:
+        for s in SECTIONS:
+            if s.name not in opts.sections:
+                continue
+            res = s.run(opts)
+            for line in res.lines:
+                print(line)
+            print()
+            failed |= res.failed
+            written += res.files
+        folder.status = "complete"
+    except KeyboardInterrupt:
+        folder.status = "interrupted"
+        raise
+    finally:
+        for note in folder.close():
+            print(f"note: {note}", file=sys.stderr)
     print("wrote " + ", ".join(str(p) for p in written))
     if failed:
         print("some engines failed: see the 'error' rows and their notes", file=sys.stderr)

@@ -62,8 +62,8 @@ from hmm_core.tomlio import Table, read_toml  # noqa: E402
 from hmm_core.shipped import (FileError, check_file, closest, model_names,  # noqa: E402
                               resolve_model, resolve_scenario, scenario_names)
 from validation import ROOT, OptionError, resolve_sweep  # noqa: E402
-from validation.files import (prepare_out, remove_stale_tmp, safe_name,  # noqa: E402
-                              write_atomic, write_csv_atomic, write_text_atomic)
+from validation.files import (OutputFolder, safe_name, write_atomic,  # noqa: E402
+                              write_csv_atomic, write_text_atomic)
 
 #: statistics of every quantity, in the order of the table's columns (``<quantity>_<stat>``)
 STATS = ("peak", "t_peak", "max", "min", "mean", "std", "final")
@@ -889,7 +889,7 @@ def series_path(spec: Spec, case: Case) -> Path:
 
 def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
               flush_seconds=FLUSH_SECONDS, client=None, log=None, out=None,
-              keep_series=False, plots=True) -> SweepReport:
+              keep_series=False, plots=True, argv=None) -> SweepReport:
     """Run (or continue) the sweep of ``spec_path``; returns a :class:`SweepReport`.
 
     ``serial=True`` runs the cases in this process, one after another, without
@@ -900,15 +900,36 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
     print to stderr through the progress bar). ``out`` replaces the spec's
     output folder; ``keep_series`` also writes every case's time series to
     ``out/series/<case>.parquet`` (a finished case without one is run
-    again); ``plots`` draws the distributions of the peaks in the summary.
+    again); ``plots`` draws the distributions of the peaks in the summary; ``argv``: the
+    command line recorded in the output folder's manifest (default ``sys.argv``).
     """
-    from tqdm import tqdm
-
     t0 = time.perf_counter()
     spec = load_spec(spec_path, out=out)
     planned = plan(spec)
-    prepare_out(spec.out, "--out" if out is not None else f"{spec.path}: out")
-    stale = remove_stale_tmp(spec.out)
+    # the run's hold on its folder: a lock (a second run into it is refused), the manifest of
+    # what it wrote at the end; a sweep adds to its folder, so nothing earlier is removed
+    folder = OutputFolder(spec.out, "fmb-sweep", list(sys.argv) if argv is None else argv,
+                          "--out" if out is not None else f"{spec.path}: out").open()
+    try:
+        report = _sweep(spec, planned, folder, t0, scheduler=scheduler, workers=workers,
+                        serial=serial, flush_seconds=flush_seconds, client=client, log=log,
+                        keep_series=keep_series, plots=plots)
+        folder.status = "complete"
+        return report
+    except KeyboardInterrupt:
+        folder.status = "interrupted"
+        raise
+    finally:
+        for note in folder.close():
+            (log or (lambda m: print(f"note: {m}", file=sys.stderr)))(note)
+
+
+def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_seconds, client,
+           log, keep_series, plots) -> SweepReport:
+    """:func:`run_sweep` in its locked output folder."""
+    from tqdm import tqdm
+
+    stale = folder.stale
     table = ResultTable(spec, flush_seconds)
     cases = [c for c, _ in planned]
     table.order = cases
@@ -936,6 +957,9 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
     if stale:
         say(f"removed {len(stale)} temporary file(s) left in {_show(spec.out)} by an "
             "interrupted run")
+    for note in folder.notes:                # e.g. an earlier manifest that was ignored
+        say(f"note: {note}")
+    folder.notes = []
     if todo:                  # every path compiled once, here, before the workers start
         from validation.compile import ensure as compile_kernels
 
@@ -1073,7 +1097,8 @@ def main(argv=None) -> int:
                               "local cluster)", args.workers)
         report = run_sweep(args.spec, scheduler=args.scheduler, workers=args.workers,
                            serial=args.serial, out=args.out, keep_series=args.keep_series,
-                           plots=not args.no_plots)
+                           plots=not args.no_plots,
+                           argv=list(sys.argv) if argv is None else [_prog(), *argv])
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
