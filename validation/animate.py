@@ -15,6 +15,7 @@ import numpy as np
 
 from hmm_core.geometry import transform
 from hmm_core.hydrostatics import body_poses
+from validation.files import write_atomic
 
 
 def poses(system, frame):
@@ -156,11 +157,10 @@ def animate(system, frame, gif_path=None, strip_path=None, every: float = 0.25, 
             fig.savefig(buf, format="png", dpi=70)
             images.append(Image.open(io.BytesIO(buf.getvalue())).convert("P"))
         plt.close(fig)
-        gif_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = gif_path.with_suffix(".gif.tmp")
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+        gif = io.BytesIO()
+        images[0].save(gif, format="GIF", save_all=True, append_images=images[1:],
                        duration=int(every * 1000 / 2), loop=0)
-        tmp.replace(gif_path)
+        write_atomic(gif_path, lambda fh: fh.write(gif.getvalue()), mode="wb")
     if strip_path is not None:
         idx = np.unique(np.linspace(0, len(sub) - 1, n_strip).round().astype(int))
         n_strip = len(idx)              # a short run has fewer distinct frames
@@ -185,8 +185,7 @@ def animate(system, frame, gif_path=None, strip_path=None, every: float = 0.25, 
         W, H = w * ncol + 2.0, h * nrow + 0.4
         fig.subplots_adjust(left=0.5 / W, right=1 - 2.0 / W, top=1 - 0.4 / H, bottom=0.45 / H,
                             wspace=0.25, hspace=0.3)
-        strip_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = strip_path.with_suffix(".png.tmp")
-        fig.savefig(tmp, format="png", dpi=70)
+        png = io.BytesIO()
+        fig.savefig(png, format="png", dpi=70)
         plt.close(fig)
-        tmp.replace(strip_path)
+        write_atomic(strip_path, lambda fh: fh.write(png.getvalue()), mode="wb")
