@@ -137,7 +137,8 @@ def test_lock_of_a_killed_run_does_not_block(tmp_path, tiny, capsys):
 
 def test_lock_refuses_in_process_too_and_sweep_and_bench_honour_it(tmp_path, capsys):
     """flock is per open file: a folder held by an OutputFolder refuses another one (also in
-    the same process), and sweep.py and bench.py take the same lock (exit 2, one line)."""
+    the same process), and sweep.py, bench.py and hydro_timedomain.py (--report) take the same
+    lock (exit 2, one line), before any computation."""
     out = tmp_path / "held"
     holder = OutputFolder(out, "test", ["holder", "--out", str(out)]).open()
     try:
@@ -150,8 +151,13 @@ def test_lock_refuses_in_process_too_and_sweep_and_bench_honour_it(tmp_path, cap
 
         assert bench.main(["--quick", "--sections", "engines", "--engines", "hmm",
                            "--out", str(out)]) == 2
+        from validation import hydro_timedomain
+
+        assert hydro_timedomain.main([str(ROOT / "models" / "paper_4body_bem.toml"),
+                                      "--report", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 2 and all(f"cannot use {out}: another run" in ln for ln in err), err
+        assert len(err) == 3 and all(f"cannot use {out}: another run" in ln for ln in err), err
+        assert err[2].endswith("choose another --report")
         assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
     finally:
         holder.close("complete")

@@ -1168,9 +1168,44 @@ def main(argv=None) -> int:
             coarse_settings = settings_for(hull, 2.0 * args.mesh_size, None, args.omega_step,
                                            args.water_depth, not args.no_lid)
         _cpt()
+        folder = _report_folder(args.report, argv)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    return _closing(folder, lambda: _compute(args, path, model, hull, settings,
+                                             coarse_settings))
+
+
+def _report_folder(report, argv):
+    """``--report DIR`` as an open :class:`~validation.files.OutputFolder` (locked: a second
+    run into it is refused), or None. Shared by hydro.py and hydro_timedomain.py (one tool
+    name: they write one report.md together), and nothing earlier is removed."""
+    from validation.files import OutputFolder
+
+    if not report:
+        return None
+    cmd = list(sys.argv) if argv is None else [sys.argv[0] or "hydro", *argv]
+    return OutputFolder(report, "fmb-hydro", cmd, option="--report").open()
+
+
+def _closing(folder, work) -> int:
+    """``work()`` with ``folder`` closed (manifest, lock) on every exit path."""
+    try:
+        code = work()
+        if folder is not None:
+            folder.status = "complete"
+        return code
+    except KeyboardInterrupt:
+        if folder is not None:
+            folder.status = "interrupted"
+        raise
+    finally:
+        if folder is not None:
+            for note in folder.close():
+                print(f"note: {note}", file=sys.stderr)
+
+
+def _compute(args, path, model, hull, settings, coarse_settings) -> int:
     from hmm_core.hydro import load_hydro
 
     if hull.other_wet:

@@ -1063,18 +1063,29 @@ def main(argv=None) -> int:
         if model.hydrodynamics is None:
             raise InputError(path, "hydrodynamics", "a [hydrodynamics] table (e.g. "
                              "models/paper_4body_bem.toml)")
-        check = run_check(model, args.periods, args.height, args.dt, jobs=max(1, args.jobs),
-                          progress=not args.quiet, fit_tolerance=args.fit_tolerance,
-                          from_rest=args.from_rest if args.from_rest > 0 else None)
+        from validation.hydro import _closing, _report_folder
+
+        folder = _report_folder(args.report, argv)     # locked before the long computation
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.report:
-        text = write_report(check, args.report)
-    else:
-        text = section_markdown(check)
-    print(text)
-    return 0
+
+    def work() -> int:
+        check = run_check(model, args.periods, args.height, args.dt, jobs=max(1, args.jobs),
+                          progress=not args.quiet, fit_tolerance=args.fit_tolerance,
+                          from_rest=args.from_rest if args.from_rest > 0 else None)
+        if args.report:
+            text = write_report(check, args.report)
+        else:
+            text = section_markdown(check)
+        print(text)
+        return 0
+
+    try:
+        return _closing(folder, work)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
