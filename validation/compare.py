@@ -11,7 +11,11 @@ Writes ``DIR/<scenario>/<engine>.csv`` (the result table: t, sway, heave,
 roll, M2…Mn, q2…qn, wind_speed), the report (``report.html``, ``report.md``,
 ``agreement.json``) and prints the peaks of sway, heave, roll and the joint
 torques, in scenario order. The runs are spread over the cores (a process
-pool). Files are written atomically.
+pool). Files are written atomically. The run holds ``DIR`` while it runs (a
+second run into it is refused), lists what it wrote in ``DIR/manifest.json``
+and removes what an earlier run wrote there and this one did not (only the
+files of the earlier run's manifest, unchanged): docs/cli.md, "The output
+folder".
 
 Exit status: 0 every run finished; 1 a run stopped (capsize, runaway,
 non-finite state: its rows so far are kept); 2 bad input (one line on stderr
@@ -87,7 +91,8 @@ default engines: {default_engines} (the first is the reference of the agreement 
 exit status:
   0    every run finished
   1    a run stopped (capsize, runaway or non-finite state; its rows so far are kept)
-  2    bad input: one line naming the file and the key, or the option
+  2    bad input: one line naming the file and the key, or the option; also an output
+       folder another run is writing into
   3    internal error (a bug): one line; the traceback is in OUT/{log}
   130  interrupted (Ctrl-C, SIGTERM): the finished runs and a report of them are kept
 """

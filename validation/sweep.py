@@ -1050,7 +1050,8 @@ examples:
   {prog} my_spec.toml --scheduler tcp://host:8786
 
 outputs (in --out, else the spec's out, else results/sweep-<spec name>):
-  results.parquet, results.csv, summary.md, summary.html, figures/, series/ (--keep-series)
+  results.parquet, results.csv, summary.md, summary.html, figures/, series/ (--keep-series),
+  manifest.json (what the run wrote; a second run into the same folder meanwhile is refused)
 
 exit status: 0 no case failed; 1 some case failed (run again to retry it); 2 bad input
 (one line); 130 interrupted (Ctrl-C, SIGTERM: finished cases are kept)
