@@ -91,8 +91,7 @@ default engines: {default_engines} (the first is the reference of the agreement 
 exit status:
   0    every run finished
   1    a run stopped (capsize, runaway or non-finite state; its rows so far are kept)
-  2    bad input: one line naming the file and the key, or the option; also an output
-       folder another run is writing into
+  2    bad input: one line naming the file and the key, or the option (or the folder in use)
   3    internal error (a bug): one line; the traceback is in OUT/{log}
   130  interrupted (Ctrl-C, SIGTERM): the finished runs and a report of them are kept
 """
