@@ -272,7 +272,7 @@ def test_manifest_paths_outside_the_folder_are_ignored(tmp_path, tiny, capsys):
     (out / "link").symlink_to(outside, target_is_directory=True)
     m = manifest(out)
     rel = os.path.relpath(outside, out)                      # ../outside
-    bad = [str(victims[0]), f"{rel}/v1.csv", f"tiny/../../outside/v2.csv", "link/v3.csv"]
+    bad = [str(victims[0]), f"{rel}/v1.csv", "tiny/../../outside/v2.csv", "link/v3.csv"]
     m["files"] += [{"path": p, "size": v.stat().st_size, "sha256": sha(v)}
                    for p, v in zip(bad, victims)]
     m["files"].append({"path": "tiny/hmm.csv", "size": -1, "sha256": "zz"})     # malformed

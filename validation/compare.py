@@ -613,8 +613,13 @@ def main(argv=None) -> int:
         return EXIT_INTERNAL
     finally:
         if folder is not None:             # on every exit path: the manifest, the lock
-            for note in folder.close():
-                print(f"note: {note}", file=sys.stderr)
+            try:
+                for note in folder.close():
+                    print(f"note: {note}", file=sys.stderr)
+            except KeyboardInterrupt:      # Ctrl-C again while hashing: the lock is released
+                print(f"interrupted again: {out / 'manifest.json'} was not written",
+                      file=sys.stderr)
+                return EXIT_INTERRUPTED    # noqa: B012 - instead of a traceback
 
 
 def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int:

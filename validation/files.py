@@ -332,7 +332,8 @@ def read_manifest(folder) -> tuple[dict | None, str | None]:
         return None, f"{ignored} (not JSON)"
     if (not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT
             or data.get("version") != MANIFEST_VERSION or not isinstance(data.get("files"), list)):
-        return None, f"{ignored} (not of its format {MANIFEST_FORMAT!r}, version {MANIFEST_VERSION})"
+        return None, (f"{ignored} (not of its format {MANIFEST_FORMAT!r}, "
+                      f"version {MANIFEST_VERSION})")
     root = os.path.realpath(folder)
     entries, dropped = {}, 0
     for e in data["files"] + (data.get("earlier") if isinstance(data.get("earlier"), list) else []):
