@@ -11,7 +11,11 @@ Writes ``DIR/<scenario>/<engine>.csv`` (the result table: t, sway, heave,
 roll, M2…Mn, q2…qn, wind_speed), the report (``report.html``, ``report.md``,
 ``agreement.json``) and prints the peaks of sway, heave, roll and the joint
 torques, in scenario order. The runs are spread over the cores (a process
-pool). Files are written atomically.
+pool). Files are written atomically. The run holds ``DIR`` while it runs (a
+second run into it is refused), lists what it wrote in ``DIR/manifest.json``
+and removes what an earlier run wrote there and this one did not (only the
+files of the earlier run's manifest, unchanged): docs/cli.md, "The output
+folder".
 
 Exit status: 0 every run finished; 1 a run stopped (capsize, runaway,
 non-finite state: its rows so far are kept); 2 bad input (one line on stderr
@@ -47,7 +51,7 @@ from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.files import (prepare_out, remove_stale_tmp, unique_names,  # noqa: E402
+from validation.files import (OutputFolder, remove_stale_tmp, unique_names,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -88,7 +92,7 @@ default engines: {default_engines} (the first is the reference of the agreement 
 exit status:
   0    every run finished
   1    a run stopped (capsize, runaway or non-finite state; its rows so far are kept)
-  2    bad input: one line naming the file and the key, or the option
+  2    bad input: one line naming the file and the key, or the option (or the folder in use)
   3    internal error (a bug): one line; the traceback is in OUT/{log}
   130  interrupted (Ctrl-C, SIGTERM): the finished runs and a report of them are kept
 """
@@ -567,56 +571,100 @@ def _internal_message(what: str, log: Path) -> str:
 # --------------------------------------------------------------------------- main
 
 def main(argv=None) -> int:
-    out = None
+    state = {"out": None, "folder": None}
+    signals = _Signals()
     try:
-        # the signal handling covers everything main does, the option parsing and the
-        # listings included (before main, validation/_startup.py covers the imports)
-        with _Signals():
+        # the signal handling covers everything main does, the option parsing, the listings
+        # and the manifest included (before main, validation/_startup.py covers the imports)
+        with signals:
             try:
-                try:
-                    args = parse_args(argv)
-                except SystemExit as exc:          # --help (0) or a one-line usage error (2)
-                    return int(exc.code or 0)
-                args.argv = list(sys.argv) if argv is None else [prog_name(), *argv]
-                args.t_main = time.perf_counter()
-                if args.list_scenarios or args.list_engines or args.list_models:
-                    blocks = []
-                    if args.list_scenarios:
-                        blocks.append(list_scenarios())
-                    if args.list_models:
-                        blocks.append(list_models())
-                    if args.list_engines:
-                        blocks.append(list_engines())
-                    print("\n\n".join(blocks))
-                    return EXIT_OK
-                plan = make_plan(args)
-                out = prepare_out(args.out)
-                return _run(args, plan, out)
-            except Interrupted:
-                print("interrupted before any run started", file=sys.stderr)
-                return EXIT_INTERRUPTED
+                return _main(argv, state)
+            finally:
+                if state["folder"] is not None and not _close_folder(state):
+                    return EXIT_INTERRUPTED        # noqa: B012 - instead of a traceback
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback in the log
-        log = _log_internal(out, [traceback.format_exc()])
+        if signals.received is not None:
+            # an error that a signal caused (KeyboardInterrupt inside a library's C code or an
+            # import comes back as SystemError or a half-imported module): an interruption
+            print(f"interrupted ({one_line(exc)})", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        log = _log_internal(state["out"], [traceback.format_exc()])
         print(f"error: {_internal_message(one_line(exc), log)}", file=sys.stderr)
         return EXIT_INTERNAL
 
 
-def _run(args, plan: Plan, out: Path) -> int:
-    """Warm up, run every task, then :func:`_finish` (the report, the exit status)."""
+def _main(argv, state: dict) -> int:
+    """main() inside its signal handling; ``state`` receives the output folder once open."""
+    try:
+        args = parse_args(argv)
+    except SystemExit as exc:          # --help (0) or a one-line usage error (2)
+        return int(exc.code or 0)
+    args.argv = list(sys.argv) if argv is None else [prog_name(), *argv]
+    args.t_main = time.perf_counter()
+    if args.list_scenarios or args.list_engines or args.list_models:
+        blocks = []
+        if args.list_scenarios:
+            blocks.append(list_scenarios())
+        if args.list_models:
+            blocks.append(list_models())
+        if args.list_engines:
+            blocks.append(list_engines())
+        print("\n\n".join(blocks))
+        return EXIT_OK
+    folder = None
+    try:
+        plan = make_plan(args)
+        # the run's hold on its folder: a lock (a second run into it is refused), the record
+        # of what it writes, the manifest and the clean-up at the end (files.py)
+        folder = state["folder"] = OutputFolder(args.out, "fmb-compare", args.argv,
+                                                replaces_earlier=True).open()
+        out = state["out"] = folder.path
+        code = _run(args, plan, out, folder)
+        folder.status = "interrupted" if code == EXIT_INTERRUPTED else "complete"
+        return code
+    except Interrupted:
+        if folder is not None:
+            folder.status = "interrupted"
+        print("interrupted before any run started", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _close_folder(state: dict) -> bool:
+    """On every exit path: the manifest, the lock released; False when a second Ctrl-C came
+    while the manifest was being written (the lock is released all the same)."""
+    try:
+        for note in state["folder"].close():
+            print(f"note: {note}", file=sys.stderr)
+        return True
+    except KeyboardInterrupt:
+        print(f"interrupted again: {state['out'] / 'manifest.json'} was not written",
+              file=sys.stderr)
+        return False
+
+
+def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int:
+    """Warm up, run every task, then :func:`_finish` (the report, the exit status).
+
+    ``folder``: the run's :class:`~validation.files.OutputFolder` (open, locked); None: the
+    temporary files of a killed run are removed here.
+    """
     from validation.report import ScenarioRuns, spreading_interval
 
-    stale = remove_stale_tmp(out)
+    stale = folder.stale if folder is not None else remove_stale_tmp(out)
     if (out / ERROR_LOG).is_file():                  # the log of an earlier run's bug
         (out / ERROR_LOG).unlink()
-    for n in plan.notes:
+    folder_notes = list(folder.notes) if folder is not None else []
+    if folder is not None:
+        folder.notes = []                  # printed here (close() would print them again)
+    for n in plan.notes + folder_notes:
         print(f"note: {n}", file=sys.stderr)
     if stale:
         print(f"note: removed {len(stale)} temporary file(s) left in {out} by an interrupted "
               "run", file=sys.stderr)
-    notes = list(plan.notes)
+    notes = list(plan.notes) + folder_notes
     jobs = min(args.jobs or cores(), len(plan.tasks))
     from validation.compile import ensure as compile_kernels
 
@@ -712,7 +760,8 @@ def _run(args, plan: Plan, out: Path) -> int:
     args.timing = {"set-up": t_start - args.t_main, "runs": wall, "jobs": jobs}
     args.bem_frames = bem_frames
     try:
-        return _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
+        return _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
+                       folder)
     except Interrupted:
         print(f"interrupted again: the report was not written; the finished runs' tables are "
               f"in {out}", file=sys.stderr)
@@ -742,7 +791,8 @@ def _truncation(runs, plan, names) -> None:
                                            "ratio": e.ratio} for q, e in te.quantities.items()}}
 
 
-def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall) -> int:
+def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
+            folder=None) -> int:
     from validation import paper
     from validation.report import ReportContext, write_report
 
@@ -790,6 +840,15 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall)
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
+    if folder is not None:
+        # result-like files no manifest lists (a folder of a version without manifests, or the
+        # user's): listed, never removed; the report's own files and figures are rewritten
+        other = folder.unlisted(skip={"report.md", "report.html", "agreement.json"},
+                                skip_dirs={"figures"})
+        if other:
+            notes.append(f"{_n(len(other), 'file')} in this folder not from this run (no "
+                         "manifest lists them; left as they are): " + ", ".join(other[:20])
+                         + (" …" if len(other) > 20 else ""))
     plots = not args.no_plots
     if interrupted and plots and ordered:
         # the figures take about half a second per scenario: an interrupted run exits within
