@@ -8,6 +8,8 @@ C-contiguous float64 array of the expected shape or raise a one-line
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 BASE_STATE = "[x, y, θ, ẋ, ẏ, θ̇] (m, rad, m/s, rad/s)"
@@ -51,3 +53,26 @@ def base_state(x, name: str = "base_state") -> np.ndarray:
             and x.flags.writeable):
         return x
     return float_array(x, _SIX, name, BASE_STATE)
+
+
+def time(t, name: str = "t") -> float:
+    """A time (s): a finite real number (int, float, numpy scalar or 0-d array), as a float.
+
+    A string (``"3"``), a bool, a complex, an array of several values or a NaN/infinity is a
+    one-line ``TypeError`` / ``ValueError`` naming ``name``: no engine takes ``float(t)`` of
+    whatever came."""
+    if type(t) is float and t - t == 0.0:          # the common case: a finite float
+        return t
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer,
+                                                               np.floating, np.ndarray)):
+        raise TypeError(f"{name}: expected a time in s (a real number), got "
+                        f"{type(t).__name__} {t!r:.40}")
+    if isinstance(t, np.ndarray):
+        if t.shape != () or t.dtype.kind not in "iuf":
+            raise TypeError(f"{name}: expected a time in s (a real number), got "
+                            f"{_describe(t)}")
+        t = t.item()
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"{name}: expected a finite time in s, got {t!r}")
+    return t

@@ -41,6 +41,11 @@ from .errors import InputError
 from .hydrospec import FIT_TOLERANCE, HydroSpec  # noqa: F401 (re-exported)
 
 
+class PeriodOutsideGrid(InputError):
+    """The scenario's wave period is outside the database's frequency grid: the scenario's
+    ``waves.period`` is blamed (:class:`hmm_core.System`), not the database."""
+
+
 _DATABASES: dict = {}
 _FITS: dict = {}
 
@@ -311,9 +316,10 @@ class BaseHydro:
                 and waves.height > 0.0:
             w = 2.0 * math.pi / waves.period
             if not db.omega[0] <= w <= db.omega[-1]:
-                raise InputError(db.source, "omega", f"a wave period whose frequency lies in "
-                                 f"the database's grid ({2 * math.pi / db.omega[-1]:.3g} to "
-                                 f"{2 * math.pi / db.omega[0]:.3g} s)", waves.period)
+                raise PeriodOutsideGrid(db.source, "omega", "a wave period whose frequency "
+                                        "lies in the database's grid ("
+                                        f"{2 * math.pi / db.omega[-1]:.3g} to "
+                                        f"{2 * math.pi / db.omega[0]:.3g} s)", waves.period)
             self.omega = w
             self.Fa = db.interp(w)[2] * (0.5 * waves.height)
         self.aux_size = self.A_r.shape[0]

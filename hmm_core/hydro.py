@@ -22,6 +22,7 @@ Conventions (docs/hydro.md):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -147,15 +148,35 @@ def _attr_text(v) -> str:
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
+#: the largest |value| of a database's coefficients (kg, N·s/m, N/m, N per metre of wave, and
+#: their ·m forms): a barge of 10 km would stay below it; beyond it the file is damaged
+MAX_COEFFICIENT = 1e15
+
+
 def load_hydro(path) -> HydroDatabase:
     """Read a database written by ``validation/hydro.py`` (NetCDF3, Capytaine's layout).
 
     Needs only SciPy (``scipy.io.netcdf_file``). Every problem with the file is
-    one :class:`InputError` naming the file and the variable.
+    one :class:`InputError` naming the file and the variable: a damaged file
+    (truncated, bytes flipped) is blamed on the file, never on the inputs that
+    use it; coefficients beyond :data:`MAX_COEFFICIENT` are taken as damage.
     """
+    path = Path(path)
+    try:
+        return _load_hydro(path)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - bytes that scipy's reader cannot make sense of
+        text = " ".join(str(exc).split())[:120]
+        raise InputError(path, None, "a hydrodynamic database", message="cannot be read as a "
+                         f"hydrodynamic database ({type(exc).__name__}: {text}); expected a "
+                         "NetCDF3 file written by validation/hydro.py (a damaged or foreign "
+                         "file?)") from None
+
+
+def _load_hydro(path: Path) -> HydroDatabase:
     from scipy.io import netcdf_file
 
-    path = Path(path)
     if not path.is_file():
         raise InputError(path, "<file>", "an existing hydrodynamic database (.nc)", "not found")
     try:
@@ -229,11 +250,26 @@ def load_hydro(path) -> HydroDatabase:
                          omega.tolist())
     A_inf = A_all[np.flatnonzero(inf)[0]]
     arrays = dict(A=A_all[fin], B=B_all[fin], F=F_all[fin], F_FK=FK_all[fin], F_diff=FD_all[fin])
+    names = dict(A="added_mass", B="radiation_damping", F="excitation_force",
+                 F_FK="Froude_Krylov_force", F_diff="diffraction_force")
     for k, a in arrays.items():
         if not np.all(np.isfinite(a)):
-            raise InputError(path, k, "finite values at every finite frequency")
+            raise InputError(path, names[k], "finite values at every finite frequency")
     if not np.all(np.isfinite(A_inf)):
         raise InputError(path, "added_mass", "a finite added mass at omega = inf")
+    for name, a in (*((names[k], v) for k, v in arrays.items()), ("added_mass", A_inf),
+                    ("hydrostatic_stiffness", C)):
+        big = float(np.max(np.abs(a))) if np.size(a) else 0.0
+        if not big <= MAX_COEFFICIENT:
+            raise InputError(path, name, f"coefficients within +-{MAX_COEFFICIENT:g} (larger "
+                             "ones mean a damaged file)", big)
+    for k, (lo, hi) in (("rho", (1.0, 1e5)), ("g", (0.01, 100.0)),
+                        ("water_depth", (0.0, math.inf))):
+        if not lo <= scalars[k] <= hi:
+            raise InputError(path, k, f"a value in [{lo:g}, {hi:g}]", scalars[k])
+    if rc.size != 3 or not np.all(np.isfinite(rc)) or np.max(np.abs(rc)) > 1e4:
+        raise InputError(path, "rotation_center", "a finite point within +-1e4 m",
+                         rc.tolist())
     # Capytaine (X, Y, Z) = our (z, x, y): the reference point is (Y, Z)
     reference = np.array([rc[1], rc[2]])
     com = np.array(attrs.get("system_com", [np.nan, np.nan]), dtype=float)

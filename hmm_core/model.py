@@ -33,6 +33,10 @@ class Environment:
 #: MuJoCo and Pinocchio models, whose own generated names use ``:`` and ``@`` (never in a name).
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
 
+#: Names an engine keeps for itself: MuJoCo's world body (``world``), Pinocchio's root joint
+#: (``universe``). A body of that name would clash in the generated model: refused.
+RESERVED_NAMES = {"world": "MuJoCo's world body", "universe": "Pinocchio's root joint"}
+
 
 #: The smallest mass a body may have (kg), unless it is a massless link (mass 0): lighter
 #: bodies are input errors, not physics (and MuJoCo cannot represent them).
@@ -355,7 +359,7 @@ MODEL_RANGES = {
     "inertia": (0.0, 0.0, 1e16),    # kg m^2
     "length": (0.0, 1e4),         # m (> 0)
     "damping": (0.0, 1e12),       # N s/m, N s/m, N m s/rad
-    "g": (0.0, 100.0),            # m/s^2 (> 0)
+    "g": (0.01, 100.0),           # m/s^2 (>= 0.01: the Moon's 1.6, Ceres' 0.28 fit)
     "rho_water": (0.0, 1e5),      # kg/m^3 (> 0)
     "rho_air": (0.0, 1e3),        # kg/m^3
 }
@@ -390,9 +394,9 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
         v = getattr(env, attr)
         lo, hi = MODEL_RANGES[attr]
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok or not ((v > lo if attr != "rho_air" else v >= lo) and v <= hi):
-            raise InputError(path, f"environment.{attr}", ("a number > " if attr != "rho_air" else
-                             "a number >= ") + f"{lo:g} and <= {hi:g} ({_UNITS[attr]})", v)
+        if not ok or not ((v > lo if attr == "rho_water" else v >= lo) and v <= hi):
+            raise InputError(path, f"environment.{attr}", ("a number > " if attr == "rho_water"
+                             else "a number >= ") + f"{lo:g} and <= {hi:g} ({_UNITS[attr]})", v)
     bodies = model.bodies
     if not bodies:
         raise InputError(path, "body", "at least one body (the floating base)")
@@ -407,6 +411,10 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
         if not isinstance(b.name, str) or not NAME_PATTERN.fullmatch(b.name):
             raise InputError(path, f"{key}.name", "a name of 1 to 64 letters, digits, '_', '-' "
                              "or '.', starting with a letter", b.name)
+        if b.name in RESERVED_NAMES:
+            raise InputError(path, f"{key}.name", "a name other than "
+                             + ", ".join(f"{n!r} ({w})" for n, w in RESERVED_NAMES.items())
+                             + ": an engine keeps it for itself", b.name)
         if b.name in seen:
             raise InputError(path, f"{key}.name", "a name not used by an earlier body", b.name)
         seen.add(b.name)
@@ -437,6 +445,10 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
                 raise InputError(path, f"{key}.{attr}", f"0 (a massless link) or at least {lo:g} "
                                  "kg (lighter bodies are data errors, and MuJoCo cannot hold "
                                  "them)", v)
+        if i == 0 and not (b.mass > 0.0 and b.inertia > 0.0):   # before the massless-link rule
+            bad = "mass" if not b.mass > 0.0 else "inertia"
+            raise InputError(path, f"{key}.{bad}", "a floating base with mass > 0 and inertia > 0 "
+                             "(it carries the system's free coordinates)", getattr(b, bad))
         if b.mass == 0.0 and b.inertia > 0.0:
             raise InputError(path, f"{key}.inertia", "0 for a body of mass 0 (a massless link has "
                              "neither mass nor inertia)", b.inertia)

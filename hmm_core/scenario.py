@@ -248,8 +248,9 @@ def check_scenario(sc: Scenario, model: Model) -> None:
     :data:`RANGES`. Raises :class:`InputError` naming ``sc.source`` and the key.
     """
     path = sc.source
-    if not isinstance(sc.name, str) or not sc.name:
-        raise InputError(path, "name", "a non-empty string", sc.name)
+    if not isinstance(sc.name, str) or not sc.name.strip():
+        raise InputError(path, "name", "a string with at least one visible character (it "
+                         "names the run's output folder and its lines in the report)", sc.name)
     for key in ("dt", "output_dt", "t_end"):
         v = getattr(sc, key)
         if not _is_number(v):
@@ -257,8 +258,14 @@ def check_scenario(sc: Scenario, model: Model) -> None:
         if not v > 0.0:
             raise InputError(path, key, "a number > 0", float(v))
     dt, output_dt, t_end = float(sc.dt), float(sc.output_dt), float(sc.t_end)
+    steps = t_end / dt
+    if not steps <= HARD_MAX_STEPS:         # (a subnormal dt: t_end / dt overflows to inf)
+        raise InputError(path, "dt", "a time step that t_end spans at most 2**53 times",
+                         message=f"t_end, dt: t_end / dt = {t_end:g} s / {dt:g} s = "
+                         f"{steps:.3g} integrator steps, more than any run can count (2**53); "
+                         "raise dt or shorten t_end")
     k = output_dt / dt
-    if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-6 * k:
+    if not 1.0 - 1e-9 <= k <= HARD_MAX_STEPS or abs(k - round(k)) > 1e-6 * k:
         raise InputError(path, "output_dt", f"a whole multiple of dt = {dt:g} s", output_dt)
     if t_end < output_dt:
         raise InputError(path, "t_end", f"a time >= output_dt = {output_dt:g} s", t_end)

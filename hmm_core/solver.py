@@ -89,6 +89,7 @@ class HMMSolver:
     def kinematics(self, t: float, base_state):
         """Position and velocity matrices, ``H*`` and body states at ``t``."""
         n = self.model.n
+        t = checks.time(t)
         x, y, th, xd, yd, thd = (float(v) for v in checks.base_state(base_state))
         q, qd, qdd = self.schedule(t)
         M = np.empty((n, 4, 4))
@@ -119,6 +120,7 @@ class HMMSolver:
         """One solve at ``t``; ``aux``: the loads' auxiliary states (the base hull's radiation
         memory, ``Loads.aux_size``; None: at rest)."""
         n = self.model.n
+        t = checks.time(t)
         M, W, Hs, states, (q, qd, qdd) = self.kinematics(t, base_state)
         force, torque = (self._evaluate_loads(t, states) if aux is None
                          else self._evaluate_loads(t, states, aux))

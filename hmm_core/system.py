@@ -55,15 +55,13 @@ class System:
         #: the time-domain hydrodynamics of the base hull (hmm_core.cummins), None without
         self.hydro = None
         if model.hydrodynamics is not None:
-            from .cummins import BaseHydro
+            from .cummins import BaseHydro, PeriodOutsideGrid
 
             try:
                 self.hydro = BaseHydro(model.hydrodynamics, model, self.equilibrium, waves)
-            except InputError as exc:
-                if exc.key == "omega":
-                    raise InputError(scenario.source, "waves.period", exc.expected,
-                                     waves.period) from None
-                raise
+            except PeriodOutsideGrid as exc:   # (a damaged grid is the database's error)
+                raise InputError(scenario.source, "waves.period", exc.expected,
+                                 waves.period) from None
         if waves is not None and waves.height > 0.0 and waves.excitation == "eq25":
             lam = env.g * waves.period ** 2 / (2.0 * np.pi)
             alpha0 = np.pi * waves.height / lam

@@ -57,12 +57,52 @@ def check_file(path, what: str = "a TOML file") -> Path:
     return p
 
 
+#: byte-order marks of encodings other than UTF-8 (a TOML file is UTF-8): named, refused
+_FOREIGN_BOMS = ((b"\x00\x00\xfe\xff", "UTF-32 (big-endian)"),
+                 (b"\xff\xfe\x00\x00", "UTF-32 (little-endian)"),
+                 (b"\xfe\xff", "UTF-16 (big-endian)"), (b"\xff\xfe", "UTF-16 (little-endian)"))
+_UTF8_BOM = b"\xef\xbb\xbf"
+
+
+def _decode(p: Path, raw: bytes) -> str:
+    """The text of a TOML file's bytes: UTF-8, a leading UTF-8 byte-order mark dropped (some
+    editors write one; TOML has no use for it). A UTF-16/32 mark or a byte that is not UTF-8
+    is a one-line InputError naming the encoding or the line and column of the byte."""
+    if raw.startswith(_UTF8_BOM):
+        raw = raw[len(_UTF8_BOM):]
+    else:
+        for bom, enc in _FOREIGN_BOMS:
+            if raw.startswith(bom):
+                raise InputError(p, None, "a UTF-8 text file", message=f"is {enc} text (it "
+                                 f"starts with the byte-order mark {bom.hex(' ')}); expected a "
+                                 "UTF-8 TOML file: save it as UTF-8")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise InputError(p, None, "a UTF-8 text file", message=f"not a UTF-8 text file (byte "
+                         f"0x{raw[exc.start]:02x} at line {line}, column {col}; expected a TOML "
+                         "file in UTF-8)") from None
+    nul = text.find("\x00")
+    if nul >= 0:                       # valid UTF-8, but no text: UTF-16 without a mark?
+        line = text.count("\n", 0, nul) + 1
+        col = nul - (text.rfind("\n", 0, nul) + 1) + 1
+        raise InputError(p, None, "a UTF-8 text file", message=f"not a text file (a NUL byte "
+                         f"at line {line}, column {col}: UTF-16 text, or binary?); expected a "
+                         "TOML file in UTF-8")
+    return text
+
+
 def read_toml(path) -> dict:
-    """Parse a TOML file; every way the file can be unreadable is a one-line InputError."""
+    """Parse a TOML file; every way the file can be unreadable is a one-line InputError.
+
+    The file is UTF-8; a leading UTF-8 byte-order mark is dropped (docs/inputs.md)."""
     p = check_file(path)
     try:
         with open(p, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_FILE_BYTES + 1)
+        return tomllib.loads(_decode(p, raw))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(p, None, "valid TOML", message=f"invalid TOML: {exc}") from None
     except RecursionError:

@@ -52,7 +52,7 @@ MODEL_CASES = [
     ("missing hinge", 'hinge = [1.21, 1.64]\n', '', "body[2].hinge", "required"),
     ("bad vector", 'com = [1.65, 0.53]', 'com = [1.65]', "body[1].com", "2 finite numbers"),
     ("duplicate name", 'name = "deck4"', 'name = "deck2"', "body[3].name", "not used"),
-    ("bad environment", 'g = 9.81            # m/s^2', 'g = -9.81', "environment.g", "> 0"),
+    ("bad environment", 'g = 9.81            # m/s^2', 'g = -9.81', "environment.g", ">= 0.01"),
     ("huge environment", 'g = 9.81            # m/s^2', 'g = 1e300', "environment.g", "<= 100"),
     ("huge coordinate", 'com = [0.0, 0.491]', 'com = [1e300, 0.491]', "body[0].com", "10000 m"),
     ("huge mass", 'mass = 6500.0', 'mass = 1e300', "body[1].mass", "<= 1e+10"),
@@ -357,7 +357,7 @@ def test_with_scenario_validates_like_the_loader(paper_seq15):
                                 ({"t_end": 0.01}, "t_end", ">= output_dt"),
                                 ({"t_end": 1e300}, "t_end, dt", "integrator steps"),
                                 ({"dt": float("nan")}, "dt", "finite"),
-                                ({"name": ""}, "name", "non-empty")]:
+                                ({"name": ""}, "name", "visible character"), ({"name": " "}, "name", "visible character")]:
         with pytest.raises(InputError) as ei:
             paper_seq15.with_scenario(**changes)
         msg = _one_line_error(ei.value, src)

@@ -470,7 +470,7 @@ class DrakeEngine:
         ``CalcInverseDynamics``)."""
         y = checked_state(self._y, base_state, aux)
         out = np.empty(self._nout)
-        self._evaluate(float(t), y, out)
+        self._evaluate(checks.time(t), y, out)
         return out[:3], out[3:]
 
     def body_states(self, t: float, base_state) -> BodyStates:
@@ -485,7 +485,7 @@ class DrakeEngine:
         y[:6] = checks.base_state(base_state)
         tab, S = self._tab, DkSlot
         slots_ = (S.ORIGIN, S.ANGLE, S.COM, S.COM_VEL, S.OMEGA)
-        if not _configure(float(t), y, self._trows):
+        if not _configure(checks.time(t), y, self._trows):
             return BodyStates(*(np.full_like(tab.get(s), np.nan) for s in slots_))
         plant, ctx = self.plant, self.context
         plant.SetPositionsAndVelocities(ctx, self._x)
@@ -807,6 +807,7 @@ class DrakeNativeEngine(DrakeEngine):
     def step(self, t: float, base_state, h: float):
         """The base state (6,) after advancing ``h`` from ``(t, base_state)`` (joints on the
         schedule at ``t``) with the error-controlled integrator."""
+        t, h = checks.time(t), checks.time(h, "h")
         self._start(t, checks.base_state(base_state))
         if not self._advance(t + h):
             self._raise_failure(None)

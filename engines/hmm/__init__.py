@@ -107,7 +107,7 @@ class HMMEngine:
         (:func:`_solve`) after the input check."""
         y = checked_state(self._y, base_state, aux)
         out = np.empty(self._nout)
-        _solve(float(t), y, self._rows, out)
+        _solve(checks.time(t), y, self._rows, out)
         return out[:3], out[3:]
 
     def _simulate_compiled(self, progress=None, initial_state=None):
@@ -146,7 +146,8 @@ class HMMEngine:
 
     def _accelerations_split(self, t: float, base_state, aux=None):
         state = checks.base_state(base_state)
-        plane.kinematics_into(float(t), state, self.body, self.topo, self.stages, self.par,
+        t = checks.time(t)
+        plane.kinematics_into(t, state, self.body, self.topo, self.stages, self.par,
                               self.work)
         states = self._states_of_work()
         force, torque = (self.loads.evaluate(t, states) if aux is None
@@ -166,7 +167,7 @@ class HMMEngine:
                             h)
         y = full_state(self.loads, base_state) if self._m else checks.base_state(base_state)
         out = np.empty_like(y)
-        stepping.rk4_step_into(float(t), y, float(h), self.body, self.topo, self.hull,
+        stepping.rk4_step_into(checks.time(t), y, checks.time(h, "h"), self.body, self.topo, self.hull,
                                self.stages, self.par, self.values, self._am, self._hp,
                                self._Ar, self._Br, self._Cr, self.work, np.empty(self._nout),
                                out)
@@ -177,7 +178,7 @@ class HMMEngine:
         if self.fused:
             self.accelerations(t, base_state)
         else:
-            plane.kinematics_into(float(t), checks.base_state(base_state), self.body,
+            plane.kinematics_into(checks.time(t), checks.base_state(base_state), self.body,
                                   self.topo, self.stages, self.par, self.work)
         return self._states_of_work()
 

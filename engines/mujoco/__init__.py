@@ -204,7 +204,14 @@ class MuJoCoEngine:
         n = model.n
         self.layout = lay = layout(model)
         self.xml = mjcf_from_model(model, timestep=system.scenario.dt)
-        m = self.mj_model = _compile(self.xml)
+        try:
+            m = self.mj_model = _compile(self.xml)
+        except ValueError as exc:      # MuJoCo's compiler error: several lines of XML context
+            from hmm_core.errors import InputError
+
+            raise InputError(model.source, None, "a model MuJoCo can compile", message="MuJoCo "
+                             "cannot compile the model generated from this file: "
+                             + " ".join(str(exc).split())[:200]) from None
         m.opt.timestep = system.scenario.dt
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         self.mj_data = d = mujoco.MjData(m)
@@ -493,7 +500,7 @@ class MuJoCoEngine:
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM``)."""
         y = checked_state(self._y, base_state, aux)
-        t = float(t)
+        t = checks.time(t)
         out = np.empty(self._nout)
         if self.direct:                            # one compiled call, MuJoCo's C inside
             _solve_direct(t, y, self._rows, out, 0)
@@ -673,9 +680,10 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         four RK4 stages as in :meth:`simulate` and is restored afterwards.
         """
         m, d = self.mj_model, self.step_data
+        t = checks.time(t)
         q, qd, _ = self.schedule(t)
         self._set_state(d, base_state, q, qd)
-        d.time = float(t)
+        d.time = t
         prev = mujoco.get_mjcb_control()
 
         def control(mm, dd):

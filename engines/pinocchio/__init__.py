@@ -345,7 +345,7 @@ class PinocchioEngine:
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around Pinocchio's ``forwardKinematics``, ``crba`` and ``rnea``)."""
         y = checked_state(self._y, base_state, aux)
-        t = float(t)
+        t = checks.time(t)
         out = np.empty(self._nout)
         pm, pd, rows, q = self.pmodel, self.pdata, self._rows, self._q   # _evaluate, inlined
         _configure(t, y, rows)
