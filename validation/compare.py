@@ -46,7 +46,7 @@ from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.files import (prepare_out, remove_stale_tmp, unique_names,  # noqa: E402
+from validation.files import (OutputError, prepare_out, remove_stale_tmp, unique_names,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -346,6 +346,25 @@ def _engine_names(text: str) -> tuple[list[str], list[str]]:
     return names, notes
 
 
+def check_out_option(text: str, option: str = "--out") -> None:
+    """Refuse an output folder that cannot be meant: an empty name (it would be the current
+    folder; ``--out .`` says so), the filesystem root, or a path the OS cannot even look up
+    (a name longer than the file system allows): one line each, exit status 2."""
+    if not text.strip():
+        raise OptionError(option, "a folder name (an empty one would write into the current "
+                          "folder: say --out . for that)", text)
+    p = Path(text).expanduser()
+    if p.resolve() == Path(p.resolve().anchor):
+        raise OptionError(option, "a folder below the filesystem root (the results would be "
+                          "written into the root itself)", text)
+    try:
+        os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        pass                                  # created (or refused) by prepare_out
+    except OSError as exc:                    # ENAMETOOLONG, ELOOP, ...
+        raise OutputError(p, f"{exc.strerror or exc} ({option})", what="use") from None
+
+
 def make_plan(args) -> Plan:
     """Resolve and validate everything before anything runs (InputError on bad input)."""
     from hmm_core.model import load_model
@@ -358,6 +377,7 @@ def make_plan(args) -> Plan:
         raise OptionError("--jobs", "an integer >= 1", args.jobs)
     if args.update_reference and args.suite != "paper":
         raise OptionError("--update-reference", "--suite paper with it")
+    check_out_option(args.out)
     model_path = resolve_model(args.model, "--model")
     model = load_model(model_path)
     wanted = list(args.scenario or [])
@@ -380,6 +400,9 @@ def make_plan(args) -> Plan:
             notes.append(f"scenario {shown} is written to the folder {f!r} (a safe, unique "
                          "folder name)")
     systems = [System(model, sc) for sc in scenarios]      # input errors now, not in a worker
+    from hmm_core.plausibility import plausibility_notes
+
+    notes += plausibility_notes(model, systems[0].equilibrium)   # once per model: a unit slip?
     bem_systems, bem_path = [], None
     if args.bem is not None:
         if args.suite != "paper":
@@ -389,6 +412,8 @@ def make_plan(args) -> Plan:
         if bem_model.hydrodynamics is None:
             raise OptionError("--bem", "a model with a [hydrodynamics] table (e.g. "
                               "paper_4body_bem)", args.bem)
+        if Path(bem_path).resolve() != Path(model_path).resolve():
+            notes += plausibility_notes(bem_model)
         for p in paths:
             sc = load_scenario(p, bem_model)
             if sc.waves is not None:
