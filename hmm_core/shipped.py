@@ -84,14 +84,21 @@ def resolve_named(value, folder: Path, names, what: str, key: str) -> Path:
     p = Path(text).expanduser()
     looks_like_path = (p.suffix == ".toml" or os.sep in text or (os.altsep or os.sep) in text
                        or text in (".", ".."))
-    if looks_like_path or p.exists():
-        if not p.exists() and p.suffix == ".toml" and p.stem in names() and os.sep not in text:
+
+    def exists(path) -> bool:             # a name too long or with a NUL byte: no such file
+        try:
+            return path.exists()
+        except (OSError, ValueError):
+            return False
+
+    if looks_like_path or exists(p):
+        if not exists(p) and p.suffix == ".toml" and p.stem in names() and os.sep not in text:
             raise FileError(p, key, f"an existing {what}",
                             f"{p}: no such file (the shipped {what} is named {p.stem!r}, "
                             "without .toml)")
         return check_file(p, what, key)
     q = folder / f"{text}.toml"
-    if q.is_file():
+    if exists(q) and q.is_file():
         return q
     hint = closest(text, names())
     q = [repr(c) for c in hint]

@@ -69,3 +69,22 @@ def test_toml_writer_round_trips(data):
     back = tomllib.loads(fuzz.to_toml(data))
     assert repr(back).replace("nan", "N") == repr(data).replace("nan", "N")
     assert math.isnan(back["b"][1]) if "b" in back else True
+
+
+@pytest.mark.parametrize("cls", list(fuzz.EXTRA_CLASSES))
+def test_the_other_input_classes_are_clean(cls):
+    """Databases, fit caches, 10**4-vertex hulls, encodings, options, accelerations():
+    seeded, a few cases each (``python validation/fuzz.py --extras deep`` runs more)."""
+    records = fuzz.fuzz_extras(seed=SEED, per_class=fuzz.EXTRA_PROFILES["quick"], classes=[cls])
+    assert len(records) == fuzz.EXTRA_PROFILES["quick"]
+    bad = [r for r in records if r["outcome"] not in fuzz.CLEAN]
+    assert not bad, fuzz.summary(records, SEED)
+
+
+def test_the_extra_checks_catch_a_traceback_and_a_bad_message():
+    out = fuzz._outcome(lambda: 1 / 0, [])
+    assert out["outcome"] == "traceback" and "ZeroDivisionError" in out["detail"]
+    from hmm_core.errors import InputError
+    out = fuzz._outcome(lambda: (_ for _ in ()).throw(InputError("x.toml", "k", "a\nb")),
+                        ["y.toml"])
+    assert out["outcome"] == "bad-message"

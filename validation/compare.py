@@ -353,6 +353,8 @@ def check_out_option(text: str, option: str = "--out") -> None:
     if not text.strip():
         raise OptionError(option, "a folder name (an empty one would write into the current "
                           "folder: say --out . for that)", text)
+    if "\x00" in text:
+        raise OptionError(option, "a folder name without NUL bytes", text)
     p = Path(text).expanduser()
     if p.resolve() == Path(p.resolve().anchor):
         raise OptionError(option, "a folder below the filesystem root (the results would be "
@@ -378,6 +380,10 @@ def make_plan(args) -> Plan:
     if args.update_reference and args.suite != "paper":
         raise OptionError("--update-reference", "--suite paper with it")
     check_out_option(args.out)
+    for opt, value in [("--model", args.model), *(("--scenario", v) for v in args.scenario or [])]:
+        if not str(value).strip():
+            raise OptionError(opt, f"a file or the name of a shipped {opt[2:]} (see "
+                              f"--list-{opt[2:]}s)", value)
     model_path = resolve_model(args.model, "--model")
     model = load_model(model_path)
     wanted = list(args.scenario or [])

@@ -11,7 +11,12 @@ infinities, zero, negative; keys deleted, renamed, misspelt or added; types
 swapped; values nested; names with odd characters; bodies dropped, doubled
 or reordered; hulls turned, crossed or flattened; spreading forms and stages;
 broken TOML text, deep nesting, bytes that are not UTF-8; a directory,
-``/dev/null`` or a missing path instead of a file). Then it does what a user
+``/dev/null`` or a missing path instead of a file). ``--extras quick|deep`` adds the
+other input classes (:data:`EXTRA_CLASSES`: the ``[hydrodynamics]`` table and its ``.nc``
+file missing, truncated, byte-flipped or another hull's; radiation-fit cache files swapped,
+truncated, foreign or a pickle; hulls near 10**4 vertices; byte-order marks and other
+encodings; compare.py's options; every engine's ``accelerations()`` with wrong shapes,
+dtypes, NaN, non-contiguous or read-only arrays and odd times). Then it does what a user
 would: ``System.from_files``, builds every available engine, calls
 ``accelerations`` at two times and runs a short simulation (every engine, or
 ``hmm`` only). A case is *clean* when all of that works, stops cleanly
@@ -528,6 +533,285 @@ def _worker(conn, workdir: str, run_engines: str):
         conn.send(out)
 
 
+# ---------------------------------------------------------------------------- more classes
+#
+# Inputs beside the model and scenario text, each case in this process (every one is short):
+# the [hydrodynamics] table and its .nc file, the radiation-fit cache, hull polygons near the
+# vertex limit, byte-order marks and other encodings, compare.py's options, and the engines'
+# accelerations() with odd arguments. Same rule: a result or a clean one-line error.
+
+BEM_MODEL = ROOT / "models" / "paper_4body_bem.toml"
+DATABASE = ROOT / "models" / "paper_4body.hydro.nc"
+STILL = {"name": "fuzz-x", "t_end": 0.1, "dt": 0.005, "output_dt": 0.05}
+#: profiles of the extra classes: cases per class (the quick test tier, and by hand)
+EXTRA_PROFILES = {"quick": 4, "deep": 40}
+
+
+def _outcome(fn, files) -> dict:
+    """Run ``fn()``; its outcome as in :func:`run_case` (``files``: what an error must name)."""
+    from hmm_core.errors import InputError, SimulationError
+
+    try:
+        fn()
+        return {"outcome": "ok", "detail": ""}
+    except InputError as exc:
+        from hmm_core.errors import _one_line
+
+        bad = (_check_message(str(exc), [_one_line(f) for f in files]) if files else
+               "message of several lines" if "\n" in str(exc) else None)
+        return ({"outcome": "bad-message", "detail": f"{bad}: {exc}"} if bad else
+                {"outcome": "input-error", "detail": str(exc)})
+    except SimulationError as exc:
+        return {"outcome": "stopped", "detail": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - a finding
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f"{tb[-1].filename.replace(str(ROOT) + '/', '')}:{tb[-1].lineno}" if tb else ""
+        return {"outcome": "traceback",
+                "detail": f"{type(exc).__name__}: {str(exc)[:200]} ({where})"}
+
+
+def _hydro_case(rng, work: Path, deep: bool):
+    """The [hydrodynamics] table and its database: missing, truncated, byte-flipped, another
+    hull's, keys mutated. (Quick: the radiation fit off, so that no case fits a kernel.)"""
+    import tomllib
+
+    from hmm_core import System
+
+    data = tomllib.loads(BEM_MODEL.read_text())
+    ht = data["hydrodynamics"]
+    raw = DATABASE.read_bytes()
+    db = work / "db.hydro.nc"
+    kind = int(rng.integers(6))
+    if kind == 0:
+        what = "database missing"
+        db = work / "missing.nc"
+    elif kind == 1:
+        cut = int(rng.integers(len(raw)))
+        db.write_bytes(raw[:cut])
+        what = f"database truncated at {cut}"
+    elif kind == 2:
+        b = bytearray(raw)
+        for _ in range(int(rng.integers(1, 4))):
+            b[int(rng.integers(len(b)))] ^= int(rng.integers(1, 256))
+        db.write_bytes(bytes(b))
+        what = "database bytes flipped"
+    elif kind == 3:                                     # another hull: the base resized
+        db.write_bytes(raw)
+        f = float(rng.choice([0.5, 0.9, 1.1, 2.0]))
+        data["body"][0]["hull"] = [[x * f, y] for x, y in data["body"][0]["hull"]]
+        what = f"base hull x{f:g} (another hull's database)"
+    else:
+        db.write_bytes(raw)
+        what = mutate(rng, ht)
+    ht["database"] = str(db)
+    if not deep:
+        ht["radiation"] = False
+    model = work / "bem.toml"
+    model.write_text(to_toml(data))
+    scen = work / "s.toml"
+    sc = dict(STILL, waves={"height": 0.5, "period": float(rng.choice([0.5, 4.0, 60.0])),
+                           "excitation": "bem"})
+    scen.write_text(to_toml(sc))
+    from hmm_core import cummins
+    cummins._DATABASES.clear()
+    return what, (lambda: System.from_files(model, scen)), [model, scen, db]
+
+
+def _cache_case(rng, work: Path, deep: bool):
+    """The radiation-fit cache: another fit's file (swapped), truncated, foreign bytes, a
+    pickle (poisoned), or the right file: never loaded unless it is the right one."""
+    import pickle
+
+    from hmm_core import cummins
+
+    db = cummins.database(DATABASE)
+    key = (db.source, float(cummins.FIT_TOLERANCE), 30.0, 0.02, 3)
+    full = cummins._fit_key(db, key)
+    good = cummins.fit_cache_dir() / f"{full[:32]}.npz"
+    path = work / "fit.npz"
+    kind = int(rng.integers(5))
+    body = good.read_bytes() if good.is_file() else b""
+    if kind == 0 and body:
+        path.write_bytes(body)
+        full_used, what = "0" * 64, "swapped (another key)"
+    elif kind == 1 and body:
+        path.write_bytes(body[:int(rng.integers(len(body)))])
+        full_used, what = full, "truncated"
+    elif kind == 2:
+        path.write_bytes(rng.bytes(int(rng.integers(0, 5000))))
+        full_used, what = full, "foreign bytes"
+    else:
+        path.write_bytes(pickle.dumps({"A": np.eye(2), "key": full}))
+        full_used, what = full, "poisoned (a pickled dict)"
+    notes = []
+
+    def run():
+        fit = cummins._read_fit(path, full_used, notes.append)
+        if fit is not None and what != "truncated":
+            raise AssertionError(f"a {what} cache file was used")
+        if fit is None and len(notes) != 1:
+            raise AssertionError(f"no one-line note for a {what} cache file: {notes}")
+    return f"fit cache {what}", run, [path]
+
+
+def _polygon_case(rng, work: Path, deep: bool):
+    """A base hull of about 10**4 vertices (an ellipse, jittered: maybe not simple)."""
+    import tomllib
+
+    from hmm_core.geometry import MAX_HULL_VERTICES
+    from hmm_core.model import load_model
+
+    data = tomllib.loads(PAPER_MODEL.read_text())
+    n = int(rng.choice([MAX_HULL_VERTICES - 1, MAX_HULL_VERTICES, MAX_HULL_VERTICES + 1]))
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    jitter = float(rng.choice([0.0, 0.0, 1e-3, 0.2]))
+    r = 1.0 + jitter * rng.standard_normal(n)
+    data["body"][0]["hull"] = [[float(1.65 * r[i] * np.cos(t[i])),
+                                float(0.82 + 0.82 * r[i] * np.sin(t[i]))] for i in range(n)]
+    model = work / "poly.toml"
+    model.write_text(to_toml(data))
+    return f"hull of {n} vertices, jitter {jitter:g}", (lambda: load_model(model)), [model]
+
+
+_BOMS = [b"\xef\xbb\xbf", b"\xff\xfe", b"\xfe\xff", b"\xff\xfe\x00\x00", b""]
+
+
+def _encoding_case(rng, work: Path, deep: bool):
+    """The model or scenario with a byte-order mark and/or another encoding."""
+    from hmm_core import System
+
+    target = str(rng.choice(["model", "scenario"]))
+    text = PAPER_MODEL.read_text() if target == "model" else to_toml(STILL) + "# dé\n"
+    enc = str(rng.choice(["utf-8", "utf-16-le", "utf-16-be", "utf-32", "latin-1", "cp1252"]))
+    bom = _BOMS[int(rng.integers(len(_BOMS)))]
+    p = work / f"{target}.toml"
+    p.write_bytes(bom + text.encode(enc, errors="replace"))
+    other = work / ("s.toml" if target == "model" else "m.toml")
+    if target == "model":
+        other.write_text(to_toml(STILL))
+        files = (p, other)
+    else:
+        other.write_bytes(PAPER_MODEL.read_bytes())
+        files = (other, p)
+    return f"{target}: BOM {bom.hex()} + {enc}", (lambda: System.from_files(*files)), list(files)
+
+
+OPTION_VALUES = {
+    "--out": ["", " ", "/", "/..", "x" * 300, "a/" + "y" * 300 + "/b", "nul\x00", ".", "-"],
+    "--jobs": ["0", "-1", "x", "1e3", "99999999999999999999", "1"],
+    "--engines": ["", ",", "hmm,,", "all,hmm", "HMM", "hmm;mujoco", "hmm"],
+    "--scenario": ["", "/dev/null", "nope", "static-seq-15", "x" * 300, "nul\x00.toml"],
+    "--model": ["", "/", "paper-4body", "x" * 300, "paper_4body", "nul\x00.toml"],
+}
+
+
+def _options_case(rng, work: Path, deep: bool):
+    """compare.py's options, fuzzed, up to the plan and the output-folder checks (no run)."""
+    from validation import compare
+
+    argv = ["--scenario", str(ROOT / "tests" / "data" / "short-seq.toml")]
+    for opt in rng.choice(list(OPTION_VALUES), size=int(rng.integers(1, 4)), replace=False):
+        vals = OPTION_VALUES[str(opt)]
+        argv += [str(opt), str(vals[int(rng.integers(len(vals)))])]
+    if "--out" not in argv:
+        argv += ["--out", str(work / "out")]
+
+    def run():
+        try:
+            args = compare.parse_args(argv)
+        except SystemExit as exc:              # argparse's own one-line usage error
+            if exc.code != 2:
+                raise AssertionError(f"argparse exit {exc.code}") from None
+            return
+        compare.make_plan(args)
+    return f"options {argv[2:]}", run, []     # (an option, a file or the output folder)
+
+
+_BAD_ARGS = [np.zeros(5), np.zeros((6, 1)), np.zeros(6, dtype=complex), np.array(["1"] * 6),
+             np.full(6, np.nan), np.full(6, np.inf), np.zeros(12)[::2], np.zeros(6, np.float32),
+             np.zeros(6, dtype=">f8"), [0.0] * 6, "000000", None]
+_BAD_TIMES = [0.0, "3", True, np.nan, np.inf, 1j, np.array([0.0, 1.0]), np.float32(0.25),
+              np.array(0.5), -1.0, 1e300, None]
+
+
+def _accelerations_case(rng, work: Path, deep: bool):
+    """An engine's accelerations() with a wrong shape, dtype, NaN, a non-contiguous or
+    read-only array, an odd time: a one-line TypeError/ValueError naming the argument, or
+    an answer of the right shapes."""
+    import engines
+    from hmm_core import System
+
+    name = str(rng.choice(sorted(engines.available_engines())))
+    system = _accel_system()
+    y = system.initial_base_state.copy()
+    t = _BAD_TIMES[int(rng.integers(len(_BAD_TIMES)))]
+    st = _BAD_ARGS[int(rng.integers(len(_BAD_ARGS)))] if rng.random() < 0.7 else y.copy()
+    if isinstance(st, np.ndarray) and rng.random() < 0.3:
+        st = st.copy()
+        st.setflags(write=False)
+
+    def run():
+        eng = engines.get_engine(name, system)
+        try:
+            a, tq = eng.accelerations(t, st)
+        except (TypeError, ValueError) as exc:
+            msg = str(exc)
+            if "\n" in msg or not re.match(r"^(t|base_state|aux): expected ", msg):
+                raise AssertionError(f"unclear message: {msg}") from None
+            return
+        if np.shape(a) != (3,) or np.shape(tq) != (system.model.n - 1,):
+            raise AssertionError(f"shapes {np.shape(a)}, {np.shape(tq)}")
+        a2, _ = eng.accelerations(0.0, y)              # still healthy afterwards
+        if not np.all(np.isfinite(a2)):
+            raise AssertionError("the engine is broken after an odd call")
+    return f"{name}.accelerations({t!r:.20}, {type(st).__name__} {np.shape(st)})", run, []
+
+
+_ACCEL = {}
+
+
+def _accel_system():
+    if "s" not in _ACCEL:
+        from hmm_core import System
+        _ACCEL["s"] = System.from_files(PAPER_MODEL, ROOT / "tests" / "data" / "short-seq.toml")
+    return _ACCEL["s"]
+
+
+EXTRA_CLASSES = {"hydro": _hydro_case, "cache": _cache_case, "polygon": _polygon_case,
+                 "encoding": _encoding_case, "options": _options_case,
+                 "accelerations": _accelerations_case}
+
+
+def fuzz_extras(seed: int = 0, per_class: int | None = None, profile: str = "quick",
+                classes=None) -> list[dict]:
+    """``per_class`` cases (default: the profile's) of every class of :data:`EXTRA_CLASSES`,
+    in this process; one record per case (``class``, ``case``, ``notes``, ``outcome``)."""
+    import warnings
+
+    per_class = EXTRA_PROFILES[profile] if per_class is None else per_class
+    deep = profile == "deep"
+    records = []
+    with tempfile.TemporaryDirectory(prefix="hmm-fuzz-x-") as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for ci, (cname, make) in enumerate(EXTRA_CLASSES.items()):
+            if classes is not None and cname not in classes:
+                continue
+            for k in range(per_class):
+                rng = np.random.default_rng([seed, 1000 + ci, k])
+                work = Path(tmp) / f"{cname}{k}"
+                work.mkdir()
+                t0 = time.monotonic()
+                try:
+                    what, fn, files = make(rng, work, deep)
+                except Exception as exc:  # noqa: BLE001 - the case itself could not be made
+                    what, fn, files = "make", (lambda e=exc: (_ for _ in ()).throw(e)), []
+                out = _outcome(fn, files)
+                out.update({"class": cname, "case": k, "notes": [f"{cname}: {what}"],
+                            "seconds": round(time.monotonic() - t0, 3)})
+                records.append(out)
+    return records
+
+
 # ---------------------------------------------------------------------------- the run
 
 def fuzz(cases: int = 200, seed: int = 0, timeout: float = 60.0, jobs: int = 1,
@@ -631,6 +915,11 @@ def main(argv=None) -> int:
     ap.add_argument("--run-engines", choices=["all", "hmm", "none"], default="all",
                     help="engines of the short run of each loadable case (default all)")
     ap.add_argument("--report", type=str, default=None, help="also write every record as JSON")
+    ap.add_argument("--extras", choices=["none", *EXTRA_PROFILES], default="none",
+                    help="also run the other input classes (databases, caches, 10**4-vertex "
+                         "hulls, encodings, options, accelerations()): 'quick' "
+                         f"({EXTRA_PROFILES['quick']} cases each) or 'deep' "
+                         f"({EXTRA_PROFILES['deep']} each, the radiation fit on)")
     try:
         args = ap.parse_args(argv)
     except SystemExit as exc:
@@ -663,6 +952,8 @@ def main(argv=None) -> int:
                    progress)
     if bar is not None:
         bar.close()
+    if args.extras != "none":
+        records += fuzz_extras(args.seed, profile=args.extras)
     print(summary(records, args.seed))
     print(f"({time.monotonic() - t0:.0f} s)")
     if args.report:
