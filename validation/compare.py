@@ -51,8 +51,8 @@ from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.files import (OutputFolder, remove_stale_tmp, unique_names,  # noqa: E402
-                              write_csv_atomic, write_text_atomic)
+from validation.files import (OutputFolder, check_out_option, remove_stale_tmp,  # noqa: E402
+                              unique_names, write_csv_atomic, write_text_atomic)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 ERROR_LOG = "error.log"
@@ -363,6 +363,11 @@ def make_plan(args) -> Plan:
         raise OptionError("--jobs", "an integer >= 1", args.jobs)
     if args.update_reference and args.suite != "paper":
         raise OptionError("--update-reference", "--suite paper with it")
+    check_out_option(args.out)
+    for opt, value in [("--model", args.model), *(("--scenario", v) for v in args.scenario or [])]:
+        if not str(value).strip():
+            raise OptionError(opt, f"a file or the name of a shipped {opt[2:]} (see "
+                              f"--list-{opt[2:]}s)", value)
     model_path = resolve_model(args.model, "--model")
     model = load_model(model_path)
     wanted = list(args.scenario or [])
@@ -385,6 +390,9 @@ def make_plan(args) -> Plan:
             notes.append(f"scenario {shown} is written to the folder {f!r} (a safe, unique "
                          "folder name)")
     systems = [System(model, sc) for sc in scenarios]      # input errors now, not in a worker
+    from hmm_core.plausibility import plausibility_notes
+
+    notes += plausibility_notes(model, systems[0].equilibrium)   # once per model: a unit slip?
     bem_systems, bem_path = [], None
     if args.bem is not None:
         if args.suite != "paper":
@@ -394,6 +402,8 @@ def make_plan(args) -> Plan:
         if bem_model.hydrodynamics is None:
             raise OptionError("--bem", "a model with a [hydrodynamics] table (e.g. "
                               "paper_4body_bem)", args.bem)
+        if Path(bem_path).resolve() != Path(model_path).resolve():
+            notes += plausibility_notes(bem_model)
         for p in paths:
             sc = load_scenario(p, bem_model)
             if sc.waves is not None:

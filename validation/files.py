@@ -660,3 +660,30 @@ class OutputFolder:
         finally:
             self._unlock()
         return notes
+
+
+def _option_error(option, expected, got):
+    from validation import OptionError
+
+    return OptionError(option, expected, got)
+
+
+def check_out_option(text: str, option: str = "--out") -> None:
+    """Refuse an output folder that cannot be meant: an empty name (it would be the current
+    folder; ``--out .`` says so), the filesystem root, or a path the OS cannot even look up
+    (a name longer than the file system allows): one line each, exit status 2."""
+    if not text.strip():
+        raise _option_error(option, "a folder name (an empty one would write into the "
+                            "current folder: say --out . for that)", text)
+    if "\x00" in text:
+        raise _option_error(option, "a folder name without NUL bytes", text)
+    p = Path(text).expanduser()
+    if p.resolve() == Path(p.resolve().anchor):
+        raise _option_error(option, "a folder below the filesystem root (the results would "
+                            "be written into the root itself)", text)
+    try:
+        os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        pass                                  # created (or refused) by prepare_out
+    except OSError as exc:                    # ENAMETOOLONG, ELOOP, ...
+        raise OutputError(p, f"{exc.strerror or exc} ({option})", what="use") from None

@@ -63,7 +63,7 @@ from hmm_core.tomlio import Table, read_toml  # noqa: E402
 from hmm_core.shipped import (FileError, check_file, closest, model_names,  # noqa: E402
                               resolve_model, resolve_scenario, scenario_names)
 from validation import ROOT, OptionError, resolve_sweep  # noqa: E402
-from validation.files import (OutputFolder, safe_name, write_atomic,  # noqa: E402
+from validation.files import (check_out_option, OutputFolder, safe_name, write_atomic,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
 
 #: statistics of every quantity, in the order of the table's columns (``<quantity>_<stat>``)
@@ -365,6 +365,7 @@ def load_spec(path, out=None) -> Spec:
 
     spec_out = root.string("out", None)
     if out is not None:
+        check_out_option(str(out))            # not '', '/', NUL or a name the OS refuses
         out = Path(out).expanduser().resolve()
         if out.exists() and not out.is_dir():
             raise OptionError("--out", "a folder (it is a file)", str(out))
