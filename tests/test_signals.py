@@ -252,3 +252,25 @@ def test_interrupted_suite_marks_its_table(tmp_path):
     assert f"{len(not_run)} of 74 items not run" in md
     assert "INTERRUPTED" in (out / "report.md").read_text()
     assert "INTERRUPTED" in stdout and "Traceback" not in stderr
+
+
+def test_sweep_holds_signals_back_while_its_cluster_starts():
+    """sweep.py's local Dask cluster start cannot be interrupted half-way (nannies that never
+    started, tracebacks at exit): inside ``_Deferred`` a Ctrl-C and a SIGTERM are recorded,
+    not raised; a process started meanwhile (a worker) inherits SIGINT blocked; afterwards the
+    handlers and the signal mask are as before and the recorded signals are reported."""
+    from validation.sweep import _Deferred
+
+    before = signal.getsignal(signal.SIGTERM), signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    with _Deferred() as d:
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        child = subprocess.run(["grep", "SigBlk", "/proc/self/status"], capture_output=True,
+                               text=True, check=True).stdout
+        time.sleep(0.05)                     # a handler would have run by now
+    assert sorted(d.got) == sorted([signal.SIGINT, signal.SIGTERM])
+    blocked = int(child.split()[1], 16)
+    assert blocked & (1 << (signal.SIGINT - 1)), child
+    assert (signal.getsignal(signal.SIGTERM), signal.pthread_sigmask(signal.SIG_BLOCK, set())) \
+        == before
+    assert signal.SIGINT not in signal.sigpending()

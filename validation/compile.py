@@ -192,6 +192,8 @@ def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
                 child.kill()                   # here: the other group's compilation stops too
                 child.communicate()
             raise
+        if child is not None and child.returncode in (-2, -15, 130, 143):
+            raise KeyboardInterrupt        # the other group was stopped by Ctrl-C or SIGTERM
         if child is not None and child.returncode != 0:
             raise RuntimeError(f"compiling the kernels of group {other} failed:\n"
                                + (err or "")[-2000:])

@@ -841,6 +841,63 @@ def check_cluster(client, address, timeout: float = 30.0) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
 
+def _abandon_local_clusters() -> None:
+    """Close and forget the local clusters whose start failed: Dask would otherwise close
+    them again when the interpreter exits and print ``AssertionError: Status.init`` for a
+    worker that never started."""
+    try:
+        from distributed.deploy.spec import SpecCluster
+    except ImportError:
+        return
+    instances = getattr(SpecCluster, "_instances", None)
+    for c in list(instances or ()):
+        try:
+            c.close(timeout=5)
+        except BaseException:  # noqa: BLE001 - half-started: whatever it raises, it is gone
+            pass
+        try:
+            instances.discard(c)
+        except (AttributeError, TypeError):
+            pass
+
+
+class _Deferred:
+    """SIGINT and SIGTERM held back while a local Dask cluster starts (a few seconds).
+
+    A KeyboardInterrupt half-way through its start leaves nannies that failed to start,
+    which Dask reports with tracebacks (``Nanny failed to start``, and again ``AssertionError:
+    Status.init`` when the interpreter exits); the terminal's Ctrl-C to the process group
+    would also reach the worker processes while they are being spawned, before they can
+    ignore it. So: both are recorded instead of raised, and SIGINT is also blocked in this
+    thread's signal mask (the threads and worker processes started now inherit the blocked
+    mask: Ctrl-C never reaches the workers, the client stops them). ``got``: the signals received meanwhile; the caller
+    closes the cluster and raises KeyboardInterrupt once it is up.
+    """
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.got, self.saved, self.mask = [], {}, None
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self.saved[s] = signal.signal(s, lambda n, f: self.got.append(n))
+            self.mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.mask is not None:
+            if signal.SIGINT in signal.sigpending():     # a Ctrl-C meanwhile: take it here
+                signal.sigwait({signal.SIGINT})
+                self.got.append(signal.SIGINT)
+            signal.pthread_sigmask(signal.SIG_SETMASK, self.mask)
+        for s, h in self.saved.items():
+            signal.signal(s, h)
+        return False
+
+
 class _Cluster:
     """A Dask client: on an existing scheduler, or on a new LocalCluster (closed at exit)."""
 
@@ -861,12 +918,26 @@ class _Cluster:
                 raise
             self.label = f"scheduler {scheduler} ({n} workers)"
         else:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        silence_logs=logging.ERROR, dashboard_address=":0")
-            self.client = Client(self.cluster)
             from validation import sweep as this
 
-            self.client.run(this._ignore_sigint)
+            self.client = None
+            with _Deferred() as signals:       # a Ctrl-C now acts once the cluster is up
+                try:
+                    self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                processes=True, silence_logs=logging.ERROR,
+                                                dashboard_address=":0")
+                    self.client = Client(self.cluster)
+                    self.client.run(this._ignore_sigint)
+                except Exception:
+                    if not signals.got:
+                        raise
+                    # a SIGTERM to the process group killed a worker while it was being
+                    # spawned (before it could ignore anything): an interruption, not a bug
+                    _abandon_local_clusters()
+                    raise KeyboardInterrupt from None
+            if signals.got:
+                self.close()
+                raise KeyboardInterrupt
             self.label = f"local Dask cluster, {workers} worker processes"
         try:
             import bokeh  # noqa: F401 - the dashboard needs it
@@ -929,7 +1000,8 @@ def run_sweep(spec_path, *, scheduler=None, workers=None, serial=False,
 def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_seconds, client,
            log, keep_series, plots) -> SweepReport:
     """:func:`run_sweep` in its locked output folder."""
-    from tqdm import tqdm
+    import pandas  # noqa: F401 - before any case runs: a Ctrl-C inside its first import (at
+    from tqdm import tqdm  # the table's first flush) would leave it half-imported
 
     stale = folder.stale
     table = ResultTable(spec, flush_seconds)
@@ -1084,13 +1156,15 @@ def main(argv=None) -> int:
     import threading
 
     saved = {}
+    received = []
     if threading.current_thread() is threading.main_thread():
-        def _term(signum, frame):
+        def _interrupt(signum, frame):
+            received.append(signum)
             raise KeyboardInterrupt
         # first (before the option parsing): Ctrl-C raises KeyboardInterrupt again (it replaces
         # the start-up handler of validation/_startup.py) and SIGTERM behaves like Ctrl-C
-        saved = {signal.SIGTERM: signal.signal(signal.SIGTERM, _term),
-                 signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler)}
+        saved = {signal.SIGTERM: signal.signal(signal.SIGTERM, _interrupt),
+                 signal.SIGINT: signal.signal(signal.SIGINT, _interrupt)}
     try:
         try:
             args = parse_args(argv)
@@ -1111,6 +1185,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted: the finished cases are in the table; run the same command again "
               "to continue", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if not received:
+            raise
+        # an error that the signal caused (a KeyboardInterrupt inside a library's C code or an
+        # import comes back as SystemError or a half-imported module): an interruption
+        print(f"interrupted ({one_line(exc)}): the finished cases are in the table; run the "
+              "same command again to continue", file=sys.stderr)
         return 130
     finally:
         for s, h in saved.items():
