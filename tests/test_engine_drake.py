@@ -681,6 +681,20 @@ for name in ("drake", "drake-native"):
         h = engines.get_engine("hmm", sy)
         before = e.accelerations(1.3, y0)
         for t, y in bad:
+            if math.isnan(t):
+                # a non-finite time is refused at the public boundary, by every engine
+                for f in (e.accelerations, e.body_states, h.accelerations):
+                    try:
+                        f(t, y)
+                    except ValueError as exc:
+                        assert str(exc).startswith("t: expected a finite time"), exc
+                    else:
+                        raise AssertionError(f"{name}: {f.__name__} took t = nan")
+                if getattr(e, "rate_into", None) is not None:
+                    dy = np.zeros(6)
+                    e.rate_into(t, y, dy)      # the integrator's unchecked call: NaN, no abort
+                    assert np.all(np.isnan(dy)), (name, dy)
+                continue
             a, tq = e.accelerations(t, y)
             ah, th = h.accelerations(t, y)
             assert a.shape == (3,) and tq.shape == (3,), (name, t, y)
@@ -701,8 +715,10 @@ print("ok")
 def test_non_finite_state_or_time_returns_nan():
     """Issue 18: a NaN or infinite base state, or a NaN time (the schedule's angles NaN), never
     reaches Drake (``SetPositionsAndVelocities`` aborts the interpreter on them): ``drake`` and
-    ``drake-native`` answer NaN accelerations and torques, as hmm does, on the lean and the
-    general path, in ``accelerations``, ``rate_into`` and ``body_states``, and a finite call
+    ``drake-native`` answer NaN accelerations and torques for a non-finite state, as hmm does,
+    on the lean and the general path, in ``accelerations``, ``rate_into`` and ``body_states``;
+    a NaN time is refused by ``accelerations`` and ``body_states`` (ValueError, as every
+    engine) and gives NaN in the integrator's unchecked ``rate_into``; a finite call
     afterwards is unchanged. Run in a subprocess, so that an abort fails the test instead of
     killing the session."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))

@@ -454,6 +454,7 @@ class DrakeEngine:
     def _accelerations_general(self, t: float, base_state, aux=None):
         """The same answer for loads of one's own (an object with ``evaluate``): the loads
         are called in Python on Drake's body states, and reach Drake as spatial forces."""
+        t = checks.time(t)
         q, qd, qdd = self.schedule(t)
         if not self._set(base_state, q, qd, qdd):
             return np.full(3, np.nan), np.full(self.n - 1, np.nan)
@@ -475,6 +476,7 @@ class DrakeEngine:
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The :class:`BodyStates` this engine hands to the loads at ``(t, base_state)``."""
+        t = checks.time(t)
         if not self.lean:
             q, qd, qdd = self.schedule(t)
             if not self._set(base_state, q, qd, qdd):

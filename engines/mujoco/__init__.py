@@ -554,6 +554,7 @@ class MuJoCoEngine:
     def _accelerations_general(self, t: float, base_state, aux=None):
         """The same answer with loads of one's own or massless bodies: states and loads in
         Python (:meth:`_solve`)."""
+        t = checks.time(t)
         q, qd, qdd = self.schedule(t)
         d = self.mj_data
         self._set_state(d, base_state, q, qd)

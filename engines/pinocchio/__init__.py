@@ -389,7 +389,7 @@ class PinocchioEngine:
     def _accelerations_general(self, t: float, base_state, aux=None):
         """The same answer for loads of one's own (an object with ``evaluate``): the loads
         are called in Python on the body states."""
-        r = self._core(t, base_state, aux)
+        r = self._core(checks.time(t), base_state, aux)
         return r[7], r[8]
 
 
