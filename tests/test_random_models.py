@@ -32,7 +32,7 @@ from hypothesis import assume, event, given, note, settings, target
 from hypothesis import strategies as st
 
 import engines
-from validation.agreement import TOLERANCE, compare_frames, tier
+from validation.agreement import REFERENCE_INTEGRATORS, TOLERANCE, compare_frames, tier
 
 from conftest import examples
 from strategies import build_system, cases, parent_first_orders, states
@@ -190,9 +190,28 @@ def test_short_trajectories_agree_within_tiers(case):
         span = spans(fa)
         for q, m in compare_frames(fa, fb).items():
             rel = m["max_abs"] / span[q]
+            if rel > tol and tier(x, z) == "integration":
+                rel = _truncation_only(system, x, z, frames, q, rel, span[q], tol)
             worst = max(worst, rel / tol)
             assert rel <= tol, (x, z, q, m)
     target(worst, label="trajectory, worst pair / tolerance")
+
+
+def _truncation_only(system, x, z, frames, q, rel, span, tol) -> float:
+    """A fixed-step RK4 engine against the error-controlled reference beyond the integration
+    tier: the tier is RK4's truncation error at the scenarios' dt on the paper's models, and
+    a generated model with faster modes (light links with no inertia far from their joints)
+    can exceed it. Then the difference must *be* truncation error: with dt halved it shrinks
+    at least 8-fold (RK4, order 4: 16-fold where the loads are smooth) and falls within the
+    tier. Returns the halved-dt difference / span (what the tier then applies to), or fails."""
+    from hypothesis import event
+
+    fixed, ref = (x, z) if z in REFERENCE_INTEGRATORS else (z, x)
+    half = engines.simulate(system.with_scenario(dt=system.scenario.dt / 2), fixed)
+    rel_half = compare_frames(half, frames[ref])[q]["max_abs"] / span
+    event("integration tier reached only with dt halved")
+    assert rel_half <= rel / 8.0, (fixed, ref, q, "does not converge like RK4", rel, rel_half)
+    return rel_half
 
 
 # --- the two tiers ---------------------------------------------------------------------------
