@@ -152,6 +152,28 @@ def _attr_text(v) -> str:
 #: their ·m forms): a barge of 10 km would stay below it; beyond it the file is damaged
 MAX_COEFFICIENT = 1e15
 
+#: the global attribute of a database holding :func:`data_checksum` of its variables
+CHECKSUM_ATTR = "data_sha256"
+
+
+def data_checksum(variables) -> str:
+    """sha256 of a database's numeric variables as the file stores them: for each variable
+    (name order) its name, its shape and its values as little-endian float64. Strings (the
+    dof names, the ``complex`` coordinate) are left out. ``validation/hydro.py`` writes it
+    into the file's attribute :data:`CHECKSUM_ATTR`; :func:`load_hydro` checks it, so a byte
+    flipped in the data (a value still finite and plausible) is found, not used."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in sorted(variables):
+        a = np.asarray(variables[name])
+        if a.dtype.kind not in "biuf":
+            continue
+        a = np.ascontiguousarray(a, dtype="<f8")
+        h.update(f"{name}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
 
 def load_hydro(path) -> HydroDatabase:
     """Read a database written by ``validation/hydro.py`` (NetCDF3, Capytaine's layout).
@@ -235,6 +257,12 @@ def _load_hydro(path: Path) -> HydroDatabase:
                      (np.array(a) if np.ndim(a) else a.item() if hasattr(a, "item") else a))
                  for k, a in nc._attributes.items()}
         scalars = {k: float(np.array(v[k].data)) for k in ("rho", "g", "water_depth")}
+        stored = attrs.get(CHECKSUM_ATTR)
+        if stored is not None and stored != data_checksum({k: var.data for k, var in v.items()}):
+            raise InputError(path, CHECKSUM_ATTR, "the checksum of the file's data", message=(
+                f"its data do not match the checksum it records ({CHECKSUM_ATTR}): the file "
+                "is damaged (bytes changed after it was written); compute it again with "
+                "`python validation/hydro.py MODEL --out FILE`"))
     finally:
         nc.close()
 

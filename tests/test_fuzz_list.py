@@ -227,8 +227,63 @@ def test_a_byte_flipped_database_is_blamed_on_the_database_not_the_period(tmp_pa
     p, db = _bem_with(tmp_path, bytes(raw))
     with pytest.raises(InputError) as e:
         System.from_files(p, SCEN / "waves-T15-tau4-H0.6.toml")
-    msg = _one_line_error(e, db, "omega")
-    assert "waves.period" not in msg
+    msg = _one_line_error(e, db, "data_sha256")      # the checksum of its data finds it first
+    assert "damaged" in msg and "waves.period" not in msg
+
+
+def _flip_in_variable(name, index, bit):
+    """The shipped database's bytes with one bit of one stored value of variable ``name``
+    flipped (a low mantissa bit: the value stays finite and plausible)."""
+    from scipy.io import netcdf_file
+
+    raw = bytearray(DB.read_bytes())
+    with netcdf_file(DB, "r", mmap=False) as nc:
+        value = np.asarray(nc.variables[name].data).ravel()[index]
+    target = np.asarray(value, dtype=">f8").tobytes()
+    at = bytes(raw).find(target)
+    assert at > 0 and bytes(raw).count(target) >= 1
+    raw[at + 7] ^= 1 << bit                          # big-endian: byte 7 is the lowest
+    return bytes(raw), float(value)
+
+
+@pytest.mark.parametrize("name,index,bit", [("added_mass", 40, 3), ("radiation_damping", 77, 0),
+                                            ("excitation_force", 5, 6)])
+def test_a_bit_flipped_in_a_databases_data_is_found_by_its_checksum(tmp_path, name, index, bit):
+    """A flip that keeps the value finite and plausible (a change of a few ulps to 1e-13 of
+    it) passes every range check; the checksum of the data the file records
+    (``data_sha256``, written by validation/hydro.py) finds it: one line naming the file."""
+    from hmm_core.cummins import _DATABASES
+    from hmm_core.hydro import load_hydro
+
+    raw, value = _flip_in_variable(name, index, bit)
+    db = tmp_path / "flipped.hydro.nc"
+    db.write_bytes(raw)
+    _DATABASES.clear()
+    with pytest.raises(InputError) as e:
+        load_hydro(db)
+    msg = _one_line_error(e, db, "data_sha256")
+    assert "damaged" in msg and "validation/hydro.py" in msg
+
+
+def test_a_database_without_a_checksum_is_read_as_it_is(tmp_path):
+    """A database written by another tool (Capytaine's own export) records no checksum: it is
+    read (its ranges and layout checked), the same numbers as with one."""
+    from scipy.io import netcdf_file
+
+    from hmm_core.hydro import CHECKSUM_ATTR, load_hydro
+
+    with netcdf_file(DB, "r", mmap=False) as nc:
+        assert CHECKSUM_ATTR in nc._attributes     # the shipped one has it
+    raw = DB.read_bytes()
+    name = CHECKSUM_ATTR.encode()
+    at = raw.find(name)
+    assert at > 0
+    # rename the attribute in place (same length): the file then records no checksum
+    db = tmp_path / "no-checksum.hydro.nc"
+    db.write_bytes(raw[:at] + b"x" * len(name) + raw[at + len(name):])
+    a, b = load_hydro(DB), load_hydro(db)
+    assert CHECKSUM_ATTR not in b.attrs
+    assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B)
 
 
 def test_a_database_whose_header_bytes_are_flipped_names_the_file(tmp_path):

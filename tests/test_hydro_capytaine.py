@@ -227,6 +227,9 @@ def test_cli_rerun_from_cache_writes_the_database(tmp_path, capsys):
     assert "cached" in capsys.readouterr().out
     db = load_hydro(out)
     assert np.allclose(db.omega, [0.1, 0.2]) and db.mesh_size == 0.8
+    # the checksum of the data written with it is the one the reader computes (load_hydro
+    # checked it above: a database whose data do not match it is refused)
+    assert len(db.attrs["data_sha256"]) == 64
 
 
 def test_cli_takes_the_shipped_database_instead_of_computing(tmp_path, monkeypatch, capsys):

@@ -51,6 +51,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 import numpy as np  # noqa: E402
 
 from hmm_core.errors import InputError  # noqa: E402
+from hmm_core.hydro import CHECKSUM_ATTR, data_checksum  # noqa: E402
 from hmm_core.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
 from hmm_core.hydrostatics import solve_equilibrium, static_states  # noqa: E402
 from hmm_core.model import Model, load_model  # noqa: E402
@@ -594,6 +595,9 @@ def write_dataset(ds, path) -> None:
     out = separate_complex_values(ds)
     out["radiating_dof"] = out["radiating_dof"].astype("str")
     out["influenced_dof"] = out["influenced_dof"].astype("str")
+    # the checksum of the variables as the file stores them, which hmm_core.hydro.load_hydro
+    # checks on every load (a byte flipped in the data is found there)
+    out.attrs[CHECKSUM_ATTR] = data_checksum({k: out[k].values for k in out.variables})
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
     try:
