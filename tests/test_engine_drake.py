@@ -34,6 +34,9 @@ from engines.drake import DrakeEngine, DrakeNativeEngine, build_plant  # noqa: E
 from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
 from validation.integration import truncation_error  # noqa: E402
 
+from own_loads import OwnLoads as _Loads  # noqa: E402
+from own_loads import with_loads as _with_loads  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
 PAPER = ROOT / "models" / "paper_4body.toml"
@@ -337,11 +340,6 @@ class OneForce:
         return 0.0
 
 
-def _with_loads(system, loads):
-    new = System.__new__(System)
-    new.__dict__.update(system.__dict__)
-    new.loads = loads
-    return new
 
 
 @pytest.mark.parametrize("t, k, F, c, dstate", [
@@ -485,21 +483,6 @@ def test_rk4_fourth_order_against_drake_native():
 
 
 # --------------------------------------------------------------------------- stops
-
-
-class _Loads:
-    """The system's loads, with a hook after every evaluation."""
-
-    def __init__(self, inner, hook):
-        self._inner = inner
-        self._hook = hook
-
-    def evaluate(self, t, s):
-        force, torque = self._inner.evaluate(t, s)
-        return self._hook(t, force, torque)
-
-    def __getattr__(self, name):
-        return getattr(self._inner, name)
 
 
 @pytest.fixture(scope="module")
@@ -657,21 +640,10 @@ system = System.from_files(ROOT + "/models/paper_4body.toml",
                            ROOT + "/tests/data/paper-all-loads.toml")
 
 
-class Own:
-    # loads of one's own (the engines' general path): the built-in ones, called in Python
-    def __init__(self, inner):
-        self.inner = inner
+sys.path.insert(0, ROOT + "/tests")
+from own_loads import OwnLoads, with_loads     # loads of one's own: the general path
 
-    def evaluate(self, t, s):
-        return self.inner.evaluate(t, s)
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
-own = System.__new__(System)
-own.__dict__.update(system.__dict__)
-own.loads = Own(system.loads)
+own = with_loads(system, OwnLoads(system.loads))
 y0 = system.initial_base_state + np.array([0.1, 0.05, 0.1, 0.2, -0.1, 0.1])
 bad = [(1.3, y0 + np.where(np.arange(6) == i, v, 0.0)) for i in range(6)
        for v in (np.nan, np.inf, -np.inf)] + [(np.nan, y0)]
@@ -761,17 +733,7 @@ def test_lean_and_general_paths_agree(systems):
     of one's own: Python loads, spatial forces on the bodies): 1e-12 of each scale."""
     system = systems["nondfs"]
 
-    class Own:
-        def __init__(self, inner):
-            self.inner = inner
-
-        def evaluate(self, t, s):
-            return self.inner.evaluate(t, s)
-
-        def __getattr__(self, name):
-            return getattr(self.inner, name)
-
-    lean, general = DrakeEngine(system), DrakeEngine(_with_loads(system, Own(system.loads)))
+    lean, general = DrakeEngine(system), DrakeEngine(_with_loads(system, _Loads(system.loads)))
     assert lean.lean and not general.lean
     for t, b in random_inputs(system, 50, seed=13):
         (a1, t1), (a2, t2) = lean.accelerations(t, b), general.accelerations(t, b)

@@ -23,6 +23,8 @@ import engines
 from engines.mujoco import MuJoCoEngine, MuJoCoNativeEngine
 from engines.mujoco import mjcf
 from hmm_core import SimulationError, System
+from own_loads import OwnLoads as _Loads
+from own_loads import with_loads as _with_loads
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -337,28 +339,6 @@ class _Sentinel:
 
     def __call__(self, m, d):
         self.calls += 1
-
-
-class _Loads:
-    """The system's loads, with a hook before every evaluation."""
-
-    def __init__(self, inner, hook):
-        self._inner = inner
-        self._hook = hook
-
-    def evaluate(self, t, s):
-        force, torque = self._inner.evaluate(t, s)
-        return self._hook(t, force, torque)
-
-    def __getattr__(self, name):
-        return getattr(self._inner, name)
-
-
-def _with_loads(system, loads):
-    new = System.__new__(System)
-    new.__dict__.update(system.__dict__)
-    new.loads = loads
-    return new
 
 
 @pytest.fixture(scope="module")

@@ -155,31 +155,14 @@ def short_system():
     return System.from_files(PAPER, SHORT)
 
 
-class _OwnLoads:
-    """Loads of one's own (an object with ``evaluate``): the engines' general path."""
-
-    def __init__(self, inner):
-        self.inner = inner
-
-    def evaluate(self, t, s):
-        return self.inner.evaluate(t, s)
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
-def _with_own_loads(system):
-    own = System.__new__(System)
-    own.__dict__.update(system.__dict__)
-    own.loads = _OwnLoads(system.loads)
-    return own
-
-
 @pytest.mark.parametrize("path", ["built-in loads", "own loads"])
 @pytest.mark.parametrize("name", list(engines.ENGINES))
 def test_every_engine_refuses_a_time_that_is_not_a_real_number(short_system, name, path):
     """On the lean path (the built-in loads) and on the general one (loads of one's own)."""
-    system = short_system if path == "built-in loads" else _with_own_loads(short_system)
+    from own_loads import OwnLoads, with_loads
+
+    system = (short_system if path == "built-in loads"
+              else with_loads(short_system, OwnLoads(short_system.loads)))
     eng = engines.get_engine(name, system)
     y = system.initial_base_state
     for t in BAD_TIMES:

@@ -109,14 +109,12 @@ def write_text_atomic(path, text: str) -> None:
     write_atomic(path, lambda fh: fh.write(text))
 
 
-def remove_stale_tmp(folder, depth: int = 2) -> list[Path]:
-    """Remove the temporary files of :func:`write_atomic` left in ``folder`` (and its
-    sub-folders down to ``depth``) by a run that was killed; returns what was removed."""
-    folder = Path(folder)
-    removed = []
-    if not folder.is_dir():
-        return removed
-    pending = [(folder, 0)]
+def regular_files(folder, depth: int, descend=lambda entry, level: True, limit=None):
+    """``(entry, level)`` of every regular file in ``folder`` and its sub-folders down to
+    ``depth`` levels below it (``os.DirEntry``; symbolic links are neither followed nor
+    listed; folders that cannot be read are passed over). ``descend(entry, level)`` decides
+    whether to enter a sub-folder; ``limit``: at most that many entries looked at."""
+    pending, seen = [(Path(folder), 0)], 0
     while pending:
         d, level = pending.pop()
         try:
@@ -124,13 +122,33 @@ def remove_stale_tmp(folder, depth: int = 2) -> list[Path]:
         except OSError:
             continue
         for e in entries:
+            seen += 1
+            if limit is not None and seen > limit:
+                return
             try:
                 if e.is_dir(follow_symlinks=False):
-                    if level < depth:
+                    if level < depth and descend(e, level):
                         pending.append((Path(e.path), level + 1))
-                elif e.is_file(follow_symlinks=False) and TMP_PATTERN.match(e.name):
-                    os.unlink(e.path)
-                    removed.append(Path(e.path))
+                    continue
+                if not e.is_file(follow_symlinks=False):
+                    continue
+            except OSError:
+                continue
+            yield e, level
+
+
+def remove_stale_tmp(folder, depth: int = 2) -> list[Path]:
+    """Remove the temporary files of :func:`write_atomic` left in ``folder`` (and its
+    sub-folders down to ``depth``) by a run that was killed; returns what was removed."""
+    folder = Path(folder)
+    removed = []
+    if not folder.is_dir():
+        return removed
+    for e, _ in regular_files(folder, depth):
+        if TMP_PATTERN.match(e.name):
+            try:
+                os.unlink(e.path)
+                removed.append(Path(e.path))
             except OSError:
                 pass
     return removed
@@ -552,34 +570,20 @@ class OutputFolder:
         this run wrote nor an earlier manifest of this tool lists unchanged; relative paths,
         sorted (hidden names and ``skip``, ``skip_dirs`` at the top left out)."""
         earlier = self._owned_earlier()
-        out, seen = [], 0
-        pending = [(self.root, 0)]
-        while pending and seen < _SCAN_LIMIT:
-            d, level = pending.pop()
-            try:
-                entries = list(os.scandir(d))
-            except OSError:
+        out = []
+
+        def descend(e, level):
+            return not e.name.startswith(".") and not (level == 0 and e.name in skip_dirs)
+
+        for e, level in regular_files(self.root, _SCAN_DEPTH - 1, descend, _SCAN_LIMIT):
+            rel = Path(e.path).relative_to(self.root).as_posix()
+            if (e.name.startswith(".") or rel in self._recorded or rel == MANIFEST_NAME
+                    or (level == 0 and rel in skip)
+                    or not e.name.lower().endswith(RESULT_SUFFIXES)):
                 continue
-            for e in entries:
-                seen += 1
-                if e.name.startswith("."):
-                    continue
-                rel = Path(e.path).relative_to(self.root).as_posix()
-                try:
-                    if e.is_dir(follow_symlinks=False):
-                        if level < _SCAN_DEPTH - 1 and not (level == 0 and e.name in skip_dirs):
-                            pending.append((Path(e.path), level + 1))
-                        continue
-                    if not e.is_file(follow_symlinks=False):
-                        continue
-                except OSError:
-                    continue
-                if (rel in self._recorded or rel == MANIFEST_NAME or (level == 0 and rel in skip)
-                        or not e.name.lower().endswith(RESULT_SUFFIXES)):
-                    continue
-                if rel in earlier and self._state(rel) == "same":
-                    continue
-                out.append(rel)
+            if rel in earlier and self._state(rel) == "same":
+                continue
+            out.append(rel)
         return sorted(out)
 
     # ------------------------------------------------------------------ close
