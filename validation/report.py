@@ -170,14 +170,21 @@ def _names(es) -> str:
 SEVERITY = ("FAIL", "ERROR", "INTERRUPTED", "STOPPED", "PASS", "ONE ENGINE")
 
 
-def analyse_scenario(r: ScenarioRuns) -> dict:
+def analyse_scenario(r: ScenarioRuns, tolerance: dict | None = None,
+                     only: "list[str] | None" = None) -> dict:
     """One scenario's numbers and verdict (issue rules for stopped runs).
 
     Every engine with rows is compared with every other over the span they
     all computed. Runs that all stop at the same time (within one output step)
     for the same reason and agree before it: ``STOPPED``; an engine that stops
     alone, or at another time or for another reason: ``FAIL``.
+
+    ``tolerance``: tier name -> fraction of range, replacing those tiers of
+    :data:`~validation.agreement.TOLERANCE` (the report uses the defaults);
+    ``only``: the quantities compared (default: all of them). Both serve
+    :func:`validation.testing.assert_engines_agree` and ``Results.judge``.
     """
+    tolerances = {**TOLERANCE, **(tolerance or {})}
     status, stops, errors = _normalise(r)
     errors, na = _split_na(status, errors)
     frames = {e: f for e, f in r.frames.items() if f is not None and len(f)}
@@ -199,8 +206,10 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
     worst = None
     n_cmp = n_fail = 0
     for a, b in itertools.combinations(list(frames), 2):
-        tol = TOLERANCE[tier(a, b)]
+        tol = tolerances[tier(a, b)]
         metrics = compare_frames(frames[a], frames[b])
+        if only is not None:
+            metrics = {q: m for q, m in metrics.items() if q in only}
         for q, m in metrics.items():
             m["pass"] = bool(m["rel_range"] <= tol)
             n_cmp += 1
@@ -280,9 +289,12 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
     return sc
 
 
-def analyse(runs: list[ScenarioRuns], context: "ReportContext | None" = None) -> dict:
-    """Everything the report shows, as plain data (this is ``agreement.json``)."""
-    out = {"tolerance": TOLERANCE, "scenarios": [analyse_scenario(r) for r in runs]}
+def analyse(runs: list[ScenarioRuns], context: "ReportContext | None" = None,
+            tolerance: dict | None = None, only: "list[str] | None" = None) -> dict:
+    """Everything the report shows, as plain data (this is ``agreement.json``);
+    ``tolerance`` and ``only`` as in :func:`analyse_scenario`."""
+    out = {"tolerance": {**TOLERANCE, **(tolerance or {})},
+           "scenarios": [analyse_scenario(r, tolerance, only) for r in runs]}
     S = out["scenarios"]
     n_cmp = sum(s["comparisons"] for s in S)
     n_fail = sum(s["failed"] for s in S)
