@@ -128,3 +128,19 @@ def test_kernel_leaves_import_only_the_layout():
     g = graph()
     for leaf, allowed in LEAVES.items():
         assert g[leaf] <= allowed, (leaf, g[leaf] - allowed)
+
+
+def test_import_validation_stays_light():
+    """``import validation`` (every CLI's --help and listings) loads neither pandas nor the
+    report; ``validation.load_results`` and ``validation.testing`` load on first use."""
+    import subprocess
+    import sys
+
+    code = ("import sys, validation; heavy = ('pandas', 'validation.report', 'validation.results',"
+            " 'validation.testing'); print([m for m in heavy if m in sys.modules]); "
+            "validation.load_results, validation.testing.assert_engines_agree; "
+            "print(sorted(m for m in heavy if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"PYTHONPATH": str(ROOT), "PATH": ""}, check=True).stdout.split("\n")
+    assert out[0] == "[]"
+    assert out[1] == "['validation.results', 'validation.testing']"

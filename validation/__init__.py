@@ -5,6 +5,7 @@ from validation import _startup
 
 _startup.install()   # first: Ctrl-C / SIGTERM while a CLI is still importing (_startup.py)
 
+from importlib import import_module  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from hmm_core import shipped  # noqa: E402
@@ -71,3 +72,22 @@ def resolve_model(path_or_name, key: str = "--model") -> Path:
 def resolve_sweep(path_or_name, key: str = "spec") -> Path:
     """A sweep spec path, or the name of a shipped spec (``example``), to a path."""
     return shipped.resolve_named(path_or_name, SWEEP_DIR, sweep_names, "sweep spec file", key)
+
+
+#: public names imported on first use (PEP 562 ``__getattr__``), so that ``import validation``
+#: (and with it every CLI's ``--help`` and listings) does not pull in pandas and the report:
+#: ``validation.load_results`` (docs/python-api.md) and the module ``validation.testing``
+_LAZY = {"load_results": "results", "Results": "results", "testing": None}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module = import_module(f".{_LAZY[name] or name}", __name__)
+    value = module if _LAZY[name] is None else getattr(module, name)
+    globals()[name] = value            # the next look-up is an ordinary attribute
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
