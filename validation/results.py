@@ -220,6 +220,10 @@ def _check_agreement(path: Path, data: dict) -> list[dict]:
         for e, st in s["status"].items():
             if not _is_name(e) or not isinstance(st, str):
                 raise InputError(path, f"{where}.status", "engine names with a status", e)
+        for key, kind in (("stops", dict), ("errors", str)):
+            for e, v in s[key].items():
+                if not isinstance(v, kind):
+                    raise InputError(path, f"{where}.{key}.{e}", f"a JSON {_JSON_KIND[kind]}", v)
         for e, p in s["peaks"].items():
             if e not in s["status"] or not isinstance(p, dict):
                 raise InputError(path, f"{where}.peaks", "peaks of engines of its status", e)
