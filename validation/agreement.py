@@ -1,7 +1,9 @@
-"""How far apart are two engines' result tables?"""
-from __future__ import annotations
+"""How far apart are two engines' result tables?
 
-import numpy as np
+numpy is imported by :func:`compare_frames` only: compare.py's ``--help`` reads the tiers
+from here and answers without numpy (docs/cli.md, "The listings answer at once").
+"""
+from __future__ import annotations
 
 #: the quantities users read (sway and heave in m, roll in deg; M2…Mn in kN·m)
 QUANTITIES = ("sway", "heave", "roll")
@@ -28,15 +30,31 @@ def tier(a: str, b: str) -> str:
     return "native" if "native" in a or "native" in b else "exact"
 
 
-def quantities(frame) -> list[str]:
-    return list(QUANTITIES) + [c for c in frame.columns if c.startswith("M")]
+def quantities(frame, only=None) -> list[str]:
+    """The compared quantities of a result table: sway, heave, roll, M2…Mn; with ``only`` (the
+    names of ``--quantities``), those of them the table has, in the table's order."""
+    qs = list(QUANTITIES) + [c for c in frame.columns if c.startswith("M")]
+    return qs if only is None else [q for q in qs if q in set(only)]
 
 
-def compare_frames(ref, other) -> dict:
-    """Per quantity: ``max_abs`` |Δ|, ``rel_range`` = max |Δ| / range of ``ref``, ``rms``."""
+def model_quantities(n_bodies: int) -> list[str]:
+    """Every quantity of a model's result tables: sway, heave, roll, M2…Mn (n bodies)."""
+    return list(QUANTITIES) + [f"M{i}" for i in range(2, n_bodies + 1)]
+
+
+def tolerances(overrides: dict | None = None) -> dict:
+    """The tiers' tolerances with ``overrides`` (``{tier: fraction of range}``) applied."""
+    return {**TOLERANCE, **(overrides or {})}
+
+
+def compare_frames(ref, other, only=None) -> dict:
+    """Per quantity (every one, or those of ``only``): ``max_abs`` |Δ|, ``rel_range`` =
+    max |Δ| / range of ``ref``, ``rms``."""
+    import numpy as np
+
     n = min(len(ref), len(other))
     out = {}
-    for q in quantities(ref):
+    for q in quantities(ref, only):
         a, b = ref[q].to_numpy()[:n], other[q].to_numpy()[:n]
         d = b - a
         span = float(np.ptp(a)) if n else 0.0

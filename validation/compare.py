@@ -51,6 +51,7 @@ from hmm_core.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
+from validation.agreement import TOLERANCE, model_quantities  # noqa: E402
 from validation.files import (OutputFolder, check_out_option, remove_stale_tmp,  # noqa: E402
                               unique_names, write_csv_atomic, write_text_atomic)
 
@@ -127,6 +128,18 @@ def parse_args(argv=None):
     ap.add_argument("--jobs", type=int, default=None, metavar="N",
                     help="worker processes (default: one per core); 1 runs everything in this "
                          "process")
+    ap.add_argument("--quantities", metavar="LIST",
+                    help="comma-separated quantities to compare and report: any of sway, heave, "
+                         "roll, M2…Mn (the model's joint torques; default: all of them)")
+    ap.add_argument("--tolerance", action="append", metavar="TIER=VALUE",
+                    help="override a tier's tolerance, a positive fraction of each signal's "
+                         "range (repeatable; tiers: "
+                         + ", ".join(f"{k} {v:g}" for k, v in TOLERANCE.items())
+                         + " by default; the last value of a tier counts)")
+    ap.add_argument("--quiet", action="store_true",
+                    help="print only the verdict line (stdout), the closing 'done in' line, "
+                         "errors and warning notes (stderr): no run, peak or agreement lines, "
+                         "no progress")
     ap.add_argument("--no-plots", action="store_true", help="write the report without figures")
     ap.add_argument("--animate", action="store_true",
                     help="also write <scenario>/animation.gif and frames.png (a strip of frames)")
@@ -242,12 +255,15 @@ def list_engines() -> str:
 
 # --------------------------------------------------------------------------- one run
 
-def peaks(frame) -> dict:
-    """Signed peak (largest |value|) of sway, heave, roll and every torque column."""
+def peaks(frame, only=None) -> dict:
+    """Signed peak (largest |value|) of sway, heave, roll and every torque column (``only``:
+    those of --quantities)."""
     import numpy as np
 
+    from validation.agreement import quantities
+
     out = {}
-    for c in ["sway", "heave", "roll"] + [c for c in frame.columns if c.startswith("M")]:
+    for c in quantities(frame, only):
         v = frame[c].to_numpy()
         out[c] = float(v[np.argmax(np.abs(v))]) if len(v) else float("nan")
     return out
@@ -327,6 +343,52 @@ class Plan:
     #: --bem: the systems of the BEM column (one per scenario, engine hmm), and its model
     bem_systems: list = field(default_factory=list)
     bem_model: Path | None = None
+    #: --quantities: the quantities compared and reported (model order); None: all of them
+    quantities: list | None = None
+    #: --tolerance: the tiers overridden, ``{tier: fraction of range}`` ({} none)
+    tolerance: dict = field(default_factory=dict)
+
+
+def parse_quantities(text: str, valid: list[str]) -> list[str]:
+    """``--quantities``: names of ``valid`` (case as in the tables, any case accepted), in
+    ``valid``'s order; an unknown name is an :class:`OptionError` naming it and the valid ones."""
+    expected = f"names of this model's quantities ({', '.join(valid)})"
+    parts = [q.strip() for q in str(text).split(",") if q.strip()]
+    if not parts:
+        raise OptionError("--quantities", "a comma-separated list of " + expected, text)
+    by_lower = {q.lower(): q for q in valid}
+    chosen = []
+    for q in parts:
+        if q.lower() not in by_lower:
+            raise OptionError("--quantities", expected, q)
+        chosen.append(by_lower[q.lower()])
+    return [q for q in valid if q in chosen]
+
+
+def parse_tolerances(values: list[str]) -> dict:
+    """``--tolerance TIER=VALUE`` (repeatable): ``{tier: value}``; the last value of a tier
+    counts. A tier not of :data:`~validation.agreement.TOLERANCE` or a value that is not a
+    positive finite number is an :class:`OptionError`."""
+    import math
+
+    tiers = ", ".join(TOLERANCE)
+    out = {}
+    for v in values or []:
+        tier_name, sep, value = str(v).partition("=")
+        tier_name = tier_name.strip()
+        if not sep:
+            raise OptionError("--tolerance", f"TIER=VALUE with TIER one of {tiers}", v)
+        if tier_name not in TOLERANCE:
+            raise OptionError("--tolerance", f"a tier of {tiers} before '='", tier_name)
+        try:
+            x = float(value)
+        except ValueError:
+            x = float("nan")
+        if not (math.isfinite(x) and x > 0):
+            raise OptionError("--tolerance", f"a positive finite fraction of range for "
+                              f"{tier_name}", value.strip())
+        out[tier_name] = x
+    return out
 
 
 def _engine_names(text: str) -> tuple[list[str], list[str]]:
@@ -359,6 +421,7 @@ def make_plan(args) -> Plan:
     from validation import paper
 
     names, notes = _engine_names(args.engines)
+    overrides = parse_tolerances(args.tolerance)
     if args.jobs is not None and args.jobs < 1:
         raise OptionError("--jobs", "an integer >= 1", args.jobs)
     if args.update_reference and args.suite != "paper":
@@ -370,6 +433,8 @@ def make_plan(args) -> Plan:
                               f"--list-{opt[2:]}s)", value)
     model_path = resolve_model(args.model, "--model")
     model = load_model(model_path)
+    chosen = (parse_quantities(args.quantities, model_quantities(len(model.bodies)))
+              if args.quantities is not None else None)
     wanted = list(args.scenario or [])
     if args.suite == "paper":
         wanted += paper.required_scenarios()
@@ -417,7 +482,7 @@ def make_plan(args) -> Plan:
             tasks.append(Task(len(tasks), k, e, str(model_path), str(p),
                               steps * COST.get(e, 1.0)))
     return Plan(model_path, names, paths, scenarios, folders, systems, tasks, notes,
-                bem_systems, bem_path)
+                bem_systems, bem_path, chosen, overrides)
 
 
 def _cache_misses() -> int:
@@ -470,35 +535,44 @@ def warm_up(plan: Plan, jobs: int = 1) -> str | None:
 
 # --------------------------------------------------------------------------- output
 
-def _summary_line(name, engine, outcome, path) -> str:
+def _summary_line(name, engine, outcome, path, only=None) -> str:
     wall = outcome["wall"]
     if outcome["status"] == "error":
         return f"{name:24s} {engine:13s} ERROR: {outcome['error']}  ({wall:.1f} s)"
     if outcome["status"] == "n/a":
         return f"{name:24s} {engine:13s} n/a: {outcome['error']}"
     frame = outcome["frame"]
-    p = peaks(frame)
+    p = peaks(frame, only)
     torques = "  ".join(f"{c} {v:8.1f}" for c, v in p.items() if c.startswith("M"))
-    line = (f"{name:24s} {engine:13s} sway {p['sway']:+8.3f} m  heave {p['heave']:+7.3f} m  "
-            f"roll {p['roll']:+7.2f} deg" + (f"  {torques} kN·m" if torques else "")
-            + f"  ({wall:.1f} s)")
+    motion = "  ".join(text for q, text in (
+        ("sway", f"sway {p.get('sway', 0.0):+8.3f} m"),
+        ("heave", f"heave {p.get('heave', 0.0):+7.3f} m"),
+        ("roll", f"roll {p.get('roll', 0.0):+7.2f} deg")) if q in p)
+    line = (f"{name:24s} {engine:13s} " + "  ".join(x for x in (
+        motion, f"{torques} kN·m" if torques else "") if x) + f"  ({wall:.1f} s)")
     if outcome["status"] == "stopped":
         line += f"\n    STOPPED: {outcome['stop']['message']} ({len(frame)} rows kept in {path})"
     return line
 
 
-def _agreement_lines(run, names) -> list[str]:
-    from validation.agreement import TOLERANCE, compare_frames, tier
+def _agreement_lines(run, names, only=None, overrides=None) -> list[str]:
+    """One line per engine against the first: the worst of the quantities compared (``only``:
+    those of --quantities) against the pair tier's tolerance (with --tolerance's
+    ``overrides``)."""
+    from validation.agreement import compare_frames, tier, tolerances
 
+    tols = tolerances(overrides)
     out = []
     ref = names[0]
     for other in names[1:]:
         a, b = run.frames.get(ref), run.frames.get(other)
         if a is None or b is None or not len(a) or not len(b):
             continue
-        agr = compare_frames(a, b)
+        agr = compare_frames(a, b, only)
+        if not agr:
+            continue
         worst = max(agr, key=lambda q: agr[q]["rel_range"])
-        tol = TOLERANCE[tier(ref, other)]
+        tol = tols[tier(ref, other)]
         ok = all(v["rel_range"] <= tol for v in agr.values())
         out.append(f"    {run.name}: {other} vs {ref}: worst {worst} {agr[worst]['rel_range']:.2e} "
                    f"of range (max |Δ| {agr[worst]['max_abs']:.3g}); tolerance {tol:g}: "
@@ -513,10 +587,11 @@ class _Progress:
     runs before it).
     """
 
-    def __init__(self, total: int):
+    def __init__(self, total: int, quiet: bool = False):
         self.total = total
         self.done = 0
-        self.tty = sys.stderr.isatty()
+        self.quiet = quiet             # --quiet: no bar, no per-run lines
+        self.tty = sys.stderr.isatty() and not quiet
         self.bar = None
         if self.tty:
             try:
@@ -529,6 +604,8 @@ class _Progress:
         self.partial = 0.0
 
     def say(self, text: str, err: bool = False) -> None:
+        if self.quiet:
+            return
         f = sys.stderr if err else sys.stdout
         if self.bar is not None:
             self.bar.write(text, file=f)
@@ -546,7 +623,7 @@ class _Progress:
         self.done += 1
         if self.bar is not None:
             self.bar.update(self.done - self.bar.n)
-        else:
+        elif not self.quiet:
             status = outcome["status"]
             print(f"[{self.done}/{self.total}] {name} {task.engine}: {status} in "
                   f"{outcome['wall']:.1f} s", file=sys.stderr, flush=True)
@@ -678,16 +755,21 @@ def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int
     jobs = min(args.jobs or cores(), len(plan.tasks))
     from validation.compile import ensure as compile_kernels
 
-    compiled_in = compile_kernels(say=lambda line: print(f"note: {line}", file=sys.stderr,
-                                                         flush=True))
+    quiet = bool(getattr(args, "quiet", False))
+    # --quiet: the compilation's progress and time are not warnings (they stay in the
+    # report's notes); every other note is printed
+    compiled_in = compile_kernels(say=lambda line: quiet or print(
+        f"note: {line}", file=sys.stderr, flush=True))
     if compiled_in is not None:
         note = (f"first run on this machine: {compiled_in:.0f} s compiling the numba kernels "
                 "on every path (cached: later runs skip this)")
-        print(f"note: {note}", file=sys.stderr)
+        if not quiet:
+            print(f"note: {note}", file=sys.stderr)
         notes.append(note)
     compile_note = warm_up(plan, jobs)
     if compile_note and compiled_in is None:
-        print(f"note: {compile_note}", file=sys.stderr)
+        if not quiet:
+            print(f"note: {compile_note}", file=sys.stderr)
         notes.append(compile_note)
     tasks = plan.tasks
     names = plan.names
@@ -695,13 +777,13 @@ def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int
             for folder, sc, p in zip(plan.folders, plan.scenarios, plan.paths)]
     outcomes: dict[int, dict] = {}
     internal: list[str] = []
-    progress = _Progress(len(tasks))
+    progress = _Progress(len(tasks), quiet=quiet)
     printed = 0
 
     def line(i: int) -> str:
         t = tasks[i]
         return _summary_line(runs[t.k].name, t.engine, outcomes[i],
-                             out / runs[t.k].name / f"{t.engine}.csv")
+                             out / runs[t.k].name / f"{t.engine}.csv", plan.quantities)
 
     def record(task: Task, outcome: dict) -> None:
         nonlocal printed
@@ -725,7 +807,7 @@ def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int
 
     interrupted = False
     t_start = time.perf_counter()
-    if jobs > 1:
+    if jobs > 1 and not quiet:
         print(f"{len(tasks)} runs ({_n(len(runs), 'scenario')} x {_n(len(names), 'engine')}) "
               f"on {jobs} worker processes", file=sys.stderr)
     cases = [Case(plan.systems[t.k].model, plan.systems[t.k].scenario, t.engine, key=t.index,
@@ -764,7 +846,7 @@ def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int
     finally:
         progress.close()
     for i in range(printed, len(tasks)):      # finished after a gap (interrupted)
-        if i in outcomes:
+        if i in outcomes and not quiet:
             print(line(i))
     wall = time.perf_counter() - t_start
     args.timing = {"set-up": t_start - args.t_main, "runs": wall, "jobs": jobs}
@@ -808,6 +890,11 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
 
     names = plan.names
     tasks = plan.tasks
+    quiet = bool(getattr(args, "quiet", False))
+
+    def say(text: str) -> None:            # a line --quiet leaves out
+        if not quiet:
+            print(text)
     # any run that had not finished
     if interrupted:
         for t in tasks:
@@ -829,17 +916,20 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
         r.stops = {e: r.stops[e] for e in names if e in r.stops}
         r.errors = {e: r.errors[e] for e in names if e in r.errors}
         ordered.append(r)
-        for line in _agreement_lines(r, names):
-            print(line)
+        for line in _agreement_lines(r, names, plan.quantities, plan.tolerance):
+            say(line)
     if not interrupted:
         _truncation(ordered, plan, names)
     context = ReportContext(argv=list(args.argv), model_path=str(plan.model_path),
                             engines=list(names), suite=args.suite, notes=notes,
-                            interrupted=interrupted)
+                            interrupted=interrupted, quantities=plan.quantities,
+                            tolerance=dict(plan.tolerance))
     ref = "hmm" if "hmm" in names else names[0]
     rows = None
     if args.suite == "paper":
-        rows = paper.reproduction({r.name: r.frames[ref] for r in ordered if ref in r.frames})
+        ref_frames = {r.name: r.frames[ref] for r in ordered if ref in r.frames}
+        rows = paper.reproduction(ref_frames)
+        context.reproduction_scenarios = paper.item_scenarios(ref_frames)
         if plan.bem_systems:
             rows = paper.with_bem(rows, paper.reproduction(getattr(args, "bem_frames", {})))
             context.reproduction_bem = f"{plan.bem_model.name} on engine {BEM_ENGINE}"
@@ -875,7 +965,7 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
             if r.frames:
                 f = next(iter(r.frames.values()))
                 animate(system, f, out / r.name / "animation.gif", out / r.name / "frames.png")
-        print(f"wrote {len(ordered)} animation(s): {out / ordered[0].name / 'animation.gif'} …"
+        say(f"wrote {len(ordered)} animation(s): {out / ordered[0].name / 'animation.gif'} …"
               if ordered else "no animation (nothing ran)")
     if rows is not None:
         import pandas as pd
@@ -886,22 +976,24 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
         if args.update_reference and not interrupted:
             ref_path = REFERENCE_DIR / "paper_reproduction.csv"
             write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), ref_path)
-            print(f"updated the regression reference {ref_path}")
-        print(f"paper reproduction ({ref}): {paper.count_text(rows)}; "
+            say(f"updated the regression reference {ref_path}")
+        say(f"paper reproduction ({ref}): {paper.count_text(rows)}; "
               f"wrote {out / 'paper_reproduction.csv'} and .md")
     elif args.suite == "paper":
-        print("paper reproduction: not written (interrupted before any of its items could be "
+        say("paper reproduction: not written (interrupted before any of its items could be "
               "evaluated)")
     if data is not None:
         print(data["verdict"])
     n_tables = sum(len(r.frames) for r in ordered)
     stopped = sum(o["status"] == "stopped" for o in outcomes.values())
     errors = [o for o in outcomes.values() if o["status"] == "error"]
-    print(f"wrote {out / 'report.html'} (and report.md, agreement.json) and "
-          f"{_n(n_tables, 'result table')} for {_n(len(ordered), 'scenario')} x "
-          f"{_n(len(names), 'engine')} in {out}"
-          + (f"; {stopped} run(s) stopped early" if stopped else "")
-          if data is not None else f"nothing finished: no report written in {out}")
+    if data is not None:
+        say(f"wrote {out / 'report.html'} (and report.md, agreement.json) and "
+            f"{_n(n_tables, 'result table')} for {_n(len(ordered), 'scenario')} x "
+            f"{_n(len(names), 'engine')} in {out}"
+            + (f"; {stopped} run(s) stopped early" if stopped else ""))
+    else:                                 # the closing line, --quiet too: there is no verdict
+        print(f"nothing finished: no report written in {out}")
     sys.stdout.flush()
     tm = args.timing
     total = time.perf_counter() - args.t_main

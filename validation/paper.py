@@ -124,6 +124,53 @@ def reproduction(frames: dict) -> list[dict]:
     return rows
 
 
+class _Recording(_Frames):
+    """Frames that remember which scenarios were read since :meth:`take`."""
+
+    def __init__(self, frames):
+        super().__init__(frames)
+        self.read: list[str] = []
+
+    def __getitem__(self, key):
+        value = super().__getitem__(key)        # a missing one raises _Missing, as before
+        if key not in self.read:
+            self.read.append(key)
+        return value
+
+    def take(self) -> list[str]:
+        read, self.read = self.read, []
+        return read
+
+
+class _Rows(list):
+    """The rows of :func:`reproduction`, each tagged with the scenarios read for it."""
+
+    def __init__(self, frames: _Recording):
+        super().__init__()
+        self.frames = frames
+        self.scenarios: dict[str, list[str]] = {}
+        self._last: list[str] = []
+
+    def append(self, row):
+        # the scenarios read since the previous row; none: the previous row's (a loop over
+        # one scenario's numbers, Table 4, reads its frame once for several rows)
+        read = self.frames.take() or self._last
+        self._last = read
+        self.scenarios[row["item"]] = list(read)
+        super().append(row)
+
+
+def item_scenarios(frames: dict) -> dict[str, list[str]]:
+    """``{item: [scenario names]}``: the scenarios each item of :func:`reproduction` is
+    computed from (the report's one-engine overview counts the items per scenario)."""
+    F = _Recording(frames)
+    rows = _Rows(F)
+    for group in (_static, _tables, _conclusions):
+        F.take()
+        group(F, rows)
+    return rows.scenarios
+
+
 def _guard(fn):
     """Run one item's code; a missing scenario skips the item."""
     try:

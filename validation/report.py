@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from validation.agreement import TOLERANCE, compare_frames, quantities, tier
+from validation.agreement import TOLERANCE, compare_frames, quantities, tier, tolerances
 from validation.files import write_atomic, write_text_atomic
 
 UNITS = {"sway": "m", "heave": "m", "roll": "deg"}
@@ -69,6 +69,12 @@ class ReportContext:
     interrupted: bool = False              # Ctrl-C / SIGTERM: the report covers what finished
     reproduction_engine: str | None = None  # the engine whose tables the reproduction used
     reproduction_bem: str | None = None     # the model of the "ours with BEM" column (--bem)
+    #: ``{item: [scenario names]}`` of the reproduction (validation.paper.item_scenarios)
+    reproduction_scenarios: dict | None = None
+    #: --quantities: the quantities compared and reported; None: every one of the tables
+    quantities: list[str] | None = None
+    #: --tolerance: the tiers overridden, ``{tier: fraction of range}``
+    tolerance: dict = field(default_factory=dict)
 
 
 def spreading_interval(scenario) -> tuple[float, float] | None:
@@ -79,11 +85,11 @@ def spreading_interval(scenario) -> tuple[float, float] | None:
     return (float(min(s.start for s in st)), float(max(s.end for s in st)))
 
 
-def peak_table(frame) -> dict:
-    """Per quantity: max and min with their times (s)."""
+def peak_table(frame, only=None) -> dict:
+    """Per quantity (every one, or those of ``only``): max and min with their times (s)."""
     out = {}
     t = frame["t"].to_numpy()
-    for q in quantities(frame):
+    for q in quantities(frame, only):
         v = frame[q].to_numpy()
         if not len(v):
             continue
@@ -170,14 +176,17 @@ def _names(es) -> str:
 SEVERITY = ("FAIL", "ERROR", "INTERRUPTED", "STOPPED", "PASS", "ONE ENGINE")
 
 
-def analyse_scenario(r: ScenarioRuns) -> dict:
+def analyse_scenario(r: ScenarioRuns, only=None, tolerance: dict | None = None) -> dict:
     """One scenario's numbers and verdict (issue rules for stopped runs).
 
     Every engine with rows is compared with every other over the span they
-    all computed. Runs that all stop at the same time (within one output step)
+    all computed, in the quantities of ``only`` (--quantities; None: every one) against
+    the tiers of ``tolerance`` (:data:`TOLERANCE` with --tolerance's overrides; None: the
+    defaults). Runs that all stop at the same time (within one output step)
     for the same reason and agree before it: ``STOPPED``; an engine that stops
     alone, or at another time or for another reason: ``FAIL``.
     """
+    tols = tolerance or TOLERANCE
     status, stops, errors = _normalise(r)
     errors, na = _split_na(status, errors)
     frames = {e: f for e, f in r.frames.items() if f is not None and len(f)}
@@ -194,13 +203,13 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
           "engines": list(status), "status": status, "stops": stops, "errors": errors,
           "na": na,
           "span": {"rows": n_rows, "t_end": span, "output_step": step},
-          "peaks": {e: peak_table(f) for e, f in r.frames.items() if f is not None},
-          "pairs": [], "truncation": r.truncation}
+          "peaks": {e: peak_table(f, only) for e, f in r.frames.items() if f is not None},
+          "pairs": [], "truncation": _only_truncation(r.truncation, only)}
     worst = None
     n_cmp = n_fail = 0
     for a, b in itertools.combinations(list(frames), 2):
-        tol = TOLERANCE[tier(a, b)]
-        metrics = compare_frames(frames[a], frames[b])
+        tol = tols[tier(a, b)]
+        metrics = compare_frames(frames[a], frames[b], only)
         for q, m in metrics.items():
             m["pass"] = bool(m["rel_range"] <= tol)
             n_cmp += 1
@@ -280,10 +289,27 @@ def analyse_scenario(r: ScenarioRuns) -> dict:
     return sc
 
 
+def _only_truncation(tr, only):
+    if not tr or only is None:
+        return tr
+    return {**tr, "quantities": {q: v for q, v in tr["quantities"].items() if q in only}}
+
+
 def analyse(runs: list[ScenarioRuns], context: "ReportContext | None" = None) -> dict:
-    """Everything the report shows, as plain data (this is ``agreement.json``)."""
-    out = {"tolerance": TOLERANCE, "scenarios": [analyse_scenario(r) for r in runs]}
-    S = out["scenarios"]
+    """Everything the report shows, as plain data (this is ``agreement.json``).
+
+    ``context.quantities`` and ``context.tolerance`` (--quantities, --tolerance) choose what
+    is compared and against what; ``quantities``, ``tolerance`` (the tiers used),
+    ``tolerance_default`` and ``tolerance_overridden`` record it."""
+    only = context.quantities if context is not None else None
+    overridden = dict(context.tolerance) if context is not None and context.tolerance else {}
+    tols = tolerances(overridden)
+    S = [analyse_scenario(r, only, tols) for r in runs]
+    seen = [q for s in S for pk in s["peaks"].values() for q in pk]
+    compared = list(only) if only is not None else list(dict.fromkeys(seen))
+    out = {"tolerance": tols, "tolerance_default": dict(TOLERANCE),
+           "tolerance_overridden": overridden, "quantities": compared,
+           "quantities_chosen": only is not None, "scenarios": S}
     n_cmp = sum(s["comparisons"] for s in S)
     n_fail = sum(s["failed"] for s in S)
     worsts = [s["worst"] for s in S if s["worst"]]
@@ -777,20 +803,91 @@ def _rest(summary: str, verdict: str) -> str:
     return summary[len(verdict):].lstrip(":").strip() if summary.startswith(verdict) else summary
 
 
-def _overview(data, anchors) -> list:
+def _quantities_text(data) -> str:
+    qs = ", ".join(data.get("quantities") or []) or "none"
+    return f"{qs} (chosen with --quantities)" if data.get("quantities_chosen") else f"all: {qs}"
+
+
+def _tolerance_text(data) -> str:
+    over = data.get("tolerance_overridden") or {}
+    default = data.get("tolerance_default") or TOLERANCE
+    return ", ".join(f"{k} {v:g}" + (f" (--tolerance; default {default[k]:g})" if k in over
+                                      else "")
+                     for k, v in data["tolerance"].items())
+
+
+def _settings_caption(data) -> str:
+    return (f" Compared: {_quantities_text(data)}. Tolerances (fraction of range): "
+            f"{_tolerance_text(data)}.")
+
+
+def _signed_peak(pk: dict):
+    """The value of largest magnitude (signed) of a peak_table entry, and its time."""
+    if abs(pk["max"]) >= abs(pk["min"]):
+        return pk["max"], pk["t_max"]
+    return pk["min"], pk["t_min"]
+
+
+def _notes_of(s) -> list[str]:
+    note = []
+    for e, v in s["stops"].items():
+        note.append(f"{e} stopped at t = {fmt_t(v['t'])} s ({v['reason']})")
+    for e, m in s["errors"].items():
+        note.append(f"{e}: error")
+    for e in s.get("na", {}):
+        note.append(f"{e}: n/a")
+    for e, st in s["status"].items():
+        if st == "interrupted":
+            note.append(f"{e}: interrupted")
+    return note
+
+
+def _overview_one_engine(data, anchors, ctx) -> list:
+    """The overview of a run in which nothing was compared (one engine): per scenario the
+    signed peak of every reported quantity from the engine that ran and, in the paper suite,
+    how many of the reproduction items computed from that scenario held."""
+    qs = list(data.get("quantities") or [])
+    by_item = (ctx.reproduction_scenarios or {}) if ctx is not None else {}
+    repro = ctx.reproduction if ctx is not None and ctx.reproduction is not None else None
+    rows = []
+    for s in data["scenarios"]:
+        ran = [e for e, pk in s["peaks"].items() if pk]
+        e = ran[0] if ran else None
+        pk = s["peaks"][e] if e else {}
+        row = [Link(s["name"], anchors[s["name"]]), Mark(VERDICT_KIND[s["verdict"]], s["verdict"]),
+               e or "—"]
+        for q in qs:
+            if q in pk:
+                v, t = _signed_peak(pk[q])
+                row.append(f"{v:+.4g} at {fmt_t(t)} s")
+            else:
+                row.append("—")
+        if repro is not None:
+            items = [r for r in repro if s["name"] in by_item.get(r["item"], ())]
+            held = sum(r["held"] == "held" for r in items)
+            row.append(f"{held} of {len(items)} held" if items else "—")
+        row.append("; ".join(_notes_of(s)))
+        rows.append(row)
+    head = ["scenario", "verdict", "engine"] + [_qlabel(q) for q in qs]
+    cap = ("One row per scenario. Only one engine ran, so nothing was compared: each quantity "
+           "column gives that engine's signed peak (the value of largest magnitude) and when it "
+           "occurs (t in s); the scenario's section has the largest and smallest values.")
+    if repro is not None:
+        head.append("paper items")
+        cap += (" paper items: the items of the paper-reproduction table computed from this "
+                "scenario's table, and how many of them held (an item computed from several "
+                "scenarios counts in each of them).")
+    cap += f" Reported: {_quantities_text(data)}."
+    return [Table(head + ["note"], rows, cap, "overview")]
+
+
+def _overview(data, anchors, ctx=None) -> list:
+    if data["scenarios"] and not any(s["pairs"] for s in data["scenarios"]):
+        return _overview_one_engine(data, anchors, ctx)
     rows = []
     for s in data["scenarios"]:
         w = s["worst"]
-        note = []
-        for e, v in s["stops"].items():
-            note.append(f"{e} stopped at t = {fmt_t(v['t'])} s ({v['reason']})")
-        for e, m in s["errors"].items():
-            note.append(f"{e}: error")
-        for e in s.get("na", {}):
-            note.append(f"{e}: n/a")
-        for e, st in s["status"].items():
-            if st == "interrupted":
-                note.append(f"{e}: interrupted")
+        note = _notes_of(s)
         if s["verdict"] == "STOPPED":
             v0 = min(s["stops"].values(), key=lambda v: v["t"])
             note = [f"every engine stopped at t = {fmt_t(v0['t'])} s ({v0['reason']})"]
@@ -805,7 +902,7 @@ def _overview(data, anchors) -> list:
            "within tolerance; STOPPED: every engine stopped at the same time (within one output "
            "step) for the same reason and agreed until then; FAIL: a pair out of tolerance, or "
            "engines that stopped alone, at other times or for other reasons; ERROR: a run could "
-           "not be done; ONE ENGINE: nothing to compare.")
+           "not be done; ONE ENGINE: nothing to compare." + _settings_caption(data))
     return [Table(["scenario", "verdict", "worst pair", "worst quantity", "max |Δ| / range",
                    "tolerance", "note"], rows, cap, "overview")]
 
@@ -850,10 +947,14 @@ def _reproduction(ctx) -> list:
     return B
 
 
-def _provenance(prov, fig_seconds) -> list:
+def _provenance(prov, fig_seconds, data=None) -> list:
     rows = [["command line", Code(prov["command"] or "(not given)")],
             ["date", prov["date"]],
-            ["engines", ", ".join(prov["engines"]) or "—"],
+            ["engines", ", ".join(prov["engines"]) or "—"]]
+    if data is not None:
+        rows += [["quantities compared", _quantities_text(data)],
+                 ["tolerances", _tolerance_text(data) + " (fraction of each signal's range)"]]
+    rows += [
             ["machine", f"{prov['machine']['cores']} cores ({prov['machine']['usable_cores']} "
                         f"usable), {prov['machine']['platform']}, Python "
                         f"{prov['machine']['python']}"]]
@@ -973,7 +1074,7 @@ def _scenario(s, anchors, figs) -> list:
 
 
 def _reading(data) -> list:
-    tol = ", ".join(f"{k} {v:g}" for k, v in data["tolerance"].items())
+    tol = _tolerance_text(data)
     return [Heading(2, "How to read this report", "reading"),
             Bullets([
                 f"Tolerances, as a fraction of each signal's range: {tol}. exact: both engines "
@@ -1028,14 +1129,14 @@ def blocks(data: dict, figs: dict, context: ReportContext | None = None) -> list
     toc += [[Link("Scenarios", "scenarios")] + scen,
             [Link("How to read this report", "reading")], [Link("Provenance", "provenance")]]
     B += [Heading(2, "Contents", "contents"), Bullets(toc)]
-    B += [Heading(2, "Overview", "overview")] + _overview(data, anchors)
+    B += [Heading(2, "Overview", "overview")] + _overview(data, anchors, ctx)
     if ctx.reproduction is not None:
         B += _reproduction(ctx)
     B.append(Heading(2, "Scenarios", "scenarios"))
     for s in S:
         B += _scenario(s, anchors, figs)
     B += _reading(data)
-    B += _provenance(data["provenance"], data.get("figure_seconds"))
+    B += _provenance(data["provenance"], data.get("figure_seconds"), data)
     return B
 
 
