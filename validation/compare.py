@@ -17,7 +17,11 @@ and removes what an earlier run wrote there and this one did not (only the
 files of the earlier run's manifest, unchanged): docs/cli.md, "The output
 folder".
 
-Exit status: 0 every run finished; 1 a run stopped (capsize, runaway,
+``--quantities`` and ``--tolerance TIER=VALUE`` choose what is compared and against what,
+``--quiet`` leaves only the verdict line and the closing line (docs/cli.md, "Choosing what to
+compare").
+
+Exit status: 0 every run finished (whatever the agreement's verdict); 1 a run stopped (capsize, runaway,
 non-finite state: its rows so far are kept); 2 bad input (one line on stderr
 naming the file and the key, or the option); 3 an internal error (a bug: one
 line, the traceback in ``DIR/error.log``); 130 interrupted (Ctrl-C or
@@ -85,10 +89,13 @@ examples:
   {prog} --suite paper                    every case of the paper + the reproduction table
   {prog} --suite paper --bem              ... with a column of the same cases with BEM hydrodynamics
   {prog} --model paper_4body_bem --scenario static-seq-15   the BEM option (native steppers n/a)
+  {prog} --quantities roll,M3 --tolerance native=1e-5   compare roll and M3 only, looser native tier
+  {prog} --quiet                          the verdict line and the closing line only
   {prog} --list-scenarios                 the shipped scenarios (names for --scenario)
 
 default set of scenarios: {default_set}
 default engines: {default_engines} (the first is the reference of the agreement lines)
+a failed agreement (verdict FAIL) exits 0 when every run finished: read the verdict line
 
 exit status:
   0    every run finished
