@@ -94,7 +94,7 @@ def test_quantities_choose_what_is_compared_and_reported(chosen):
 
 
 def test_without_quantities_everything_is_compared(tiny, tmp_path):
-    rc, _, _, = run(base(tiny, tmp_path, "hmm"))[:3]
+    rc, _, _ = run(base(tiny, tmp_path, "hmm"))
     data = json.loads((tmp_path / "agreement.json").read_text())
     assert rc == 0
     assert data["quantities"] == ["sway", "heave", "roll", "M2", "M3", "M4"]
