@@ -533,12 +533,10 @@ class Section:
 
 
 def _bar(total: int, desc: str):
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    return tqdm(total=total, desc=desc, unit="batch", leave=False, file=sys.stderr,
-                disable=None, dynamic_ncols=True)
+    """A bar on a terminal, else a line at each tenth of the batches (validation/progress.py)."""
+    from validation.progress import Progress
+
+    return Progress(total, desc, "batch", leave=False)
 
 
 def _build_and_warm(names, system, points, calls, run_t_end=None):

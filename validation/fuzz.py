@@ -935,23 +935,18 @@ def main(argv=None) -> int:
             print(f"error: --only: expected comma-separated integers, got {args.only!r}",
                   file=sys.stderr)
             return 2
-    bar = None
-    try:
-        from tqdm import tqdm
-        bar = tqdm(total=len(only) if only else args.cases, desc="fuzz", unit="case",
-                   file=sys.stderr, disable=None)
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        pass
+    from validation.progress import Progress
+
+    # a bar on a terminal, else a line at each tenth of the cases
+    bar = Progress(len(only) if only else args.cases, "fuzz", "case")
 
     def progress(done, total):
-        if bar is not None:
-            bar.update(done - bar.n)
+        bar.update(done - bar.n)
 
     t0 = time.monotonic()
     records = fuzz(args.cases, args.seed, args.timeout, args.jobs, args.run_engines, only,
                    progress)
-    if bar is not None:
-        bar.close()
+    bar.close()
     if args.extras != "none":
         records += fuzz_extras(args.seed, profile=args.extras)
     print(summary(records, args.seed))

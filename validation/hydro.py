@@ -480,7 +480,7 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
     (``assemble_dataset``, hydrostatics included) with our attributes.
     """
     cpt = _cpt()
-    from tqdm import tqdm
+    from validation.progress import Progress
 
     body = floating_body(hull, settings.mesh_size, lid=settings.lid, symmetry=settings.symmetry,
                          grading=settings.grading)
@@ -488,9 +488,10 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
     env = dict(rho=hull.rho, g=hull.g, water_depth=settings.water_depth)
     omegas = list(settings.omegas) + [float("inf")]
     results, seconds, rss = [], [], []
-    bar = tqdm(omegas, desc=f"BEM {settings.mesh_size:g} m", unit="ω", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
-    for w in bar:
+    # a bar on a terminal; elsewhere one line per frequency (never a carriage return)
+    bar = Progress(len(omegas), f"BEM {settings.mesh_size:g} m", "ω", enabled=progress,
+                   tenths=False)
+    for w in omegas:
         t0 = time.perf_counter()
         pbs = [cpt.RadiationProblem(body=body, radiating_dof=dof, omega=w, **env) for dof in DOFS]
         if np.isfinite(w):
@@ -504,6 +505,9 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
         seconds.append(time.perf_counter() - t0)
         rss.append(_rss_mb())
         bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
+        bar.update(1)
+        bar.line(f"[{bar.units + 1}/{len(omegas)}] ω = {w:g} rad/s ({seconds[-1]:.1f} s, "
+                 f"{rss[-1]:.0f} MB)")
     bar.close()
     ds = cpt.assemble_dataset(results, hydrostatics=True)
     if "inertia_matrix" in ds:

@@ -566,26 +566,31 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
                      (SETTLE_PERIODS + FIT_PERIODS) * float(T)))
     todo.sort(key=lambda j: -j[2])                       # longest first: the pool ends together
     total = sum(j[2] for j in todo)
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    from validation.progress import Progress
 
-        bar = tqdm(total=total, desc=f"time-domain runs ({len(todo)}, {jobs} processes)",
-                   unit=" s simulated", file=sys.stderr, leave=False,
+    # a bar on a terminal; elsewhere one line per finished run (never a carriage return)
+    bar = Progress(total, f"time-domain runs ({len(todo)}, {jobs} processes)",
+                   " s simulated", enabled=progress, tenths=False, leave=False,
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f}{unit} [{elapsed}<{remaining}]")
     results = [None] * len(todo)
     done = [0.0] * len(todo)
 
     def advance(k, fraction):
-        if bar is not None:
-            bar.update(todo[k][2] * (fraction - done[k]))
+        finishing = fraction >= 1.0 > done[k]
+        bar.update(todo[k][2] * (fraction - done[k]))
         done[k] = fraction
+        if finishing:
+            kind, a, sim = todo[k]
+            what = (f"decay {a['dof']}" if kind == "decay" else
+                    f"RAO T = {a['period']:g} s, dt = {a['dt']:g} s"
+                    + (", from rest" if a.get("start") == "rest" else ""))
+            bar.line(f"[{bar.units + 1}/{len(todo)}] {what} ({sim:.0f} s simulated)")
 
     jobs = max(1, min(int(jobs), len(todo)))
     try:
         if jobs == 1:
             for k, (kind, args, sim) in enumerate(todo):
-                results[k] = _job(kind, model, args, k, advance if bar is not None else None)
+                results[k] = _job(kind, model, args, k, advance if bar.bar is not None else None)
                 advance(k, 1.0)
         else:
             import queue as queue_mod
@@ -596,7 +601,7 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
             ctx = mp_context()
             with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs,
                                                                mp_context=ctx) as pool:
-                q = manager.Queue() if bar is not None else None
+                q = manager.Queue() if bar.bar is not None else None
                 futs = {pool.submit(_job, kind, model, args, k, q): k
                         for k, (kind, args, sim) in enumerate(todo)}
                 pending = set(futs)
@@ -611,8 +616,7 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
                         results[futs[f]] = f.result()
                         advance(futs[f], 1.0)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     steady = sorted((r for (kind, a, _), r in zip(todo, results)
                      if kind == "rao" and a.get("start", "steady") == "steady"
                      and a["dt"] == dt), key=lambda r: r["period"])

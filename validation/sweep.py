@@ -1001,7 +1001,9 @@ def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_secon
            log, keep_series, plots) -> SweepReport:
     """:func:`run_sweep` in its locked output folder."""
     import pandas  # noqa: F401 - before any case runs: a Ctrl-C inside its first import (at
-    from tqdm import tqdm  # the table's first flush) would leave it half-imported
+    import tqdm  # noqa: F401 - the table's first flush, the bar's) would leave it half-imported
+
+    from validation.progress import Progress
 
     stale = folder.stale
     table = ResultTable(spec, flush_seconds)
@@ -1024,9 +1026,8 @@ def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_secon
         n = workers or os.cpu_count() or 1
         cluster = _Cluster(scheduler, None if scheduler else min(n, len(todo)))
     total = len(todo) + len(invalid)
-    tty = sys.stderr.isatty()
-    bar = tqdm(total=total, desc="sweep", unit="case", file=sys.stderr,
-               dynamic_ncols=True, disable=not (todo or invalid) or not tty)
+    # a bar on a terminal; elsewhere a line at each tenth of the cases (never a carriage return)
+    bar = Progress(total, "sweep", "case", enabled=bool(todo or invalid))
     say = log or (lambda msg: bar.write(msg, file=sys.stderr))
     if stale:
         say(f"removed {len(stale)} temporary file(s) left in {_show(spec.out)} by an "

@@ -1,0 +1,56 @@
+"""Output manners (docs/cli.md, "Messages"): progress bars only on a terminal, paths in
+messages as the user typed them, outputs that explain their own surprises."""
+from __future__ import annotations
+
+import io
+import os
+
+from validation import compare
+from validation.progress import Progress
+
+from conftest import ROOT
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_is_a_bar_on_a_terminal_and_lines_elsewhere():
+    tty, pipe = _Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        p = Progress(20, "cases", "case", stream=stream, mininterval=0)
+        for k in range(20):
+            p.update(1)
+            if k % 10 == 9:
+                p.line(f"case {k}")
+        p.close()
+    assert "\r" in tty.getvalue()                      # tqdm redraws its bar
+    text = pipe.getvalue()
+    assert "\r" not in text
+    lines = text.splitlines()
+    # a line per tenth (10) and one per named unit (2), nothing else
+    assert len(lines) == 12 and lines[-2].startswith("cases: 20/20 (100 %)"), lines
+    assert sum(line.startswith("cases: case ") for line in lines) == 2
+
+
+def test_progress_quiet_prints_nothing():
+    for stream in (_Terminal(), io.StringIO()):
+        p = Progress(5, "x", stream=stream, enabled=False)
+        p.update(5)
+        p.line("done")
+        p.close()
+        assert stream.getvalue() == ""
+
+
+def test_hydro_timedomain_progress_into_a_pipe_is_lines(capsys):
+    """run_check's progress with stderr not a terminal (pytest's capture): one line per
+    finished run, no carriage return."""
+    from validation import hydro_timedomain as htd
+
+    htd.run_check(ROOT / "models" / "paper_4body_bem.toml", periods=(4.0,), dt=0.01, jobs=1,
+                  progress=True, from_rest=None, decays=False, dt_check=None)
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    runs = [line for line in err.splitlines() if line.startswith("time-domain runs")]
+    assert len(runs) == 1 and "[1/1] RAO T = 4 s, dt = 0.01 s" in runs[0], err
