@@ -54,3 +54,23 @@ def test_hydro_timedomain_progress_into_a_pipe_is_lines(capsys):
     assert "\r" not in err
     runs = [line for line in err.splitlines() if line.startswith("time-domain runs")]
     assert len(runs) == 1 and "[1/1] RAO T = 4 s, dt = 0.01 s" in runs[0], err
+
+
+def test_model_and_scenario_paths_in_messages_are_as_typed(tmp_path, monkeypatch, capsys):
+    """A bad key in a relative model path and in a relative scenario path: both messages
+    start with the path as typed (the scenario's was made absolute); absolute stays absolute."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    model = (ROOT / "models" / "paper_4body.toml").read_text()
+    assert "\nmass = 27000.0" in model
+    (tmp_path / "sub" / "m.toml").write_text(model.replace("\nmass = 27000.0", "\nmasss = 27000.0", 1))
+    (tmp_path / "sub" / "s.toml").write_text('name = "x"\nt_end = 0.2\nfoo = 1\n')
+    rel_m, rel_s = os.path.join("sub", "m.toml"), os.path.join("sub", "s.toml")
+    assert compare.main(["--model", rel_m, "--engines", "hmm"]) == 2
+    assert compare.main(["--scenario", rel_s, "--engines", "hmm"]) == 2
+    assert compare.main(["--scenario", str(tmp_path / rel_s), "--engines", "hmm"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3, err
+    assert err[0].startswith(f"error: {rel_m}: body[0]: unknown key 'masss'"), err[0]
+    assert err[1].startswith(f"error: {rel_s}: unknown key 'foo'"), err[1]
+    assert err[2].startswith(f"error: {tmp_path / rel_s}: unknown key 'foo'"), err[2]

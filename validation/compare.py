@@ -375,7 +375,11 @@ def make_plan(args) -> Plan:
         wanted += paper.required_scenarios()
     elif not wanted:
         wanted = list(DEFAULT_SET)
-    paths = list(dict.fromkeys(resolve_scenario(s, "--scenario").resolve() for s in wanted))
+    typed = {}                     # one per file; messages name it as the user typed it
+    for s in wanted:
+        p = resolve_scenario(s, "--scenario")
+        typed.setdefault(p.resolve(), p)
+    paths = list(typed.values())
     scenarios = [load_scenario(p, model) for p in paths]
     seen = {}
     for p, sc in zip(paths, scenarios):
@@ -691,7 +695,7 @@ def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int
         notes.append(compile_note)
     tasks = plan.tasks
     names = plan.names
-    runs = [ScenarioRuns(folder, sc.duration, source=str(p), spreading=spreading_interval(sc))
+    runs = [ScenarioRuns(folder, sc.duration, source=str(Path(p).resolve()), spreading=spreading_interval(sc))
             for folder, sc, p in zip(plan.folders, plan.scenarios, plan.paths)]
     outcomes: dict[int, dict] = {}
     internal: list[str] = []
