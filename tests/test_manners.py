@@ -22,6 +22,7 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_elsewhere():
         p = Progress(20, "cases", "case", stream=stream, mininterval=0)
         for k in range(20):
             p.update(1)
+            p.set_postfix({"failed": k})               # sweep's form (a dict)
             if k % 10 == 9:
                 p.line(f"case {k}")
         p.close()

@@ -95,6 +95,27 @@ def test_flatten_grid_joins_nested_tables_and_checks_lists(tmp_path):
         assert msg.startswith("s.toml: " + key + ": ") and words in msg, msg
 
 
+def test_case_names_carry_the_values_used_not_the_base_names_old_ones(tmp_path):
+    """The shipped waves-T15-tau4-H0.6 with other heights and one other period: the base
+    name's H0.6 and tau4 are dropped and the values used named (also the one-value period);
+    T15 (duration, not in the grid) and the name of a base without value tokens stay."""
+    grid = '"waves.height" = [0.2, 0.4]\n"waves.period" = [3.0]\n'
+    spec = sweep.load_spec(write_spec(tmp_path, grid, scenario="waves-T15-tau4-H0.6"))
+    cases = spec.cases()
+    assert [c.name for c in cases] == ["waves-T15_height=0.2_period=3.0",
+                                       "waves-T15_height=0.4_period=3.0"]
+    assert cases[0].data["waves"]["period"] == 3.0 and cases[0].data["waves"]["height"] == 0.2
+    assert sweep.case_name("fluct-T15", {"spreading.duration": 4.0, "t_end": 12.0},
+                           {"spreading.duration": [4.0, 8.0], "t_end": [12.0]}) \
+        == "fluct_duration=4.0"
+    assert sweep.case_name("static-seq-15", {"spreading.duration": 30.0}) \
+        == "static-seq_duration=30.0"
+    assert sweep.case_name("wind-T30-bf4", {"wind.mean_speed": 3.0}, {"wind.mean_speed": [3.0]}) \
+        == "wind-T30_mean_speed=3.0"
+    assert sweep.case_name("fluct-T60", {"wind.fluctuating.seed": 3},
+                           {"wind.fluctuating.seed": [1, 3]}) == "fluct-T60_seed=3"
+
+
 def test_spec_cases_count_values_and_names(tmp_path):
     spec = sweep.load_spec(write_spec(tmp_path, MAIN_GRID))
     cases = spec.cases()

@@ -85,9 +85,10 @@ class Progress:
         if self.lines:
             self._print(f"{self.desc}: {text} in {self.elapsed():.1f} s")
 
-    def set_postfix(self, **kw) -> None:
+    def set_postfix(self, ordered_dict=None, **kw) -> None:
+        """tqdm's postfix on a bar (nothing in line mode)."""
         if self.bar is not None:
-            self.bar.set_postfix(**kw)
+            self.bar.set_postfix(ordered_dict, **kw)
 
     def write(self, text: str, file=None) -> None:
         """A message that must not break the bar (tqdm.write on a terminal, print otherwise)."""

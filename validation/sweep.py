@@ -239,14 +239,42 @@ def _fmt(v) -> str:
     return str(v)
 
 
+#: the value tokens of the shipped scenario names (``waves-T15-tau4-H0.6``, ``wind-T30-bf4``,
+#: ``static-seq-15``): token pattern -> the scenario key whose value it states
+NAME_TOKENS = ((re.compile(r"^T\d+(\.\d+)?$"), "spreading.duration"),
+               (re.compile(r"^\d+(\.\d+)?$"), "spreading.duration"),
+               (re.compile(r"^tau\d+(\.\d+)?$"), "waves.period"),
+               (re.compile(r"^H\d+(\.\d+)?$"), "waves.height"),
+               (re.compile(r"^bf\d+$"), "wind.mean_speed"))
+
+
+def _token_key(token: str) -> str | None:
+    for pattern, key in NAME_TOKENS:
+        if pattern.match(token):
+            return key
+    return None
+
+
 def case_name(base: str, values: dict, grid: dict | None = None) -> str:
-    """``fluct-T60_seed=3_duration=15.0``: the base name plus ``key=value`` per grid key that
+    """``fluct_duration=4.0_seed=3``: the base name plus ``key=value`` per grid key that
     takes more than one value in ``grid`` (every key when ``grid`` is None).
 
-    The key is shortened to its last segment unless two grid keys share it.
+    A ``-``-separated token of the base name that states a value the grid sets (``T15``
+    for ``spreading.duration``, ``tau4`` ``waves.period``, ``H0.6`` ``waves.height``,
+    ``bf4`` ``wind.mean_speed``, a bare number ``spreading.duration``; ``NAME_TOKENS``)
+    is dropped from it, and that key is then named with its value even when it takes one
+    value: ``waves-T15-tau4-H0.6`` with ``waves.height = [0.2, 0.4]`` and
+    ``waves.period = [3.0]`` gives ``waves-T15_height=0.2_period=3.0``, never a name with
+    the base scenario's old values. The key is shortened to its last segment unless two
+    grid keys share it.
     """
+    tokens = base.split("-")
+    kept = [t for t in tokens if _token_key(t) not in values]
+    overridden = {_token_key(t) for t in tokens} & set(values)
+    base = "-".join(kept) or "sweep"
     if grid is not None:
-        values = {k: v for k, v in values.items() if len(grid.get(k, ())) > 1}
+        values = {k: v for k, v in values.items()
+                  if len(grid.get(k, ())) > 1 or k in overridden}
     last = {k: k.split(".")[-1] for k in values}
     clash = {s for s in last.values() if list(last.values()).count(s) > 1}
     parts = [f"{k if last[k] in clash else last[k]}={_fmt(v)}" for k, v in values.items()]
@@ -1026,8 +1054,8 @@ def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_secon
         n = workers or os.cpu_count() or 1
         cluster = _Cluster(scheduler, None if scheduler else min(n, len(todo)))
     total = len(todo) + len(invalid)
-    # a bar on a terminal; elsewhere a line at each tenth of the cases (never a carriage return)
-    bar = Progress(total, "sweep", "case", enabled=bool(todo or invalid))
+    # a bar on a terminal; elsewhere one line per finished case (record(); never a "\r")
+    bar = Progress(total, "sweep", "case", enabled=bool(todo or invalid), tenths=False)
     say = log or (lambda msg: bar.write(msg, file=sys.stderr))
     if stale:
         say(f"removed {len(stale)} temporary file(s) left in {_show(spec.out)} by an "
@@ -1059,7 +1087,7 @@ def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_secon
             not_ok[outcome["status"]] += 1
             say(f"{case.name}: {outcome['status']}: {outcome['error']}")
             bar.set_postfix(not_ok)
-        elif not tty and log is None:
+        elif bar.lines and log is None:
             say(f"[{done[0]}/{total}] {case.name}: ok in {outcome.get('wall_s', 0.0):.1f} s")
         bar.update(1)
 
