@@ -75,3 +75,29 @@ def test_model_and_scenario_paths_in_messages_are_as_typed(tmp_path, monkeypatch
     assert err[0].startswith(f"error: {rel_m}: body[0]: unknown key 'masss'"), err[0]
     assert err[1].startswith(f"error: {rel_s}: unknown key 'foo'"), err[1]
     assert err[2].startswith(f"error: {tmp_path / rel_s}: unknown key 'foo'"), err[2]
+
+
+def _truncation(ratio, err_half=1e-6, reference_error=None):
+    from validation.integration import QuantityError, Truncation
+
+    q = {"heave": QuantityError(err=ratio * err_half, err_half=err_half, ratio=ratio,
+                                max_abs=0.0, max_abs_half=0.0),
+         "roll": QuantityError(err=1e-9, err_half=1e-10, ratio=10.0, max_abs=0.0,
+                               max_abs_half=0.0)}
+    return Truncation(scenario="s", engine="hmm", dt=0.005, family="static", quantities=q,
+                      rows=10, reference_error=reference_error or {})
+
+
+def test_integration_explains_a_ratio_away_from_16():
+    """validation.integration's one-line note: a ratio below 12 where the loads are not
+    smooth, a ratio bounded by the reference's own error, none in the fourth-order band."""
+    from validation.integration import ratio_note
+
+    assert ratio_note(_truncation(15.9)) is None
+    low = ratio_note(_truncation(9.8))
+    assert "ratio 9.8, not 16" in low and "are not" in low
+    assert "where the loads are smooth" in low and "Convergence check" in low
+    assert "\n" not in low
+    bounded = ratio_note(_truncation(1.1, err_half=2e-9, reference_error={"heave": 1e-9}))
+    assert "bounded by the reference" in bounded and "heave" in bounded
+    assert "above 16" in ratio_note(_truncation(37.0))

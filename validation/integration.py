@@ -195,6 +195,38 @@ def truncation_error(system, engine: str = "hmm", dt: float | None = None,
                       seconds=seconds)
 
 
+#: the band of ratios read as fourth order (tests/test_engine_drake.py: 15.7–16.1 measured)
+SMOOTH_BAND = (12.0, 20.0)
+
+
+def ratio_note(te: Truncation) -> str | None:
+    """One line explaining a worst-quantity ratio outside 12–20 (None inside it).
+
+    Below the band: where the dt/2 error is within 10 × the reference's own error (with
+    ``check_reference``) the ratio is bounded by the reference, not measured; else the loads
+    are not smooth (a hull vertex crossing the waterline, the mean wind's exposed-height
+    kink: an error of order dt³ per crossing, about 8 per halving asymptotically;
+    docs/conventions.md, "Convergence check").
+    """
+    q, w = te.worst
+    lo, hi = SMOOTH_BAND
+    if lo <= w.ratio <= hi or not math.isfinite(w.ratio):
+        return None
+    ref = te.reference_error.get(q, math.nan)
+    if math.isfinite(ref) and w.err_half <= 10.0 * ref:
+        return (f"    note: ratio {w.ratio:.1f}, not 16: the {q} error at dt/2 ({w.err_half:.1e}) "
+                f"is within 10x the reference's own ({ref:.1e}), so the ratio is bounded by the "
+                "reference, not measured")
+    if w.ratio < lo:
+        return (f"    note: ratio {w.ratio:.1f}, not 16: 16 holds where the loads are smooth; "
+                "here they are not (a hull vertex crossing the waterline, the wind's "
+                "exposed-height kink: an error of order dt^3 per crossing, about 8 per halving "
+                "asymptotically; docs/conventions.md, \"Convergence check\")")
+    return (f"    note: ratio {w.ratio:.1f}, above 16: at a non-smooth load the error of one "
+            "crossing depends on where in the step it falls, so a single halving can gain "
+            "more than 16 (docs/conventions.md, \"Convergence check\")")
+
+
 def table_rows(te: Truncation) -> list[dict]:
     """One flat row per quantity (for CSV files and reports)."""
     out = []
@@ -271,6 +303,9 @@ def main(argv=None) -> int:
         if te.reference_error:
             line += f"  reference error <= {max(te.reference_error.values()):.1e}"
         print(line, flush=True)
+        note = ratio_note(te)
+        if note:
+            print(note, flush=True)
         for qq, e in te.quantities.items():
             print(f"    {qq:5s} {e.err:.3e} {e.err_half:.3e} ratio {e.ratio:6.2f}", flush=True)
         for k, m in te.stopped.items():
