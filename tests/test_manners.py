@@ -101,3 +101,24 @@ def test_integration_explains_a_ratio_away_from_16():
     bounded = ratio_note(_truncation(1.1, err_half=2e-9, reference_error={"heave": 1e-9}))
     assert "bounded by the reference" in bounded and "heave" in bounded
     assert "above 16" in ratio_note(_truncation(37.0))
+
+
+def test_hydro_prints_the_asymmetry_of_a_inf_and_what_the_time_domain_keeps():
+    """The shipped database's A∞: sway–roll −2954.0 against −2825.3, 0.92 % of
+    sqrt(A_sway A_roll) (docs/hydro.md: 0.9 %); the time domain's A∞ (cummins: the symmetric
+    part) has their mean."""
+    import numpy as np
+
+    from hmm_core.hydro import load_hydro
+    from validation.hydro import a_inf_asymmetry
+
+    A = load_hydro(ROOT / "models" / "paper_4body.hydro.nc").A_inf
+    line = a_inf_asymmetry(A)
+    assert "\n" not in line
+    assert "sway–roll entries -2954.0 and -2825.3 differ by 0.92 % of sqrt(A_sway A_roll)" in line
+    sym = 0.5 * (A + A.T)
+    assert f"their mean {sym[0, 2]:.1f}" in line and "-2889.7" in line
+    assert a_inf_asymmetry(sym).startswith("A_inf is symmetric")
+    B = sym.copy()
+    B[1, 2] += 0.05 * np.sqrt(B[1, 1] * B[2, 2])         # heave–roll now the larger one
+    assert "heave–roll entries" in a_inf_asymmetry(B) and "5 % of" in a_inf_asymmetry(B)

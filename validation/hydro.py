@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -1213,6 +1214,33 @@ def _closing(folder, work) -> int:
                 print(f"note: {note}", file=sys.stderr)
 
 
+def a_inf_asymmetry(A_inf, names=("sway", "heave", "roll")) -> str:
+    """One line on the BEM's asymmetry of A∞ and what the time domain keeps of it.
+
+    The largest ``|A_ij − A_ji|`` relative to ``sqrt(A_ii A_jj)`` (potential flow makes A∞
+    symmetric; the BEM only to its discretisation). The time domain
+    (``hmm_core/cummins.py``) uses the symmetric part ``(A∞ + A∞ᵀ) / 2``: the mean of the
+    two entries, none of the difference (docs/hydro.md).
+    """
+    A = np.asarray(A_inf, dtype=float)
+    best = None
+    for i in range(3):
+        for j in range(i + 1, 3):
+            scale = math.sqrt(abs(A[i, i] * A[j, j]))
+            rel = abs(A[i, j] - A[j, i]) / scale if scale > 0 else 0.0
+            if best is None or rel > best[0]:
+                best = (rel, i, j)
+    rel, i, j = best
+    pair = f"{names[i]}–{names[j]}"
+    if rel == 0.0:
+        return "A_inf is symmetric; the time domain uses it as it is"
+    return (f"A_inf is asymmetric (the BEM's discretisation): the {pair} entries "
+            f"{A[i, j]:.1f} and {A[j, i]:.1f} differ by {100 * rel:.2g} % of "
+            f"sqrt(A_{names[i]} A_{names[j]}) = {math.sqrt(abs(A[i, i] * A[j, j])):.1f}; the time "
+            f"domain keeps the symmetric part, their mean {0.5 * (A[i, j] + A[j, i]):.1f}, "
+            "and none of the difference (hmm_core/cummins.py)")
+
+
 def _compute(args, path, model, hull, settings, coarse_settings) -> int:
     from hmm_core.hydro import load_hydro
 
@@ -1242,6 +1270,7 @@ def _compute(args, path, model, hull, settings, coarse_settings) -> int:
               f"{coarse_settings.mesh_size:g} m)")
     np.set_printoptions(precision=1, suppress=True, linewidth=120)
     print("A_inf (sway, heave, roll about the reference point):\n", db.A_inf)
+    print(a_inf_asymmetry(db.A_inf))
     if args.report:
         text = frequency_domain_report(model, db, args.report, coarse)
         print(text)
