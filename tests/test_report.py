@@ -400,13 +400,142 @@ def test_reused_figure_draws_what_a_fresh_one_would(runs):
     other.frames["hmm"] = engines.simulate(s, "hmm")
     other.status["hmm"] = "ok"
     report._CANVASES.clear()
-    fresh = {k: np.asarray(Image.open(io.BytesIO(v)).convert("RGB"))
+    fresh = {k: np.asarray(Image.open(io.BytesIO(v["png"])).convert("RGB"))
              for k, v in report.figures(runs[0]).items()}
     report.figures(other)
     report.figures(runs[0])
     report.figures(other)
-    again = {k: np.asarray(Image.open(io.BytesIO(v)).convert("RGB"))
+    again = {k: np.asarray(Image.open(io.BytesIO(v["png"])).convert("RGB"))
              for k, v in report.figures(runs[0]).items()}
     assert set(fresh) == set(again) == {"series", "diff"}
     for k in fresh:
         assert fresh[k].shape == again[k].shape and np.array_equal(fresh[k], again[k]), k
+
+
+SEVEN = ("hmm", "hmm-reference", "pinocchio", "mujoco", "mujoco-native", "drake", "drake-native")
+
+
+def _seven(runs, scale=1.0):
+    """The scenario of ``runs`` with seven engines' names (copies of hmm, perturbed so that
+    every difference curve is drawn), the torques scaled by ``scale`` (long tick labels)."""
+    r = runs[0]
+    base = r.frames["hmm"]
+    out = ScenarioRuns("seven", r.duration, spreading=r.spreading)
+    rng = np.random.default_rng(1)
+    for k, e in enumerate(SEVEN):
+        f = base.copy()
+        for q in ("sway", "heave", "roll", "M2", "M3", "M4"):
+            f[q] = (f[q] + (k > 0) * 10.0 ** (-15 + k) * np.ptp(f[q])
+                    * rng.standard_normal(len(f))) * (scale if q[0] == "M" else 1.0)
+        out.frames[e], out.status[e] = f, "ok"
+    return out
+
+
+def figure_problems(fig) -> list[str]:
+    """What of a drawn figure is cut off or collides: legend entries outside the figure,
+    anything drawn beyond its edges, a panel's unit label or tick labels reaching into the
+    panel to its left, a title into the panel above."""
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    bad = []
+    for lg in fig.legends:
+        for t in lg.get_texts() + [h for h in lg.legend_handles]:
+            b = t.get_window_extent(renderer)
+            if b.x0 < 0 or b.x1 > W or b.y0 < 0 or b.y1 > H:
+                bad.append(f"legend entry {getattr(t, 'get_text', lambda: t)()} at {b}")
+    tb = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)
+    if tb.x0 < -0.5 or tb.y0 < -0.5 or tb.x1 > W + 0.5 or tb.y1 > H + 0.5:
+        bad.append(f"drawn beyond the figure: {tb} in {W} x {H}")
+    axes = [a for a in fig.axes if a.axison]
+    legend_bottom = min((lg.get_window_extent(renderer).y0 for lg in fig.legends), default=H)
+    for ax in axes:
+        box = ax.get_window_extent(renderer)
+        left = [o.get_window_extent(renderer) for o in axes
+                if o is not ax and o.get_window_extent(renderer).x1 <= box.x0
+                and abs(o.get_window_extent(renderer).y0 - box.y0) < 1]
+        ylab = ax.yaxis.get_tightbbox(renderer)           # tick labels and unit label
+        for o in left:
+            if ylab.x0 < o.x1:
+                bad.append(f"{ax.get_title()}: y labels reach x = {ylab.x0:.0f} < {o.x1:.0f}")
+        title = ax.title.get_window_extent(renderer)
+        if title.y1 > legend_bottom:
+            bad.append(f"{ax.get_title()}: title under the legend")
+        above = [o.get_window_extent(renderer) for o in axes if o is not ax
+                 and abs(o.get_window_extent(renderer).x0 - box.x0) < 1
+                 and o.get_window_extent(renderer).y0 >= box.y1]
+        for o in above:
+            if title.y1 > o.y0:
+                bad.append(f"{ax.get_title()}: title reaches into the panel above")
+    return bad
+
+
+def test_figures_fit_seven_engines_and_long_tick_labels(runs):
+    """Seven engines: every legend entry inside the figure (the legend wraps onto a second
+    row), nothing drawn beyond the edges, no unit or tick label in the next panel; also with
+    torques of 1e5 kN·m (tick labels of seven characters)."""
+    import io
+
+    from PIL import Image
+
+    from validation import report
+
+    for scale in (1.0, 2e3):
+        report._CANVASES.clear()
+        made = report.figures(_seven(runs, scale))
+        assert set(made) == {"series", "diff"}
+        assert len(report._CANVASES) == 2
+        for (kind, *_), (fig, _axes) in report._CANVASES.items():
+            assert figure_problems(fig) == [], (kind, scale)
+            lg = fig.legends[0]
+            assert lg._ncols < len(lg.get_texts())            # wrapped onto rows
+            with Image.open(io.BytesIO(made[kind]["png"])) as im:
+                assert im.size[0] == round(report.FIG_WIDTH * report.DPI)
+                assert im.size[0] >= 1.2 * report.DISPLAY_WIDTH
+
+
+def test_the_figure_check_finds_a_clipped_legend_and_a_collision(runs):
+    """figure_problems is not blind: a legend of one row of seven engines (as the figures had
+    it) runs off both ends, and a tick label pushed left reaches into the next panel."""
+    from validation import report
+
+    report._CANVASES.clear()
+    report.figures(_seven(runs))
+    fig, axes = report._CANVASES[("diff", 2, 3)]
+    lg = fig.legends[0]
+    handles = lg.legend_handles
+    lg.remove()
+    fig.legend(handles=handles, labels=[t.get_text() for t in lg.get_texts()],
+               loc="upper center", ncol=len(handles), fontsize=9)
+    assert any("legend entry" in p for p in figure_problems(fig))
+    fig, axes = report._CANVASES[("series", 3, 3)]
+    assert figure_problems(fig) == []
+    axes[0, 1].yaxis.set_tick_params(pad=60)
+    assert any("y labels reach" in p for p in figure_problems(fig))
+
+
+def test_figure_formats_svg_and_pdf(runs, tmp_path):
+    """--figure-format svg: report.html embeds SVG and figures/ holds *.svg (the Markdown
+    links them); pdf: PDFs beside the PNGs that report.html and the Markdown show."""
+    write_report(tmp_path / "svg", runs, figure_format="svg")
+    html = (tmp_path / "svg" / "report.html").read_text()
+    assert html.count("data:image/svg+xml;base64,") == 2 and "data:image/png" not in html
+    svgs = sorted(p.name for p in (tmp_path / "svg" / "figures").iterdir())
+    assert svgs == ["traj-static-diff.svg", "traj-static-series.svg"]
+    for p in (tmp_path / "svg" / "figures").iterdir():
+        head = p.read_bytes()[:400]
+        assert b"<svg" in head and b'width="684pt"' in head
+    assert "(figures/traj-static-series.svg)" in (tmp_path / "svg" / "report.md").read_text()
+    assert 'width="1140"' in html
+    write_report(tmp_path / "pdf", runs, figure_format="pdf")
+    html = (tmp_path / "pdf" / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 2 and "svg+xml" not in html
+    files = sorted(p.name for p in (tmp_path / "pdf" / "figures").iterdir())
+    assert files == ["traj-static-diff.pdf", "traj-static-diff.png",
+                     "traj-static-series.pdf", "traj-static-series.png"]
+    for name in files[::2]:
+        assert (tmp_path / "pdf" / "figures" / name).read_bytes()[:5] == b"%PDF-"
+    assert "(figures/traj-static-series.png)" in (tmp_path / "pdf" / "report.md").read_text()
+    # the same figure gives the same bytes (no creation date in the files)
+    write_report(tmp_path / "pdf2", runs, figure_format="pdf")
+    assert ((tmp_path / "pdf" / "figures" / "traj-static-diff.pdf").read_bytes()
+            == (tmp_path / "pdf2" / "figures" / "traj-static-diff.pdf").read_bytes())

@@ -128,6 +128,10 @@ def parse_args(argv=None):
                     help="worker processes (default: one per core); 1 runs everything in this "
                          "process")
     ap.add_argument("--no-plots", action="store_true", help="write the report without figures")
+    ap.add_argument("--figure-format", choices=["png", "svg", "pdf"], default="png",
+                    help="figures/ as png (default: 150 dpi, embedded in report.html), svg "
+                         "(vector, embedded in report.html: sharp at any size and density) or "
+                         "pdf (vector, for print, beside the png that report.html embeds)")
     ap.add_argument("--animate", action="store_true",
                     help="also write <scenario>/animation.gif and frames.png (a strip of frames)")
     ap.add_argument("--suite", choices=["paper"],
@@ -867,7 +871,8 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
         notes.append("figures left out: the run was interrupted (run it again, or with "
                      "--scenario for the finished ones, to get them)")
     data = (write_report(out, ordered, plots=plots, context=context,
-                         jobs=args.jobs or cores()) if ordered else None)
+                         jobs=args.jobs or cores(), figure_format=args.figure_format)
+            if ordered else None)
     if args.animate and not interrupted:
         from validation.animate import animate
 

@@ -428,13 +428,31 @@ def provenance(context: ReportContext | None, runs: list[ScenarioRuns]) -> dict:
 
 # ------------------------------------------------------------------- figures
 
-#: how engines are told apart when their curves lie on top of each other
+#: how engines are told apart when their curves lie on top of each other: a colour and a dash
+#: pattern each (seven distinct pairs), the first engine drawn wider underneath the others; no
+#: markers (on a fast signal, markers of several engines turn into a hatched band)
 _COLORS = ("#1f4e99", "#d1495b", "#2a9d55", "#e08a00", "#7b4fb3", "#7a5230", "#00a0b0", "#555555")
-_STYLES = ("-", (0, (5, 2)), (0, (6, 2, 1, 2)), (0, (1, 1.5)), (0, (3, 1, 1, 1, 1, 1)),
-           (0, (8, 3)), "-", (0, (2, 2)))
-_MARKERS = (None, "o", "s", "^", "v", "D", "x", "+")
-DPI = 72
+_STYLES = ("-", (0, (6, 2)), (0, (7, 2, 1.5, 2)), (0, (1.5, 1.5)), (0, (4, 1.5, 1, 1.5, 1, 1.5)),
+           (0, (10, 3)), (0, (2.5, 2.5)), (0, (8, 2, 2, 2)))
+_WIDTHS = (3.0, 1.6, 1.6, 1.8, 1.5, 1.5, 1.6, 1.4)
+#: the tolerance lines of the difference figure: greys, so that no engine's colour is taken
+_TOL_STYLE = {"exact": dict(color="#222222", ls=(0, (5, 2.5))),
+              "native": dict(color="#777777", ls=(0, (6, 1.5, 1.2, 1.5))),
+              "integration": dict(color="#9a9a9a", ls=(0, (1.2, 1.8)))}
+
+#: figure width (in): displayed at DISPLAY_WIDTH CSS px in report.html, so 1 pt of the
+#: figure is DISPLAY_WIDTH / FIG_WIDTH / 72 px on the page (1.67 px: 8.5 pt tick labels 14 px)
+FIG_WIDTH = 9.5
+#: the width (CSS px) report.html displays a figure at: the page's text column
+DISPLAY_WIDTH = 1140
+#: PNG resolution: 9.5 in × 150 dpi = 1425 px, 1.25 pixels per CSS px of DISPLAY_WIDTH
+DPI = 150
 PALETTE = 64          # colours of the quantised PNGs
+#: the figure formats of ``--figure-format``: what report.html embeds and what figures/ holds
+FIGURE_FORMATS = {"png": ("png",), "svg": ("svg",), "pdf": ("png", "pdf")}
+_FONT = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "xtick.labelsize": 8.5,
+         "ytick.labelsize": 8.5, "legend.fontsize": 9, "svg.hashsalt": "fmb-report",
+         "svg.fonttype": "path", "pdf.fonttype": 42}
 
 
 def unit(q: str) -> str:
@@ -447,12 +465,11 @@ def unit(q: str) -> str:
     return "kN·m"
 
 
-def _style(k: int, n_rows: int) -> dict:
-    every = max(1, n_rows // 10)
-    m = _MARKERS[k % len(_MARKERS)]
+def _style(k: int) -> dict:
+    """Line style of the k-th engine (the first drawn widest and lowest)."""
     return dict(color=_COLORS[k % len(_COLORS)], ls=_STYLES[k % len(_STYLES)],
-                lw=2.6 if k == 0 else 1.3, marker=m, ms=5 if m else 0, mfc="none", mew=1.1,
-                markevery=(min(every - 1, (k * every) // 6), every) if m else None, zorder=2 + k)
+                lw=_WIDTHS[k % len(_WIDTHS)], zorder=2 + k, solid_capstyle="butt",
+                dash_capstyle="butt")
 
 
 def _shade(ax, spreading, stop):
@@ -462,13 +479,20 @@ def _shade(ax, spreading, stop):
         ax.axvline(stop, color="#b00020", ls=":", lw=1.2, zorder=1)
 
 
-def figures(r: ScenarioRuns, sc: dict | None = None) -> dict[str, bytes]:
-    """PNG bytes: ``series`` (every engine's signals on one time axis, the joint
-    angles and the wind speed) and ``diff`` (|Δ| / range against the first engine,
-    log scale, with the tolerance of each pair's tier)."""
+def figures(r: ScenarioRuns, sc: dict | None = None, formats=("png",)) -> dict[str, dict]:
+    """The scenario's figures, ``{kind: {format: bytes}}`` for each of ``formats`` ("png",
+    "svg", "pdf"): ``series`` (every engine's signals on one time axis, the joint angles and
+    the wind speed) and ``diff`` (|Δ| / range against the first engine, log scale, with the
+    tolerance of each pair's tier)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    with plt.rc_context(_FONT):
+        return _figures(r, sc, formats, plt)
+
+
+def _figures(r, sc, formats, plt) -> dict:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from matplotlib.ticker import NullLocator
@@ -488,7 +512,12 @@ def figures(r: ScenarioRuns, sc: dict | None = None) -> dict[str, bytes]:
     ncol = 3
     nrow = math.ceil(len(panels) / ncol)
     out = {}
-    fig, axes = _canvas("series", nrow, ncol, (11, 2.25 * nrow + 0.6))
+    handles = [Line2D([], [], **_style(k), label=e) for k, e in enumerate(engines)]
+    if spreading:
+        handles.append(Patch(color="#8c8c8c", alpha=0.3, label="spreading"))
+    if stop is not None:
+        handles.append(Line2D([], [], color="#b00020", ls=":", label=f"stopped (t = {fmt_t(stop)} s)"))
+    fig, axes = _canvas("series", nrow, ncol, 2.1, handles)
     for ax, q in zip(axes.flat, panels):
         _shade(ax, spreading, stop)
         if q == "angles":
@@ -497,40 +526,41 @@ def figures(r: ScenarioRuns, sc: dict | None = None) -> dict[str, bytes]:
             if all(np.ptp(ref[c].to_numpy()) == 0 for c in angles):
                 v = float(ref[angles[0]].iloc[0])
                 ax.set_ylim(v - 1, v + 1)
-            ax.set_title("joint angles (prescribed)", fontsize=10)
+            ax.set_title("joint angles (prescribed)")
             ax.set_ylabel("deg")
-            ax.legend(fontsize=7, ncol=min(4, len(angles)), loc="best", frameon=False)
+            ax.legend(fontsize=8, ncol=min(4, len(angles)), loc="best", frameon=False,
+                      handlelength=1.5, columnspacing=1.0)
         elif q == "wind_speed":
             v = ref["wind_speed"].to_numpy()
             ax.plot(ref["t"], v, color="#444444", lw=1.0)
             if np.ptp(v) == 0:
                 ax.set_ylim(v[0] - 1, v[0] + 1)
-            ax.set_title("wind speed (input)", fontsize=10)
+            ax.set_title("wind speed (input)")
             ax.set_ylabel("m/s")
         else:
             for k, e in enumerate(engines):
                 f = frames[e]
-                ax.plot(f["t"], f[q], **_style(k, len(f)))
-            ax.set_title(q, fontsize=10)
+                ax.plot(f["t"], f[q], **_style(k))
+            ax.set_title(q)
             ax.set_ylabel(unit(q))
         ax.grid(alpha=0.3)
         ax.set_xlim(0, t_end)
     _bottom_labels(axes, len(panels))
-    handles = [Line2D([], [], **{k: v for k, v in _style(k, 100).items() if k != "markevery"},
-                      label=e) for k, e in enumerate(engines)]
-    if spreading:
-        handles.append(Patch(color="#8c8c8c", alpha=0.3, label="spreading"))
-    if stop is not None:
-        handles.append(Line2D([], [], color="#b00020", ls=":", label=f"stopped (t = {fmt_t(stop)} s)"))
-    fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=9, frameon=False)
-    _layout(fig, nrow, 2.25)
-    out["series"] = _png(fig, plt)
+    _layout(fig, axes, len(panels))
+    out["series"] = _render(fig, formats)
     if len(engines) > 1:
         qn = len(qs)
         nrow = math.ceil(qn / ncol)
-        fig, axes = _canvas("diff", nrow, ncol, (11, 1.9 * nrow + 0.6))
         n = sc["span"]["rows"]
-        tiers, top_of = {}, {}
+        tiers = {}
+        for e in engines[1:]:
+            tiers[tier(engines[0], e)] = TOLERANCE[tier(engines[0], e)]
+        handles = [Line2D([], [], **{**_style(k), "ls": "-", "lw": 1.4},
+                          label=f"{e} − {engines[0]}") for k, e in enumerate(engines) if k]
+        handles += [Line2D([], [], lw=1.2, **_TOL_STYLE[name],
+                           label=f"tolerance {name} {tol:g}") for name, tol in tiers.items()]
+        fig, axes = _canvas("diff", nrow, ncol, 1.9, handles)
+        top_of = {}
         for ax, q in zip(axes.flat, qs):
             _shade(ax, spreading, stop)
             a = ref[q].to_numpy()[:n]
@@ -538,16 +568,13 @@ def figures(r: ScenarioRuns, sc: dict | None = None) -> dict[str, bytes]:
             scale = span if span > 0 else 1.0
             for k, e in enumerate(engines[1:], 1):
                 d = _envelope(np.abs(frames[e][q].to_numpy()[:n] - a) / scale, max(1, n // 100))
-                st = _style(k, n)
-                st.update(lw=1.3, ls="-")
                 if np.any(d > 0):
-                    ax.plot(ref["t"].to_numpy()[:n], np.where(d > 0, d, np.nan), **st)
+                    ax.plot(ref["t"].to_numpy()[:n], np.where(d > 0, d, np.nan),
+                            **{**_style(k), "ls": "-", "lw": 1.4})
                 top_of[q] = max(top_of.get(q, 0.0), float(np.max(d, initial=0.0)))
-                tiers[tier(engines[0], e)] = TOLERANCE[tier(engines[0], e)]
             for name, tol in tiers.items():
-                ax.axhline(tol, color="#b00020" if name == "exact" else "#e08a00", lw=1.0,
-                           ls="--", zorder=1)
-            ax.set_title(f"{q}" + ("" if span > 0 else " (range 0: absolute)"), fontsize=10)
+                ax.axhline(tol, lw=1.2, zorder=1, **_TOL_STYLE[name])
+            ax.set_title(f"{q}" + ("" if span > 0 else " (range 0: absolute)"))
             ax.set_ylabel("|Δ| / range" if span > 0 else unit(q))
             if top_of.get(q, 0.0) == 0.0:
                 ax.text(0.5, 0.5, "identical numbers", transform=ax.transAxes, ha="center",
@@ -560,16 +587,8 @@ def figures(r: ScenarioRuns, sc: dict | None = None) -> dict[str, bytes]:
             ax.grid(alpha=0.3, which="major")
             ax.set_xlim(0, t_end)
         _bottom_labels(axes, qn)
-        handles = [Line2D([], [], **{**{k: v for k, v in _style(k, 100).items()
-                                        if k != "markevery"}, "ls": "-", "lw": 1.3},
-                          label=f"{e} − {engines[0]}")
-                   for k, e in enumerate(engines) if k]
-        handles += [Line2D([], [], color="#b00020" if name == "exact" else "#e08a00", ls="--",
-                           label=f"tolerance {name} {tol:g}") for name, tol in tiers.items()]
-        fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=9,
-                   frameon=False)
-        _layout(fig, nrow, 1.9)
-        out["diff"] = _png(fig, plt)
+        _layout(fig, axes, qn)
+        out["diff"] = _render(fig, formats)
     return out
 
 
@@ -584,13 +603,6 @@ def _bottom_labels(axes, used: int):
         if col:
             col[-1].xaxis.set_tick_params(labelbottom=True)
             col[-1].set_xlabel("t (s)")
-
-
-def _layout(fig, nrow: int, row_in: float):
-    """Fixed margins in inches (matplotlib's tight layout costs more than drawing)."""
-    h = row_in * nrow + 0.6
-    fig.subplots_adjust(left=0.075, right=0.99, wspace=0.3, top=1 - 0.62 / h, bottom=0.42 / h,
-                        hspace=0.42 / (row_in - 0.42))
 
 
 def _envelope(d, n: int):
@@ -609,45 +621,141 @@ def _envelope(d, n: int):
 _CANVASES: dict = {}
 
 
-def _canvas(kind: str, nrow: int, ncol: int, size: tuple):
-    """A figure of ``nrow × ncol`` panels sharing the time axis: made once per layout and
-    process, then cleared of everything :func:`figures` puts on it (lines, shading, texts,
-    legends, scales, limits, ticks, labels), so that a reused figure draws what a fresh one
-    would (tests/test_report.py compares the pixels)."""
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import AutoLocator, AutoMinorLocator, NullLocator  # noqa: F401
+def _legend(fig, handles):
+    """The shared legend row(s) above the panels: as many columns as fit the figure's width
+    (measured with the renderer), the entries wrapping onto further rows beyond that."""
+    renderer = fig.canvas.get_renderer()
+    room = fig.bbox.width - 2 * 0.08 * fig.dpi
+    n = len(handles)
+    ncol = n
+    while True:
+        rows = math.ceil(n / ncol)
+        ncol = math.ceil(n / rows)                 # rows as even as they can be
+        # matplotlib fills the columns first: the order that reads row by row
+        order = [r * ncol + c for c in range(ncol) for r in range(rows) if r * ncol + c < n]
+        lg = fig.legend(handles=[handles[i] for i in order], loc="upper center",
+                        bbox_to_anchor=(0.5, 1.0), ncol=ncol, frameon=False, handlelength=3.0,
+                        columnspacing=1.4, borderaxespad=0.3)
+        if ncol == 1 or lg.get_window_extent(renderer).width <= room:
+            return lg
+        lg.remove()
+        ncol -= 1
 
-    key = (kind, nrow, ncol, size)
+
+def _canvas(kind: str, nrow: int, ncol: int, row_in: float, handles):
+    """A figure of ``nrow × ncol`` panels (``row_in`` inches each row) sharing the time axis,
+    with its legend of ``handles`` above them: made once per layout and process, then cleared
+    of everything :func:`figures` puts on it (lines, shading, texts, legends, scales, limits,
+    ticks, labels), so that a reused figure draws what a fresh one would (tests/test_report.py
+    compares the pixels). The legend's rows are added to the figure's height (the panels keep
+    their size); :func:`_layout` sets the margins once the panels are drawn on."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import AutoLocator, NullLocator
+
+    key = (kind, nrow, ncol)
     got = _CANVASES.get(key)
     if got is None:
-        fig, axes = plt.subplots(nrow, ncol, figsize=size, squeeze=False, sharex=True)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(FIG_WIDTH, row_in * nrow), squeeze=False,
+                                 sharex=True)
         _CANVASES[key] = (fig, axes)
-        return fig, axes
-    fig, axes = got
-    for lg in list(fig.legends):
-        lg.remove()
-    for ax in axes.flat:
-        for art in (list(ax.lines) + list(ax.collections) + list(ax.patches) + list(ax.texts)):
-            art.remove()
-        if ax.get_legend() is not None:
-            ax.get_legend().remove()
-        ax.set_axis_on()
-        ax.set_yscale("linear")
-        ax.yaxis.set_major_locator(AutoLocator())
-        ax.yaxis.set_minor_locator(NullLocator())
-        ax.set_title("")
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-        ax.grid(False)
-        ax.xaxis.set_tick_params(labelbottom=False)
-        ax.relim()
-        ax.set_autoscale_on(True)
-        ax.autoscale_view()
+    else:
+        fig, axes = got
+        for lg in list(fig.legends):
+            lg.remove()
+        for ax in axes.flat:
+            for art in (list(ax.lines) + list(ax.collections) + list(ax.patches)
+                        + list(ax.texts)):
+                art.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            ax.set_axis_on()
+            ax.set_yscale("linear")
+            ax.yaxis.set_major_locator(AutoLocator())
+            ax.yaxis.set_minor_locator(NullLocator())
+            ax.set_title("")
+            ax.set_xlabel("")
+            ax.set_ylabel("")
+            ax.grid(False)
+            ax.xaxis.set_tick_params(labelbottom=False)
+            ax.relim()
+            ax.set_autoscale_on(True)
+            ax.autoscale_view()
+    fig.set_dpi(DPI)
+    fig.set_size_inches(FIG_WIDTH, row_in * nrow)
+    lg = _legend(fig, handles)
+    legend_in = lg.get_window_extent(fig.canvas.get_renderer()).height / DPI
+    fig.set_size_inches(FIG_WIDTH, row_in * nrow + legend_in + 0.1)
+    fig._fmb_top_in = legend_in + 0.1
     return fig, axes
 
 
-def _png(fig, plt) -> bytes:
-    """The figure as a palette PNG (a few colours suffice for line plots: 3–4× smaller)."""
+def _ylabel_room(ax, renderer) -> float:
+    """Inches the y axis needs left of its panel: the widest tick label as it will be
+    formatted (its locator and formatter asked directly, far cheaper than a layout pass),
+    the tick, the pads and the unit label."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib import cbook, rcParams
+
+    axis = ax.yaxis
+    lo, hi = sorted(ax.get_ylim())
+    locs = [v for v in axis.get_major_locator()() if lo - 1e-9 * (hi - lo) <= v <= hi + 1e-9 * (hi - lo)]
+    fmt = axis.get_major_formatter()
+    labels = fmt.format_ticks(locs) if locs else [""]
+    prop = FontProperties(size=rcParams["ytick.labelsize"])
+    w = max((renderer.get_text_width_height_descent(s, prop, ismath=cbook.is_math_text(s))[0]
+             for s in labels if s), default=0.0) / renderer.dpi
+    label_pt = rcParams["axes.labelsize"] * 1.25 if ax.get_ylabel() else 0.0
+    pads_pt = rcParams["ytick.major.size"] + rcParams["ytick.major.pad"] + rcParams["axes.labelpad"]
+    return w + (label_pt + pads_pt) / 72
+
+
+def _layout(fig, axes, used: int):
+    """Margins and gaps in inches from what the panels carry: the legend above, each panel's
+    title, the y tick labels as formatted and the unit label beside them, the t axis below;
+    so that no label reaches into the next panel whatever the numbers (matplotlib's
+    constrained layout measures the same at about the cost of drawing the figure again)."""
+    from matplotlib import rcParams
+
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.get_size_inches()
+    nrow, ncol = axes.shape
+    flat = list(axes.flat)
+    room = [0.0] * ncol
+    for k, ax in enumerate(flat[:used]):
+        room[k % ncol] = max(room[k % ncol], _ylabel_room(ax, renderer))
+    title_in = rcParams["axes.titlesize"] * 1.3 / 72 + rcParams["axes.titlepad"] / 72
+    xlab_in = (rcParams["xtick.labelsize"] * 1.25 + rcParams["axes.labelsize"] * 1.25
+               + rcParams["xtick.major.size"] + rcParams["xtick.major.pad"]
+               + rcParams["axes.labelpad"]) / 72
+    left = room[0] + 0.06
+    right = 0.16                                   # half the last x tick label
+    gap = max(room[1:], default=0.0) + 0.2
+    panel_w = (W - left - right - gap * (ncol - 1)) / ncol
+    top = fig._fmb_top_in + title_in
+    bottom = xlab_in + 0.06
+    # a column whose lowest panel is above the last row carries its t axis into the gap below
+    vgap = title_in + (xlab_in if used < nrow * ncol and nrow > 1 else 0.0) + 0.08
+    panel_h = (H - top - bottom - vgap * (nrow - 1)) / nrow
+    fig.subplots_adjust(left=left / W, right=1 - right / W, top=1 - top / H, bottom=bottom / H,
+                        wspace=gap / panel_w, hspace=vgap / panel_h)
+
+
+def _render(fig, formats) -> dict:
+    """The figure in each of ``formats``: a palette PNG (a few colours suffice for line plots:
+    3–4× smaller), SVG, PDF (without a creation date: the same figure gives the same bytes)."""
+    out = {}
+    for fmt in formats:
+        if fmt == "png":
+            out["png"] = _png(fig)
+        else:
+            buf = io.BytesIO()
+            meta = {"Date": None} if fmt == "svg" else {"CreationDate": None}
+            fig.savefig(buf, format=fmt, metadata=meta)
+            out[fmt] = buf.getvalue()
+    return out
+
+
+def _png(fig) -> bytes:
     from PIL import Image
 
     fig.set_dpi(DPI)
@@ -659,9 +767,9 @@ def _png(fig, plt) -> bytes:
     return out.getvalue()
 
 
-def figure_name(name: str, kind: str) -> str:
+def figure_name(name: str, kind: str, fmt: str = "png") -> str:
     """File name of a scenario's figure in ``figures/`` (a safe slug of the name)."""
-    return f"{slug(name)}-{kind}.png"
+    return f"{slug(name)}-{kind}.{fmt}"
 
 
 def slug(name: str) -> str:
@@ -850,7 +958,12 @@ def _reproduction(ctx) -> list:
     return B
 
 
-def _provenance(prov, fig_seconds) -> list:
+def _figure_text(fmt: str) -> str:
+    png = f"{DPI} dpi PNG, {PALETTE}-colour palette"
+    return {"svg": "SVG", "pdf": f"{png}; PDF beside for print"}.get(fmt, png)
+
+
+def _provenance(prov, fig_seconds, fig_format="png") -> list:
     rows = [["command line", Code(prov["command"] or "(not given)")],
             ["date", prov["date"]],
             ["engines", ", ".join(prov["engines"]) or "—"],
@@ -860,8 +973,7 @@ def _provenance(prov, fig_seconds) -> list:
     for k, v in prov["packages"].items():
         rows.append([f"package {k}", v])
     if fig_seconds is not None:
-        rows.append(["figures", f"drawn in {fig_seconds:.1f} s ({DPI} dpi PNG, "
-                                f"{PALETTE}-colour palette)"])
+        rows.append(["figures", f"drawn in {fig_seconds:.1f} s ({_figure_text(fig_format)})"])
     files = [[f["role"], Code(f["path"]), Code(f["sha256"] or "(unreadable)")]
              for f in prov["files"]]
     B = [Heading(2, "Provenance", "provenance"),
@@ -954,10 +1066,11 @@ def _scenario(s, anchors, figs) -> list:
         if w and s["verdict"] in ("PASS", "STOPPED"):
             cap = (f"All {len(engines)} engines coincide within tolerance (worst "
                    f"{w['quantity']} {w['pair']}: {w['rel_range']:.1e} of range): their curves "
-                   "lie on top of each other, told apart by line style and markers; the "
+                   "lie on top of each other, told apart by colour and line style (the first "
+                   f"engine, {engines[0]}, widest, underneath); the "
                    "differences are in the next figure.")
         elif len(engines) > 1:
-            cap = "Every engine's signals, told apart by colour, line style and markers."
+            cap = "Every engine's signals, told apart by colour and line style."
         else:
             cap = f"The signals of {engines[0] if engines else 'the engine'}."
         cap += (" Joint angles (prescribed) and wind speed are inputs, the same for every "
@@ -1035,7 +1148,8 @@ def blocks(data: dict, figs: dict, context: ReportContext | None = None) -> list
     for s in S:
         B += _scenario(s, anchors, figs)
     B += _reading(data)
-    B += _provenance(data["provenance"], data.get("figure_seconds"))
+    B += _provenance(data["provenance"], data.get("figure_seconds"),
+                     data.get("figure_format", "png"))
     return B
 
 
@@ -1149,8 +1263,17 @@ def _plain(x) -> str:
     return str(x)
 
 
+def _svg_size(data: bytes) -> tuple[float, float]:
+    """Width and height (pt) of an SVG written by matplotlib."""
+    m = re.search(rb'<svg[^>]*?width="([0-9.]+)pt"[^>]*?height="([0-9.]+)pt"', data)
+    if m is None:
+        raise ValueError("an SVG figure without a width and height in pt")
+    return float(m.group(1)), float(m.group(2))
+
+
 def to_html(B: list, pngs: dict) -> str:
-    """A self-contained page: the figures are embedded as data URIs."""
+    """A self-contained page: the figures are embedded as data URIs (``pngs[key]``: PNG or
+    SVG bytes)."""
     import html
 
     title = next((b.text for b in B if isinstance(b, Heading) and b.level == 1), "Report")
@@ -1184,14 +1307,21 @@ def to_html(B: list, pngs: dict) -> str:
                          + "</tr>")
             H.append("</tbody></table>")
         elif isinstance(b, Figure):
-            png = pngs[b.key]
-            from PIL import Image
+            data = pngs[b.key]
+            if data[:8] == b"\x89PNG\r\n\x1a\n":
+                from PIL import Image
 
-            with Image.open(io.BytesIO(png)) as im:
-                w, h = im.size
-            b64 = base64.b64encode(png).decode("ascii")
-            H.append(f'<figure><img alt="{html.escape(b.alt)}" width="{w}" height="{h}" '
-                     f'src="data:image/png;base64,{b64}">'
+                with Image.open(io.BytesIO(data)) as im:
+                    w, h = im.size
+                mime = "image/png"
+            else:
+                w, h = _svg_size(data)
+                mime = "image/svg+xml"
+            # shown at the text column's width (a PNG of 1.25 pixels per CSS px; an SVG at
+            # any density); a narrower window scales it down (max-width in the style sheet)
+            b64 = base64.b64encode(data).decode("ascii")
+            H.append(f'<figure><img alt="{html.escape(b.alt)}" width="{DISPLAY_WIDTH}" '
+                     f'height="{round(h * DISPLAY_WIDTH / w)}" src="data:{mime};base64,{b64}">'
                      + (f"<figcaption>{_h_inline(b.caption)}</figcaption>" if b.caption else "")
                      + "</figure>")
     H.append("</body></html>")
@@ -1205,28 +1335,33 @@ def _quiet_worker():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _all_figures(runs, scenarios, jobs: int):
-    """``figures(r, sc)`` of every scenario, over ``jobs`` processes when there are several."""
+def _all_figures(runs, scenarios, jobs: int, formats=("png",)):
+    """``figures(r, sc, formats)`` of every scenario, over ``jobs`` processes when there are
+    several."""
     jobs = max(1, min(int(jobs or 1), len(runs)))
     if jobs == 1:
-        return [figures(r, sc) for r, sc in zip(runs, scenarios)]
+        return [figures(r, sc, formats) for r, sc in zip(runs, scenarios)]
     from concurrent.futures import ProcessPoolExecutor
 
     from engines.runner import mp_context
 
     pool = ProcessPoolExecutor(max_workers=jobs, initializer=_quiet_worker, mp_context=mp_context())
     try:
-        futs = [pool.submit(figures, r, sc) for r, sc in zip(runs, scenarios)]
+        futs = [pool.submit(figures, r, sc, formats) for r, sc in zip(runs, scenarios)]
         return [f.result() for f in futs]
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
 def write_report(out, runs: list[ScenarioRuns], plots: bool = True,
-                 context: ReportContext | None = None, jobs: int = 1) -> dict:
+                 context: ReportContext | None = None, jobs: int = 1,
+                 figure_format: str = "png") -> dict:
     """Write ``report.md``, ``report.html``, ``agreement.json`` (and ``figures/``) into ``out``.
 
     ``jobs``: processes that draw the figures (one scenario each at a time).
+    ``figure_format``: ``png`` (``figures/*.png``, embedded in report.html), ``svg``
+    (``figures/*.svg``, embedded) or ``pdf`` (``figures/*.pdf`` for print beside the
+    ``*.png`` that report.html embeds); see :data:`FIGURE_FORMATS`.
     Returns the data of ``agreement.json`` (``verdict``, ``kind``, ``comparisons``,
     ``failed``, ``scenarios`` …).
     """
@@ -1239,14 +1374,19 @@ def write_report(out, runs: list[ScenarioRuns], plots: bool = True,
     if plots:
         t0 = time.perf_counter()
         names = unique_slugs([r.name for r in runs])
-        drawn = _all_figures(runs, data["scenarios"], jobs)
+        formats = FIGURE_FORMATS[figure_format]
+        drawn = _all_figures(runs, data["scenarios"], jobs, formats)
         for r, made in zip(runs, drawn):
-            for kind, png in made.items():
-                fname = f"{names[r.name]}-{kind}.png"
-                figs[(r.name, kind)] = fname
-                pngs[(r.name, kind)] = png
-                write_atomic(out / "figures" / fname, lambda fh, b=png: fh.write(b), mode="wb")
+            for kind, files in made.items():
+                for fmt, b in files.items():
+                    write_atomic(out / "figures" / f"{names[r.name]}-{kind}.{fmt}",
+                                 lambda fh, b=b: fh.write(b), mode="wb")
+                # the page and the Markdown show the first format: PNG (with pdf, the PDFs
+                # are beside, for print) or SVG
+                figs[(r.name, kind)] = f"{names[r.name]}-{kind}.{formats[0]}"
+                pngs[(r.name, kind)] = files[formats[0]]
         data["figure_seconds"] = time.perf_counter() - t0
+        data["figure_format"] = figure_format
     B = blocks(data, figs, context)
     write_text_atomic(out / "agreement.json", json.dumps(_json_safe(data), indent=1) + "\n")
     write_text_atomic(out / "report.md", to_markdown(B))
