@@ -102,13 +102,16 @@ def _draw(ax, system, o, a, t, wind, limits, legend=True):
         ax.plot(xs, (xs - xs.mean()) * np.tan(alpha) + 0.15 * y0, color="#1f5fa8", lw=2)
         ax.text(x0 + 0.02 * (x1 - x0), y0 + 0.06 * (y1 - y0),
                 f"wave slope {np.degrees(alpha):+.2f}°", fontsize=8)
+    # the wind in the top right corner, in axes fractions (the same place whatever the
+    # domain): its label, then beside it an arrow pointing the way the wind blows
+    ax.text(0.80, 0.93, f"wind {wind:+.1f} m/s", fontsize=8, ha="right", va="center",
+            transform=ax.transAxes)
     if wind:
-        L = 0.08 * (x1 - x0) * np.sign(wind)
-        ax.annotate("", xy=(x1 - 0.15 * (x1 - x0) + L, 0.85 * y1),
-                    xytext=(x1 - 0.15 * (x1 - x0), 0.85 * y1),
-                    arrowprops=dict(arrowstyle="->", lw=2, color="#444"))
-    ax.text(x1 - 0.02 * (x1 - x0), 0.72 * y1, f"wind {wind:+.1f} m/s", fontsize=8, ha="right")
-    ax.text(x0 + 0.02 * (x1 - x0), 0.88 * y1, f"t = {t:6.2f} s", fontsize=10, family="monospace")
+        tail, head = (0.83, 0.96) if wind > 0 else (0.96, 0.83)
+        ax.annotate("", xy=(head, 0.93), xytext=(tail, 0.93), xycoords="axes fraction",
+                    arrowprops=dict(arrowstyle="->", lw=2, color="#444", shrinkA=0, shrinkB=0))
+    ax.text(0.02, 0.93, f"t = {t:6.2f} s", fontsize=10, family="monospace", va="center",
+            transform=ax.transAxes)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -133,6 +136,11 @@ def _limits(system, o, a):
     xc = 0.5 * (xm[0] + ym[0])
     half = max(0.5 * (ym[0] - xm[0]), 4.0) + 1.0
     return (xc - half, xc + half), (min(xm[1], -2.0) - 0.5, max(ym[1], 3.0) + 1.0)
+
+
+#: resolution of the strip of frames (frames.png): three frames of 4 in and the legend make
+#: it 1400 px wide
+STRIP_DPI = 100
 
 
 def animate(system, frame, gif_path=None, strip_path=None, every: float = 0.25, n_strip: int = 6):
@@ -167,7 +175,7 @@ def animate(system, frame, gif_path=None, strip_path=None, every: float = 0.25, 
         ncol = min(3, n_strip)
         nrow = -(-n_strip // ncol)
         (x0, x1), (y0, y1) = lim
-        w = 3.4
+        w = 4.0                         # inches per frame: 400 px at STRIP_DPI
         h = w * (y1 - y0) / (x1 - x0) + 0.55
         fig, axes = plt.subplots(nrow, ncol, figsize=(w * ncol + 2.0, h * nrow + 0.4),
                                  squeeze=False)
@@ -186,6 +194,6 @@ def animate(system, frame, gif_path=None, strip_path=None, every: float = 0.25, 
         fig.subplots_adjust(left=0.5 / W, right=1 - 2.0 / W, top=1 - 0.4 / H, bottom=0.45 / H,
                             wspace=0.25, hspace=0.3)
         png = io.BytesIO()
-        fig.savefig(png, format="png", dpi=70)
+        fig.savefig(png, format="png", dpi=STRIP_DPI)
         plt.close(fig)
         write_atomic(strip_path, lambda fh: fh.write(png.getvalue()), mode="wb")
