@@ -26,6 +26,7 @@ from hmm_core import System
 from validation.report import ReportContext, ScenarioRuns, spreading_interval, write_report
 
 from conftest import DATA, PAPER
+from figure_check import figure_problems
 
 VIEWPORT = (1280, 800)
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -47,9 +48,11 @@ _PROBE = """(() => {
   const external = [...document.querySelectorAll('[src],[href]')]
       .map(e => e.getAttribute('src') || e.getAttribute('href'))
       .filter(u => u && !u.startsWith('#') && !u.startsWith('data:'));
+  const sizes = imgs.map(i => ({natural: [i.naturalWidth, i.naturalHeight],
+                                shown: [i.clientWidth, i.clientHeight]}));
   const b = document.querySelector('.banner');
   const r = b ? b.getBoundingClientRect() : null;
-  return {images: imgs.length, broken, links: links.length, dead, external,
+  return {images: imgs.length, broken, sizes, links: links.length, dead, external,
           banner: b ? {top: r.top, bottom: r.bottom, text: b.textContent} : null,
           innerHeight: window.innerHeight, scrollHeight: document.documentElement.scrollHeight};
 })()"""
@@ -253,3 +256,54 @@ def test_the_browser_check_catches_what_it_is_for(report, tmp_path):
     assert probe["dead"] == ["#no-such-section"]
     assert probe["broken"] == ["broken"]
     assert any("deliberate" in e for e in errors), errors
+
+
+@pytest.fixture(scope="module")
+def seven(tmp_path_factory):
+    """A report of a short scenario (t_end = 0.5 s) on every engine that imports here (all
+    seven where every backend is installed), its figures drawn in this process."""
+    from validation import report as report_module
+
+    chromium_path()
+    out = tmp_path_factory.mktemp("seven")
+    scen = out / "seven-short.toml"
+    scen.write_text('name = "seven-short"\nt_end = 0.5\n[spreading]\nform = "sequential"\n'
+                    'duration = 0.4\n[wind]\nbeaufort = 4\n')
+    names = engines.available_engines()
+    s = System.from_files(PAPER, scen)
+    r = ScenarioRuns(s.scenario.name, s.scenario.duration, source=str(scen),
+                     spreading=spreading_interval(s.scenario))
+    for e in names:
+        r.frames[e], r.status[e] = engines.simulate(s, e), "ok"
+    report_module._CANVASES.clear()
+    ctx = ReportContext(argv=["validation/compare.py", "--engines", ",".join(names)],
+                        model_path=str(PAPER), engines=names)
+    data = write_report(out, [r], context=ctx, jobs=1)
+    canvases = dict(report_module._CANVASES)
+    return out, names, data, canvases
+
+
+def test_seven_engines_figures_fit_and_read_at_page_width(seven, tmp_path):
+    """Every engine of the legend inside its figure, no label in a neighbouring panel; in
+    the browser the figures are shown at the page's text column (1140 CSS px at a 1280 px
+    window) from PNGs of at least 1.2 pixels per CSS px, their aspect kept."""
+    from validation import report as report_module
+
+    out, names, data, canvases = seven
+    assert len(names) >= 2, names
+    assert {k[0] for k in canvases} == {"series", "diff"}
+    for (kind, *_), (fig, _axes) in canvases.items():
+        assert figure_problems(fig) == [], kind
+        texts = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+        assert all(any(e in t for t in texts) for e in names[1:]), (kind, texts)
+    shot = tmp_path / "seven.png"
+    probe, errors = open_report(out / "report.html", screenshot=shot,
+                                scroll_to="fig-seven-short-diff")
+    assert errors == [] and probe["broken"] == [], (errors, probe)
+    assert probe["images"] == 2, probe
+    for im in probe["sizes"]:
+        (nw, nh), (w, h) = im["natural"], im["shown"]
+        assert w == report_module.DISPLAY_WIDTH, im
+        assert nw >= 1.2 * w, im
+        assert abs(h / w - nh / nw) < 0.01, im
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1320,7 +1320,9 @@ def to_html(B: list, pngs: dict) -> str:
             # shown at the text column's width (a PNG of 1.25 pixels per CSS px; an SVG at
             # any density); a narrower window scales it down (max-width in the style sheet)
             b64 = base64.b64encode(data).decode("ascii")
-            H.append(f'<figure><img alt="{html.escape(b.alt)}" width="{DISPLAY_WIDTH}" '
+            fid = "fig-" + b.file.rsplit(".", 1)[0]
+            H.append(f'<figure id="{html.escape(fid)}"><img alt="{html.escape(b.alt)}" '
+                     f'width="{DISPLAY_WIDTH}" '
                      f'height="{round(h * DISPLAY_WIDTH / w)}" src="data:{mime};base64,{b64}">'
                      + (f"<figcaption>{_h_inline(b.caption)}</figcaption>" if b.caption else "")
                      + "</figure>")
