@@ -32,6 +32,16 @@ def test_compare_writes_section8_table(tmp_path, capsys):
     assert not list(tmp_path.rglob("*.tmp"))
 
 
+def test_figure_format_svg_from_the_command_line(tmp_path):
+    """--figure-format svg: figures/ holds SVGs and report.html embeds them."""
+    rc = compare.main(["--scenario", str(DATA / "short-seq.toml"), "--engines", "hmm",
+                       "--out", str(tmp_path), "--figure-format", "svg", "--jobs", "1"])
+    assert rc == 0
+    assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == ["short-seq-series.svg"]
+    html = (tmp_path / "report.html").read_text()
+    assert html.count("data:image/svg+xml;base64,") == 1 and "data:image/png" not in html
+
+
 def test_result_table_units(tmp_path):
     s = System.from_files(PAPER, DATA / "short-seq.toml")
     res = engines.run(s, "hmm")
@@ -251,6 +261,7 @@ def _one_error_line(capsys) -> str:
     (["--jobs", "x"], "argument --jobs: invalid int value: 'x'"),
     (["--jobs", "0"], "--jobs: expected an integer >= 1, got 0"),
     (["--suite", "papr"], "argument --suite: invalid choice: 'papr'"),
+    (["--figure-format", "jpg"], "argument --figure-format: invalid choice: 'jpg'"),
     (["--update-reference"], "--update-reference: expected --suite paper with it"),
     (["--engines", "pinochio"], "did you mean 'pinocchio'?"),
     (["--engines", ","], "--engines: expected at least one engine name"),

@@ -733,11 +733,18 @@ def _layout(fig, axes, used: int):
     panel_w = (W - left - right - gap * (ncol - 1)) / ncol
     top = fig._fmb_top_in + title_in
     bottom = xlab_in + 0.06
-    # a column whose lowest panel is above the last row carries its t axis into the gap below
-    vgap = title_in + (xlab_in if used < nrow * ncol and nrow > 1 else 0.0) + 0.08
-    panel_h = (H - top - bottom - vgap * (nrow - 1)) / nrow
-    fig.subplots_adjust(left=left / W, right=1 - right / W, top=1 - top / H, bottom=bottom / H,
-                        wspace=gap / panel_w, hspace=vgap / panel_h)
+    # the gap under a row: the next row's titles, and the t axis of a column whose lowest
+    # panel is in this row (the panel under it is blank)
+    last_row = [max(r for r in range(nrow) if r * ncol + c < used) for c in range(ncol)
+                if c < used]
+    gaps = [title_in + 0.08 + (xlab_in if r in last_row else 0.0) for r in range(nrow - 1)]
+    panel_h = (H - top - bottom - sum(gaps)) / nrow
+    y = H - top
+    for r in range(nrow):
+        for c in range(ncol):
+            x = left + c * (panel_w + gap)
+            axes[r, c].set_position([x / W, (y - panel_h) / H, panel_w / W, panel_h / H])
+        y -= panel_h + (gaps[r] if r < nrow - 1 else 0.0)
 
 
 def _render(fig, formats) -> dict:
