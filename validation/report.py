@@ -693,12 +693,13 @@ def _ylabel_room(ax, renderer) -> float:
     """Inches the y axis needs left of its panel: the widest tick label as it will be
     formatted (its locator and formatter asked directly, far cheaper than a layout pass),
     the tick, the pads and the unit label."""
-    from matplotlib.font_manager import FontProperties
     from matplotlib import cbook, rcParams
+    from matplotlib.font_manager import FontProperties
 
     axis = ax.yaxis
     lo, hi = sorted(ax.get_ylim())
-    locs = [v for v in axis.get_major_locator()() if lo - 1e-9 * (hi - lo) <= v <= hi + 1e-9 * (hi - lo)]
+    eps = 1e-9 * (hi - lo)
+    locs = [v for v in axis.get_major_locator()() if lo - eps <= v <= hi + eps]
     fmt = axis.get_major_formatter()
     labels = fmt.format_ticks(locs) if locs else [""]
     prop = FontProperties(size=rcParams["ytick.labelsize"])
