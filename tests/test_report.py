@@ -502,3 +502,22 @@ def test_figure_formats_svg_and_pdf(runs, tmp_path):
     write_report(tmp_path / "pdf2", runs, figure_format="pdf")
     assert ((tmp_path / "pdf" / "figures" / "traj-static-diff.pdf").read_bytes()
             == (tmp_path / "pdf2" / "figures" / "traj-static-diff.pdf").read_bytes())
+
+
+def test_figure_format_png2x_draws_the_same_figure_at_twice_the_pixels(runs, tmp_path):
+    """--figure-format png2x (high-density screens): each PNG has twice the width and height
+    of the default one (300 dpi instead of 150), the page shows it at the same 1140 CSS px
+    (2.5 image pixels per CSS pixel); the files keep the .png names."""
+    from PIL import Image
+
+    write_report(tmp_path / "1x", runs, figure_format="png")
+    write_report(tmp_path / "2x", runs, figure_format="png2x")
+    for kind in ("series", "diff"):
+        with Image.open(tmp_path / "1x" / "figures" / f"traj-static-{kind}.png") as a, \
+                Image.open(tmp_path / "2x" / "figures" / f"traj-static-{kind}.png") as b:
+            assert abs(b.size[0] - 2 * a.size[0]) <= 1 and abs(b.size[1] - 2 * a.size[1]) <= 1
+    html = (tmp_path / "2x" / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 2 and 'width="1140"' in html
+    assert sorted(p.name for p in (tmp_path / "2x" / "figures").iterdir()) == [
+        "traj-static-diff.png", "traj-static-series.png"]
+    assert "300 dpi PNG (2x" in (tmp_path / "2x" / "report.md").read_text()

@@ -148,8 +148,9 @@ def parse_args(argv=None):
                          "errors and warning notes (stderr): no run, peak or agreement lines, "
                          "no progress")
     ap.add_argument("--no-plots", action="store_true", help="write the report without figures")
-    ap.add_argument("--figure-format", choices=["png", "svg", "pdf"], default="png",
-                    help="figures/ as png (default: 150 dpi, embedded in report.html), svg "
+    ap.add_argument("--figure-format", choices=["png", "png2x", "svg", "pdf"], default="png",
+                    help="figures/ as png (default: 150 dpi, embedded in report.html), png2x "
+                         "(300 dpi: sharp on high-density screens, twice the size), svg "
                          "(vector, embedded in report.html: sharp at any size and density) or "
                          "pdf (vector, for print, beside the png that report.html embeds)")
     ap.add_argument("--animate", action="store_true",

@@ -485,7 +485,10 @@ DISPLAY_WIDTH = 1140
 DPI = 150
 PALETTE = 64          # colours of the quantised PNGs
 #: the figure formats of ``--figure-format``: what report.html embeds and what figures/ holds
-FIGURE_FORMATS = {"png": ("png",), "svg": ("svg",), "pdf": ("png", "pdf")}
+FIGURE_FORMATS = {"png": ("png",), "png2x": ("png2x",), "svg": ("svg",), "pdf": ("png", "pdf")}
+#: a format's file extension (``png2x``: a PNG at twice the resolution, for high-density
+#: screens: 2850 px shown at 1140 CSS px)
+FIGURE_EXTENSION = {"png2x": "png"}
 _FONT = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "xtick.labelsize": 8.5,
          "ytick.labelsize": 8.5, "legend.fontsize": 9, "svg.hashsalt": "fmb-report",
          "svg.fonttype": "path", "pdf.fonttype": 42}
@@ -789,8 +792,8 @@ def _render(fig, formats) -> dict:
     3–4× smaller), SVG, PDF (without a creation date: the same figure gives the same bytes)."""
     out = {}
     for fmt in formats:
-        if fmt == "png":
-            out["png"] = _png(fig)
+        if fmt in ("png", "png2x"):
+            out[fmt] = _png(fig, 2.0 if fmt == "png2x" else 1.0)
         else:
             buf = io.BytesIO()
             meta = {"Date": None} if fmt == "svg" else {"CreationDate": None}
@@ -799,12 +802,15 @@ def _render(fig, formats) -> dict:
     return out
 
 
-def _png(fig) -> bytes:
+def _png(fig, scale: float = 1.0) -> bytes:
+    """The figure as a palette PNG at ``scale`` × :data:`DPI` (the layout, made at DPI, is
+    in figure fractions: a larger scale draws the same figure with more pixels)."""
     from PIL import Image
 
-    fig.set_dpi(DPI)
+    fig.set_dpi(DPI * scale)
     fig.canvas.draw()                          # straight to pixels: no PNG encoded and decoded
     im = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
+    fig.set_dpi(DPI)
     im = im.quantize(colors=PALETTE, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
     out = io.BytesIO()
     im.save(out, format="PNG", compress_level=6)
@@ -1075,7 +1081,9 @@ def _reproduction(ctx) -> list:
 
 def _figure_text(fmt: str) -> str:
     png = f"{DPI} dpi PNG, {PALETTE}-colour palette"
-    return {"svg": "SVG", "pdf": f"{png}; PDF beside for print"}.get(fmt, png)
+    return {"svg": "SVG", "pdf": f"{png}; PDF beside for print",
+            "png2x": f"{2 * DPI} dpi PNG (2x, for high-density screens), {PALETTE}-colour "
+                     "palette"}.get(fmt, png)
 
 
 def _provenance(prov, fig_seconds, data=None, fig_format="png") -> list:
@@ -1500,11 +1508,13 @@ def write_report(out, runs: list[ScenarioRuns], plots: bool = True,
         for r, made in zip(runs, drawn):
             for kind, files in made.items():
                 for fmt, b in files.items():
-                    write_atomic(out / "figures" / f"{names[r.name]}-{kind}.{fmt}",
+                    ext = FIGURE_EXTENSION.get(fmt, fmt)
+                    write_atomic(out / "figures" / f"{names[r.name]}-{kind}.{ext}",
                                  lambda fh, b=b: fh.write(b), mode="wb")
                 # the page and the Markdown show the first format: PNG (with pdf, the PDFs
                 # are beside, for print) or SVG
-                figs[(r.name, kind)] = f"{names[r.name]}-{kind}.{formats[0]}"
+                first = FIGURE_EXTENSION.get(formats[0], formats[0])
+                figs[(r.name, kind)] = f"{names[r.name]}-{kind}.{first}"
                 pngs[(r.name, kind)] = files[formats[0]]
         data["figure_seconds"] = time.perf_counter() - t0
         data["figure_format"] = figure_format
