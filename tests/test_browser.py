@@ -283,6 +283,7 @@ def seven(tmp_path_factory):
     return out, names, data, canvases
 
 
+@pytest.mark.slow
 def test_seven_engines_figures_fit_and_read_at_page_width(seven, tmp_path):
     """Every engine of the legend inside its figure, no label in a neighbouring panel; in
     the browser the figures are shown at the page's text column (1140 CSS px at a 1280 px

@@ -121,6 +121,7 @@ def test_second_run_into_a_running_folder_is_refused(tmp_path, tiny, capsys):
     assert "INTERRUPTED" not in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_lock_of_a_killed_run_does_not_block(tmp_path, tiny, capsys):
     """(f) A run killed with SIGKILL leaves its lock file; the next run goes ahead."""
     out = tmp_path / "out"

@@ -386,6 +386,7 @@ def test_truncation_section_with_drake_native(tmp_path):
     assert "RK4 truncation error" in md and "at dt / 2 = 0.0025 s" in md
 
 
+@pytest.mark.slow
 def test_reused_figure_draws_what_a_fresh_one_would(runs):
     """Figures of one layout are drawn on one reused matplotlib figure: after drawing other
     scenarios on it (another engine count, a stop line, a constant wind), it gives exactly the
@@ -476,6 +477,7 @@ def test_the_figure_check_finds_a_clipped_legend_and_a_collision(runs):
     assert any("y labels reach" in p for p in figure_problems(fig))
 
 
+@pytest.mark.slow
 def test_figure_formats_svg_and_pdf(runs, tmp_path):
     """--figure-format svg: report.html embeds SVG and figures/ holds *.svg (the Markdown
     links them); pdf: PDFs beside the PNGs that report.html and the Markdown show."""
@@ -504,6 +506,7 @@ def test_figure_formats_svg_and_pdf(runs, tmp_path):
             == (tmp_path / "pdf2" / "figures" / "traj-static-diff.pdf").read_bytes())
 
 
+@pytest.mark.slow
 def test_figure_format_png2x_draws_the_same_figure_at_twice_the_pixels(runs, tmp_path):
     """--figure-format png2x (high-density screens): each PNG has twice the width and height
     of the default one (300 dpi instead of 150), the page shows it at the same 1140 CSS px

@@ -219,6 +219,7 @@ def test_importing_the_package_leaves_signal_handling_alone():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+@pytest.mark.slow
 def test_interrupted_suite_marks_its_table(tmp_path):
     """``--suite paper`` interrupted after a few runs: the reproduction table lists every item
     of the complete table, the ones whose scenarios did not finish as "not run (interrupted)"
