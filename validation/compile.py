@@ -23,7 +23,9 @@ others load.
 
 Two tiers: ``engines`` (every engine on the paper model and its BEM variant: one call, one
 step, a short run; the in-house engine's paths and the adapters' in two processes side by
-side) and ``batch`` (the batch kernel of many cases, on one thread and on several).
+side: the in-house process first compiles the kernels both call — the loads, the schedule,
+the radiation terms — while the adapters' process imports its engines and builds them, and
+only then lets it go on, so that no kernel is compiled twice) and ``batch`` (the batch kernel of many cases, on one thread and on several).
 ``validation/compare.py`` ensures ``engines`` before its runs and says so up front, with
 the time it took; ``validation/sweep.py`` and the test suite (``tests/conftest.py``, once
 per session) ensure both.
@@ -105,55 +107,111 @@ def purge_stale() -> list:
     return removed
 
 
-def exercise(group: str) -> None:
-    """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
-
-    ``"inhouse"``: engine hmm (one call, one step, a run, its body states, the loads and
-    the schedule alone) on the paper model and its BEM variant, and Drake's engines (so that
-    the two groups take about the same time); ``"adapters"``: the Pinocchio and MuJoCo
-    engines on both; ``"batch"``: the batch kernel on one thread and on several."""
-    import numpy as np
-
-    import engines
+def _systems():
+    """The tiny cases every group exercises: the paper model in all loads and its BEM
+    variant in waves, each two output rows long."""
     from hmm_core import System
-    from hmm_core.errors import NotApplicable, SimulationError
     from validation import resolve_model, resolve_scenario
 
     plain = System.from_files(resolve_model("paper_4body"), resolve_scenario("all-loads-T15"))
     plain = plain.with_scenario(t_end=2 * plain.scenario.output_dt)
+    bem = System.from_files(resolve_model("paper_4body_bem"),
+                            resolve_scenario("waves-T15-tau4-H0.6"))
+    bem = bem.with_scenario(t_end=2 * bem.scenario.output_dt)
+    return plain, bem
+
+
+def _engines(group: str, systems) -> list:
+    """The engines of ``group`` built on each of ``systems`` (``[(engine, system)]``).
+    Building an engine compiles nothing (models, tables and native libraries only), so the
+    adapters' process does it while the in-house process compiles the shared kernels."""
+    import engines
+    from hmm_core.errors import NotApplicable
+
+    names = [n for n in engines.available_engines() if n != "hmm-reference"
+             and (n == "hmm") == (group == "inhouse")]
+    built = []
+    for s in systems:
+        for n in names:
+            try:
+                built.append((engines.get_engine(n, s), s))
+            except NotApplicable:
+                continue
+    return built
+
+
+def _exercise_shared(plain) -> None:
+    """Compile the kernels that both groups call (the loads, the schedule, the base hull's
+    radiation terms and the common RK4's stage arithmetic) first, in one process, so that
+    the other loads them from the cache instead of compiling them a second time."""
+    import numpy as np
+
+    import engines
+    from hmm_core.integrate import rk4_step
+
+    eng = engines.get_engine("hmm", plain)
+    y = np.array(plain.initial_base_state, dtype=float)
+    plain.loads.evaluate(0.5, eng.body_states(0.5, y))
+    plain.scenario.schedule(0.5)
+    rk4_step(lambda t, x: x, 0.0, y, 0.1)           # the common RK4's compiled stages
+
+
+def _exercise_engines(built) -> None:
+    """Every path of each built engine once: one call, its body states, one step, a run."""
+    import numpy as np
+
+    import engines
+    from hmm_core.errors import SimulationError
+
+    for eng, s in built:
+        y = np.array(s.initial_base_state, dtype=float)
+        aux = np.zeros(s.loads.aux_size) if s.loads.aux_size else None
+        eng.accelerations(0.5, y) if aux is None else eng.accelerations(0.5, y, aux)
+        if hasattr(eng, "body_states"):
+            eng.body_states(0.5, y)
+        step = getattr(eng, "step", None)
+        if step is not None:
+            step(0.5, y, s.scenario.dt)
+        try:
+            engines.run(s, eng)
+        except SimulationError:
+            pass
+
+
+def exercise(group: str, wait=None, after_shared=None) -> None:
+    """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
+
+    ``"inhouse"``: the shared kernels first (:func:`_exercise_shared`; ``after_shared``, if
+    given, is called then), then engine hmm (one call, one step, a run, its body states) on
+    the paper model and its BEM variant;
+    ``"adapters"``: the Pinocchio, MuJoCo and Drake engines on both (``wait``, if given, is
+    called after the engines are built and before any kernel runs: the in-house process
+    compiles the shared kernels meanwhile); ``"batch"``: the batch kernel on one thread and
+    on several."""
+    plain, bem = _systems()
     if group == "batch":
         from hmm_core.batch import simulate_batch
 
         simulate_batch([plain, plain], threads=False)
         simulate_batch([plain] * 3, threads=True, workers=2)
         return
-    bem = System.from_files(resolve_model("paper_4body_bem"),
-                            resolve_scenario("waves-T15-tau4-H0.6"))
-    bem = bem.with_scenario(t_end=2 * bem.scenario.output_dt)
-    # drake's kernels go with the in-house ones: the two groups then take about the same time
-    names = [n for n in engines.available_engines() if n != "hmm-reference"
-             and (n in ("hmm", "drake", "drake-native")) == (group == "inhouse")]
-    for s in (plain, bem):
-        y = np.array(s.initial_base_state, dtype=float)
-        aux = np.zeros(s.loads.aux_size) if s.loads.aux_size else None
-        for n in names:
-            try:
-                eng = engines.get_engine(n, s)
-            except NotApplicable:
-                continue
-            eng.accelerations(0.5, y) if aux is None else eng.accelerations(0.5, y, aux)
-            if hasattr(eng, "body_states"):
-                eng.body_states(0.5, y)
-            step = getattr(eng, "step", None)
-            if step is not None:
-                step(0.5, y, s.scenario.dt)
-            try:
-                engines.run(s, eng)
-            except SimulationError:
-                pass
-        if group == "inhouse":
-            s.loads.evaluate(0.5, engines.get_engine("hmm", s).body_states(0.5, y))
-            s.scenario.schedule(0.5)
+    if group == "inhouse":
+        _exercise_shared(plain)
+        if after_shared is not None:
+            after_shared()
+    built = _engines(group, (plain, bem))
+    if wait is not None:
+        wait()
+    _exercise_engines(built)
+
+
+def _release(child) -> None:
+    """Tell a waiting group's process (``--wait``) that the shared kernels are compiled."""
+    try:
+        child.stdin.write("go\n")
+        child.stdin.flush()
+    except (BrokenPipeError, ValueError):
+        pass                        # it has ended already: communicate() reports how
 
 
 def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
@@ -179,12 +237,19 @@ def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
         other = pending.pop(0) if pending else None
         child = None
         if other is not None:
+            # the other group builds its engines, then waits on its stdin until this one
+            # has compiled the shared kernels (see exercise)
             child = subprocess.Popen([sys.executable, "-m", "validation.compile", "--group",
-                                      other], cwd=str(ROOT), env=env,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     text=True)
+                                      other, "--wait"], cwd=str(ROOT), env=env,
+                                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.PIPE, text=True)
         try:
-            exercise(here)
+            if child is not None and here == "inhouse":
+                exercise(here, after_shared=lambda: _release(child))
+            else:
+                if child is not None:
+                    _release(child)
+                exercise(here)
             if child is not None:
                 _, err = child.communicate()
         except BaseException:
@@ -216,11 +281,12 @@ def main(argv=None) -> int:
     ap.add_argument("--force", action="store_true", help="compile even if already done")
     ap.add_argument("--group", choices=[g for gs in TIERS.values() for g in gs],
                     help=argparse.SUPPRESS)
+    ap.add_argument("--wait", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--tiers", default="engines,batch",
                     help="comma-separated tiers of paths: engines, batch (default both)")
     a = ap.parse_args(argv)
     if a.group:
-        exercise(a.group)
+        exercise(a.group, wait=sys.stdin.readline if a.wait else None)
         return 0
     tiers = [t.strip() for t in a.tiers.split(",") if t.strip()]
     bad = [t for t in tiers if t not in TIERS]
