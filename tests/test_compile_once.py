@@ -89,3 +89,15 @@ def test_no_path_compiles_again_after_the_session_compile():
     assert len(got["ran"]) >= 5 * 4 + 1, got["ran"]
     assert got["misses"] == {}, ("kernels compiled again on a path the session's compile "
                                  f"did not reach: {got['misses']}")
+
+
+def test_the_compile_marker_covers_every_module_with_compiled_code():
+    """The marker's key hashes the source of every module holding a numba kernel (or a
+    layout they compile in): a module left out could change without a new key, and its
+    kernels would then compile lazily in the middle of a run."""
+    from validation.compile import COMPILED
+
+    with_kernels = {str(p.relative_to(ROOT)) for pkg in ("hmm_core", "engines")
+                    for p in (ROOT / pkg).rglob("*.py") if "njit" in p.read_text("utf-8")}
+    assert with_kernels, "no module with numba kernels found"
+    assert with_kernels <= set(COMPILED), sorted(with_kernels - set(COMPILED))

@@ -34,8 +34,9 @@ from engines.common import Table, checked_state, f1, f2, fill_case, i1, slots
 
 #: The table of the compiled per-call solve (engines.common): the shared slots (the model,
 #: the case, the hydrodynamics), then WORK, the plane solver's flat work buffer
-#: (``hmm_core.plane.PlaneData``).
-HmSlot = slots("HmSlot", ("WORK",))
+#: (``hmm_core.plane.PlaneData``), and Y, the full state's buffer (its length is the one
+#: :func:`_solve` accepts).
+HmSlot = slots("HmSlot", ("WORK", "Y"))
 
 
 class HMMEngine:
@@ -98,14 +99,15 @@ class HMMEngine:
             self._rows = self._tab.rows
             self._m = system.loads.aux_size
             self._y = np.zeros(6 + self._m)
+            self._tab.put(HmSlot.Y, self._y)
             #: no radiation states: the public call can hand the caller's state straight to
-            #: the compiled call (:func:`_solve_lean`, which checks it there)
+            #: the compiled call (:func:`_solve`, which checks its length there)
             self._lean = self._m == 0
-            if self._lean and not _solve_lean.signatures:
-                _solve_lean(0.0, np.zeros(6), self._rows, np.zeros(self._nout))
+            if not _solve.signatures:
+                _solve(0.0, self._y, self._rows, np.zeros(self._nout))
                 # one signature (a float, writable C arrays): any other type raises TypeError
                 # at the call instead of compiling a new kernel, and is checked in Python
-                _solve_lean.disable_compile()
+                _solve.disable_compile()
         if not (self.fused or self.fused_hydro):
             self.accelerations = self._accelerations_split
 
@@ -113,16 +115,16 @@ class HMMEngine:
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m.
 
         ``aux``: the loads' auxiliary states (``Loads.aux_size``: the base hull's radiation
-        memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call: without radiation states
-        :func:`_solve_lean`, which takes the caller's state as it is when ``t`` is a float
-        and the state a writable float64 array (its length and ``t``'s finiteness checked
-        there, in compiled code); anything else, and the radiation states, are checked here first
-        (:func:`engines.common.checked_state`, :func:`hmm_core.checks.time`: the same
-        conversions and the same one-line errors) and go to :func:`_solve`."""
+        memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call,
+        :func:`_solve`: without radiation states it takes the caller's state as it is when
+        ``t`` is a float and the state a writable float64 array (its length and ``t``'s
+        finiteness checked there, in compiled code); anything else, and the radiation
+        states, are checked here first (:func:`engines.common.checked_state`,
+        :func:`hmm_core.checks.time`: the same conversions and the same one-line errors)."""
         out = np.empty(self._nout)
         if aux is None and self._lean and type(t) is float:
             try:
-                if _solve_lean(t, base_state, self._rows, out):
+                if _solve(t, base_state, self._rows, out):
                     return out[:3], out[3:]
             except TypeError:         # not a writable float64 C array: checked below
                 pass
@@ -236,23 +238,17 @@ class HMMReferenceEngine:
 def _solve(t, y, tab, out):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
     ``hmm_core.plane.solve`` (``y`` the full state ``[base, radiation states]``; without the
-    hydrodynamics there are none and their terms are exact zeros)."""
+    hydrodynamics there are none and their terms are exact zeros). False, and nothing
+    computed, unless ``y`` has the full state's length and ``t`` is finite (the public
+    call's check, made here). One signature only (compiling is disabled after the first
+    call, see ``HMMEngine.__init__``): a read-only or non-contiguous array raises
+    ``TypeError`` at the call instead of compiling anew."""
     S = HmSlot
+    if y.shape[0] != tab[S.Y, 1] or not math.isfinite(t):
+        return False
     body, topo, hull = f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL)
     stages, par, values = f2(tab, S.STAGES), f1(tab, S.PAR), f1(tab, S.VALUES)
     d = plane.plane_data(f1(tab, S.WORK), body.shape[0])
     plane.solve(t, y, body, topo, hull, stages, par, values, f1(tab, S.AM), f1(tab, S.HP),
                 f2(tab, S.CR), d, out)
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_lean(t, y, tab, out):
-    """:func:`_solve` for a public call without radiation states, the input checks made
-    here: False (nothing computed) unless ``y`` holds 6 numbers and ``t`` is finite. Called
-    with one signature only (compiling is disabled after the first call, see
-    ``HMMEngine.__init__``), so a read-only or non-contiguous array, an int or a bool raise
-    ``TypeError`` at the call and take the checked path instead of compiling anew."""
-    if y.shape[0] != 6 or not math.isfinite(t):
-        return False
-    _solve(t, y, tab, out)
     return True
