@@ -11,7 +11,7 @@ Chunks are spread over the cores (``prange`` over workers, each taking every
 
 The arithmetic per case is that of the single-case kernels
 (``plane.kinematics``, ``kernels.loads_into``, ``plane.dynamics``,
-``stepping._rk4``, ``stepping.run_rows``) term by term, with these exact
+``stepping.rk4_step``, ``stepping.run_rows``) term by term, with these exact
 changes that make it branch-free or cheaper:
 
 * **Waterline clipping without branches.** The submerged area and its first

@@ -61,11 +61,14 @@ def _deriv(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, a
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, K, out):
+def rk4_step(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, work, acc, K,
+             out):
     """One RK4 step of the full state ``[base (6), radiation states (m)]`` into ``out``
-    (which may be ``y`` itself; ``K`` (5, 6 + m) holds k1…k4 and the stage state): the
-    arithmetic of ``hmm_core.integrate.rk4_step``. Without the hydrodynamics ``m = 0`` and
-    the hydrodynamic terms are exact zeros."""
+    (which may be ``y`` itself; ``K`` (5, 6 + m) holds k1…k4 and the stage state; ``work``
+    the plane solver's work buffer): the arithmetic of ``hmm_core.integrate.rk4_step``.
+    Without the hydrodynamics ``m = 0`` and the hydrodynamic terms are exact zeros. Engine
+    ``hmm``'s ``step`` calls it directly; :func:`run_rows` for every step of a run."""
+    d = plane_data(work, body.shape[0])
     k1, k2, k3, k4, ys = K[0], K[1], K[2], K[3], K[4]
     N = y.shape[0]
     _deriv(t, y, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k1)
@@ -82,16 +85,6 @@ def _rk4(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, 
     _deriv(t + h, ys, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr, d, acc, k4)
     for j in range(N):
         out[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-
-
-@njit(cache=True, error_model="numpy")
-def rk4_step_into(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
-                        work, acc, out):
-    """One RK4 step of the full state (with or without the hydrodynamics), into ``out``
-    (6 + m,)."""
-    K = np.empty((5, y.shape[0]))
-    _rk4(t, y, h, body, topo, hull, stages, par, values, am, hp, Ar, Br, Cr,
-           plane_data(work, body.shape[0]), acc, K, out)
 
 
 @njit(cache=True, error_model="numpy")
@@ -118,8 +111,8 @@ def run_rows(y, y0, r0, r1, rows, k, dt, limits, body, topo, hull, stages, par, 
         if r == rows - 1:
             return ST_OK, r + 1, step
         for m in range(k):
-            _rk4((step + m) * dt, y, dt, body, topo, hull, stages, par, values, am, hp, Ar, Br,
-                   Cr, d, acc, K, y)
+            rk4_step((step + m) * dt, y, dt, body, topo, hull, stages, par, values, am, hp, Ar,
+                     Br, Cr, work, acc, K, y)
             for j in range(y.shape[0]):
                 if not math.isfinite(y[j]):
                     return ST_BAD_STEP, r + 1, step + m + 1

@@ -189,10 +189,10 @@ class HMMEngine:
                             h)
         y = full_state(self.loads, base_state) if self._m else checks.base_state(base_state)
         out = np.empty_like(y)
-        stepping.rk4_step_into(checks.time(t), y, checks.time(h, "h"), self.body, self.topo, self.hull,
-                               self.stages, self.par, self.values, self._am, self._hp,
-                               self._Ar, self._Br, self._Cr, self.work, np.empty(self._nout),
-                               out)
+        stepping.rk4_step(checks.time(t), y, checks.time(h, "h"), self.body, self.topo,
+                          self.hull, self.stages, self.par, self.values, self._am, self._hp,
+                          self._Ar, self._Br, self._Cr, self.work, np.empty(self._nout),
+                          np.empty((5, y.shape[0])), out)
         return out
 
     def body_states(self, t: float, base_state) -> BodyStates:
