@@ -2,10 +2,10 @@
 
 :func:`simulate_batch` packs every case's schedule, loads and wind series
 into arrays with a leading batch axis and advances all cases output row by
-output row with the batch kernel (``hmm_core.batchkernel.run_rows_soa``):
-chunks of up to ``batchkernel.LANES`` cases advance together in a
-structure-of-arrays layout the compiler vectorises, the chunks spread over
-the cores. Each case takes exactly the steps of
+output row with the batch kernel (``hmm_core.batchkernel.run_rows_soa``): chunks of up
+to ``batchkernel.LANES`` cases advance together in a structure-of-arrays layout the
+compiler vectorises, the chunks spread over the cores (one kernel call per worker, the
+workers on threads of their own). Each case takes exactly the steps of
 ``hmm_core.integrate.simulate``, so a batch gives the rows of running its
 cases one by one (to round-off, docs/solver.md); a case that stops (runaway,
 non-finite) stops alone, with the same error the single run raises, and the
@@ -16,6 +16,8 @@ the time step and output interval; their duration, spreading, waves, wind and
 load switches may all differ.
 """
 from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -140,10 +142,10 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     chunk_rows : output rows per compiled call (between progress reports); default all rows
         in one call without ``progress``, about 1 % of the rows with it
     name : engine name recorded in the results
-    threads : spread the chunks over numba's threads (False: one thread, no thread pool:
-        for worker processes that are themselves the parallelism)
-    workers : parallel workers with ``threads`` (0: numba's thread count); the cases are cut
-        into chunks of at most ``batchkernel.LANES``, at least one per worker
+    threads : spread the chunks over threads, one per worker (False: one thread: for worker
+        processes that are themselves the parallelism)
+    workers : parallel workers with ``threads`` (0: numba's thread count, the cores); the
+        cases are cut into chunks of at most ``batchkernel.LANES``, at least one per worker
 
     Returns
     -------
@@ -158,12 +160,28 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     STG, MJ = batchkernel.pack_stages(systems, systems[0].model.n)
     order, bounds = batchkernel.chunks(b.rows, workers)
     workers = min(workers or batchkernel.get_num_threads(), len(bounds) - 1)
-    kernel = batchkernel.run_rows_soa if workers > 1 else batchkernel.run_rows_soa_serial
+    # worker 0 on this thread, the others on threads of their own: the kernel releases the
+    # GIL, so they run side by side (no compiled thread pool: one kernel serves every count)
+    pool = ThreadPoolExecutor(workers - 1) if workers > 1 else None
+
+    def work(w, r0, r1):
+        batchkernel.run_rows_soa(w, workers, order, bounds, r0, r1, b.k, b.dt, b.limits,
+                                 b.body, b.topo, b.hull, b.kmax, STG, MJ, b.PAR, b.VAL, b.rows,
+                                 b.Y, b.Y0, b.status, b.nxt, b.stop_step, b.ACC, b.T, b.YY,
+                                 b.COM, b.TQ, b.Q, b.V)
 
     def advance(r0, r1):
-        kernel(workers, order, bounds, r0, r1, b.k, b.dt, b.limits, b.body, b.topo, b.hull,
-               b.kmax, STG, MJ, b.PAR, b.VAL, b.rows, b.Y, b.Y0, b.status, b.nxt, b.stop_step,
-               b.ACC, b.T, b.YY, b.COM, b.TQ, b.Q, b.V)
+        others = [] if pool is None else [pool.submit(work, w, r0, r1)
+                                          for w in range(1, workers)]
+        try:
+            work(0, r0, r1)
+        finally:
+            for f in others:
+                f.result()
 
-    b.run(advance, progress, chunk_rows)
+    try:
+        b.run(advance, progress, chunk_rows)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     return b.results(name)

@@ -6,8 +6,8 @@ model at once, in a layout the compiler vectorises: every per-body and
 per-case quantity is a row of ``LANES`` numbers, one per case (structure of
 arrays, cases innermost), and the whole RK4 step, the schedule, the loads and
 the Eq. 23 solve are loops over bodies whose inner loop runs over the cases.
-Chunks are spread over the cores (``prange`` over workers, each taking every
-``workers``-th chunk). docs/solver.md ("The batch kernel") has the picture.
+Chunks are spread over the cores (one thread per worker, each taking every
+``workers``-th chunk, in a call that releases the GIL). docs/solver.md ("The batch kernel") has the picture.
 
 The arithmetic per case is that of the single-case kernels
 (``plane.kinematics``, ``kernels.loads_into``, ``plane.dynamics``,
@@ -54,7 +54,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import get_num_threads, njit
 
 from .layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES,
@@ -683,7 +683,8 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
                 for f in range(3):
                     SP[sb + U(f) * _L + c] = STG[b, kb, j, f]
     nact = U(nl)
-    waves = False
+    waves = nl < 0                # False, typed bool (a literal False would type the callees'
+    #                               argument Literal[bool] first: a second compiled copy)
     for c in range(nact):
         waves |= LN[_WAV + c] != 0.0
     sA, sB, sC = _Z, ns, _2 * ns                      # slots of t, t + h/2, t + h
@@ -779,62 +780,37 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
                 Y[b, j] = LN[_Y + U(j) * _L + c]
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def run_rows_soa(workers, order, bounds, r0, r1, k, dt, limits, body, topo, hull, kmax, STG,
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, hull, kmax, STG,
                  MJ, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V):
-    """Output rows ``r0 … r1 − 1`` of a batch: chunk ``j`` holds the cases
-    ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`); worker ``w`` runs chunks
-    ``w, w + workers, …`` one after the other, the workers in parallel.
+    """Output rows ``r0 … r1 − 1`` of worker ``w``'s chunks of a batch: chunk ``j`` holds the
+    cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`), worker ``w`` of
+    ``workers`` runs chunks ``w, w + workers, …`` one after the other. The call releases
+    the GIL: ``hmm_core.batch`` runs the workers on threads of their own, side by side (one
+    worker: on the calling thread).
 
-    Arrays with a leading batch axis hold one case per index, as for
-    ``stepping.run_rows_batch``; ``STG (B, n, M, 3)`` holds each joint's stages
-    ``(start, duration, delta)`` in schedule order, padded with ``(0, 1, 0)``, and
-    ``MJ (n,)`` the number of stage slots used per joint.
+    Arrays with a leading batch axis hold one case per index; ``STG (B, n, M, 3)`` holds
+    each joint's stages ``(start, duration, delta)`` in schedule order, padded with
+    ``(0, 1, 0)``, and ``MJ (n,)`` the number of stage slots used per joint.
     """
     n = body.shape[0]
     nch = bounds.shape[0] - 1
     M = STG.shape[2]
-    cyc = False
+    cyc = workers < 0             # False, typed bool (see _run_chunk's ``waves``)
     for b in range(PAR.shape[0]):
         if PAR[b, C_PROFILE] != 0.0:
             cyc = True
-    for w in prange(workers):
-        LN = np.zeros(_NLN * LANES)
-        BW = np.zeros(n * _FB * LANES)
-        TS = np.zeros(3 * (5 * n + 3) * LANES)
-        VT = np.zeros(2 * max(kmax, 1) * LANES)
-        SP = np.zeros(max(n * M * 3, 1) * LANES)
-        live = np.zeros(LANES, dtype=np.bool_)
-        for j in range(w, nch, workers):
-            lo, hi = bounds[j], bounds[j + 1]
-            _run_chunk(order[lo:hi], hi - lo, r0, r1, k, dt, limits, body, topo, hull, STG, MJ,
-                       cyc, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ,
-                       Q, V, LN, BW, TS, VT, SP, live)
-
-
-@njit(cache=True, error_model="numpy")
-def run_rows_soa_serial(workers, order, bounds, r0, r1, k, dt, limits, body, topo, hull, kmax, STG,
-                 MJ, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V):
-    """:func:`run_rows_soa` on the calling thread (one worker: no thread pool to wake)."""
-    n = body.shape[0]
-    nch = bounds.shape[0] - 1
-    M = STG.shape[2]
-    cyc = False
-    for b in range(PAR.shape[0]):
-        if PAR[b, C_PROFILE] != 0.0:
-            cyc = True
-    for w in range(workers):
-        LN = np.zeros(_NLN * LANES)
-        BW = np.zeros(n * _FB * LANES)
-        TS = np.zeros(3 * (5 * n + 3) * LANES)
-        VT = np.zeros(2 * max(kmax, 1) * LANES)
-        SP = np.zeros(max(n * M * 3, 1) * LANES)
-        live = np.zeros(LANES, dtype=np.bool_)
-        for j in range(w, nch, workers):
-            lo, hi = bounds[j], bounds[j + 1]
-            _run_chunk(order[lo:hi], hi - lo, r0, r1, k, dt, limits, body, topo, hull, STG, MJ,
-                       cyc, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ,
-                       Q, V, LN, BW, TS, VT, SP, live)
+    LN = np.zeros(_NLN * LANES)
+    BW = np.zeros(n * _FB * LANES)
+    TS = np.zeros(3 * (5 * n + 3) * LANES)
+    VT = np.zeros(2 * max(kmax, 1) * LANES)
+    SP = np.zeros(max(n * M * 3, 1) * LANES)
+    live = np.zeros(LANES, dtype=np.bool_)
+    for j in range(w, nch, workers):
+        lo, hi = bounds[j], bounds[j + 1]
+        _run_chunk(order[lo:hi], hi - lo, r0, r1, k, dt, limits, body, topo, hull, STG, MJ,
+                   cyc, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ,
+                   Q, V, LN, BW, TS, VT, SP, live)
 
 
 # ---------------------------------------------------------------------- packing
