@@ -119,7 +119,7 @@ def loads_into(t, origin, angle, com, com_vel, omega, body, topo, hull, par, val
             a = 0.0
             cx = 0.0
             if n_in == k:        # wholly submerged: the polygon itself
-                a, cx = _area_cx(scratch, 0, k)
+                a, cx = _area_cx(scratch, np.int64(0), k)  # int64, not Literal[int](0): one copy
             elif n_in > 0:       # Sutherland–Hodgman clip to y <= 0 into scratch[k:]
                 r = k
                 for m in range(k):
