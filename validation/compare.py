@@ -165,6 +165,12 @@ def parse_args(argv=None):
                          "hydrodynamics), its wave cases with waves.excitation = 'bem', on "
                          "engine hmm, and add an 'ours with BEM' column to the "
                          "paper-reproduction table")
+    ap.add_argument("--band", type=int, default=None, metavar="N",
+                    help="with --suite paper: the reconstruction band, N variants of the "
+                         "paper's model over the plausible ranges of what the paper leaves "
+                         "open (COM heights, hinges, damping; docs/report.md), each running "
+                         "every case on engine hmm on a local Dask cluster (default 16; 0: no "
+                         "band)")
     ap.add_argument("--update-reference", action="store_true",
                     help="with --suite paper: also rewrite the regression test's reference "
                          "validation/reference/paper_reproduction.csv (only on purpose)")
@@ -438,6 +444,11 @@ def make_plan(args) -> Plan:
         raise OptionError("--jobs", "an integer >= 1", args.jobs)
     if args.update_reference and args.suite != "paper":
         raise OptionError("--update-reference", "--suite paper with it")
+    if getattr(args, "band", None) is not None:
+        if args.suite != "paper":
+            raise OptionError("--band", "--suite paper with it")
+        if args.band < 0:
+            raise OptionError("--band", "an integer >= 0", args.band)
     check_out_option(args.out)
     for opt, value in [("--model", args.model), *(("--scenario", v) for v in args.scenario or [])]:
         if not str(value).strip():
@@ -899,6 +910,33 @@ def _truncation(runs, plan, names) -> None:
                                            "ratio": e.ratio} for q, e in te.quantities.items()}}
 
 
+#: the reconstruction band's size without --band (docs/report.md)
+DEFAULT_BAND = 16
+
+
+def _diagnosed(args, rows, frames, say):
+    """The table's rows with the diagnosis columns (validation.paper_diagnosis): its
+    experiments on engine hmm in this process, the band on a local Dask cluster."""
+    from validation import paper_diagnosis
+
+    n = DEFAULT_BAND if getattr(args, "band", None) is None else args.band
+    t0 = time.perf_counter()
+    cluster = executor = None
+    try:
+        if n > 0:
+            cluster, executor = paper_diagnosis.dask_executor(args.jobs or cores())
+        ex = paper_diagnosis.run(frames, band_n=n, band_executor=executor,
+                                 bem_rows=[{"item": r["item"], "ours": r.get("ours_bem")}
+                                           for r in rows if "ours_bem" in r])
+    finally:
+        if cluster is not None:
+            cluster.close()
+    out = paper_diagnosis.diagnose(rows, ex)
+    say(f"paper diagnosis: readings, sensitivities and a band of {n} models in "
+        f"{time.perf_counter() - t0:.0f} s")
+    return out, paper_diagnosis.notes(out, ex)
+
+
 def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
             folder=None) -> int:
     from validation import paper
@@ -953,6 +991,8 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
             # a partial table says what it leaves out; none at all when no item could be
             # evaluated (interrupted before any of its scenarios finished)
             rows = paper.with_not_run(rows) if rows else None
+        elif rows:
+            rows, context.reproduction_notes = _diagnosed(args, rows, ref_frames, say)
         context.reproduction = rows
         context.reproduction_engine = ref
     log = _log_internal(out, internal) if internal else None
@@ -987,13 +1027,20 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
     if rows is not None:
         import pandas as pd
 
-        write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS_BEM if plan.bem_systems
-                                      else paper.COLUMNS), out / "paper_reproduction.csv")
-        write_text_atomic(out / "paper_reproduction.md", paper.to_markdown(rows))
+        from validation import paper_diagnosis
+
+        cols = paper.COLUMNS_BEM if plan.bem_systems else list(paper.COLUMNS)
+        if any("status" in r for r in rows):
+            cols += paper_diagnosis.COLUMNS + paper_diagnosis.reading_columns()
+        write_csv_atomic(pd.DataFrame(rows, columns=cols), out / "paper_reproduction.csv")
+        write_text_atomic(out / "paper_reproduction.md", paper.to_markdown(
+            rows, context.reproduction_notes))
         if args.update_reference and not interrupted:
             ref_path = REFERENCE_DIR / "paper_reproduction.csv"
             write_csv_atomic(pd.DataFrame(rows, columns=paper.COLUMNS), ref_path)
             say(f"updated the regression reference {ref_path}")
+        if any("status" in r for r in rows):
+            say(f"paper reproduction: {paper_diagnosis.score_text(rows)}")
         say(f"paper reproduction ({ref}): {paper.count_text(rows)}; "
               f"wrote {out / 'paper_reproduction.csv'} and .md")
     elif args.suite == "paper":

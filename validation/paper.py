@@ -9,10 +9,13 @@ positive up; roll counter-clockwise positive (its static peaks of "negative
 ours, so its frames are not mirrored against ours); the mean-wind sway of
 Table 3 positive downwind (our wind blows towards +x). The static-water sway
 peaks ("about 0.54 m") are magnitudes in the paper, so they are compared as
-magnitudes. Because our geometry is a reconstruction, a number is ``held``
-when ours has the paper's sign (signed items) and is within ±50 % of it (and,
-for the Table 3 zeros and the small heave minima, within 0.05 m); a
-conclusion is ``held`` when the stated test is true.
+magnitudes; every row's ``sign`` says the convention it is read in. Because
+our geometry is a reconstruction, a number is ``held`` when ours has the
+paper's sign (signed items) and is within ±50 % of it, or within 10 % of the
+paper's peak of the same curve (:data:`CURVE_REL`: what lets the Table 3
+zeros and the small heave minima hold, scaled to the quantity instead of a
+fixed 0.05 m); a conclusion is ``held`` when the stated test is true. Why an
+item does not hold is :mod:`validation.paper_diagnosis`'s answer.
 """
 from __future__ import annotations
 
@@ -37,13 +40,19 @@ STATIC = {"seq": {"sway": 0.54, "roll": -30.0,
                    "heave": {15: (0.210, -0.074), 90: (0.137, -0.017)}}}
 
 HELD_REL = 0.5
-COLUMNS = ["item", "paper", "ours", "unit", "held", "compared"]
+#: the tolerance scaled to the quantity: this fraction of the paper's peak of the same curve
+#: (a heave minimum: of that case's heave extremes; a Table 3 zero: of the windless sway peak)
+CURVE_REL = 0.1
+COLUMNS = ["item", "paper", "ours", "unit", "held", "compared", "sign"]
 
 #: the rule of "held", in words (the report and paper_reproduction.md)
 RULE_TEXT = (f"Numbers: held = within ±{int(HELD_REL * 100)} % of the paper's value (our geometry "
              "is a reconstruction: compare trends and magnitudes, not digits), with the paper's "
-             "sign where it gives one; the Table 3 zeros and the small heave minima also count "
-             "as held within 0.05 m. Conclusions: held = the stated test is true on our results.")
+             f"sign where it gives one, or within {int(CURVE_REL * 100)} % of the paper's peak "
+             "of the same curve (so a small heave minimum is held within 10 % of that case's "
+             f"largest paper heave, a Table 3 zero within 10 % of the windless sway peak, "
+             f"{CURVE_REL * STATIC['seq']['sway']:.3f} m). Conclusions: held = the stated test "
+             "is true on our results.")
 
 #: how the paper's signs map onto ours
 SIGN_TEXT = ("Signs: the paper's heave is positive up and its roll counter-clockwise positive, "
@@ -71,7 +80,8 @@ def _peak(f, col):
 
 
 def held_number(paper: float, ours: float, signed: bool, abs_tol: float = 0.0) -> bool:
-    """The rule of a number: within ±50 % of the paper's value (or ``abs_tol``).
+    """The rule of a number: within ±50 % of the paper's value (or ``abs_tol``, which
+    :func:`_num` sets to :data:`CURVE_REL` of the paper's peak of the same curve).
 
     ``signed``: ours with its sign against the paper's (a value of the wrong
     sign is not held unless both are within ``abs_tol`` of zero);
@@ -83,16 +93,29 @@ def held_number(paper: float, ours: float, signed: bool, abs_tol: float = 0.0) -
     return abs(abs(ours) - abs(paper)) <= tol
 
 
-def _num(rows, item, paper, ours, unit, abs_tol=0.0, signed=True):
-    held = held_number(paper, float(ours), signed, abs_tol)
+#: the sign convention of each kind of item (the ``sign`` column)
+SIGNS = {
+    "sway": "paper: no sign given, compared as a magnitude; ours < 0 = towards −x, away from "
+            "deck 4 (no horizontal force: the base moves against the deck that unfolds first)",
+    "heave": "+ up, in the paper and ours",
+    "roll": "+ counter-clockwise; the paper's 'negative 30°' has our sign (deck 4's side down)",
+    "Table 3": "+ downwind = +x (our wind blows towards +x)",
+    "Table 4": "+ counter-clockwise, the parent's torque on the child; the paper's positive "
+               "maxima and negative minima have our signs",
+    "test": "",
+}
+
+
+def _num(rows, item, paper, ours, unit, curve_peak=0.0, signed=True, sign="heave"):
+    held = held_number(paper, float(ours), signed, CURVE_REL * abs(curve_peak))
     rows.append({"item": item, "paper": paper, "ours": float(ours), "unit": unit,
                  "held": "held" if held else "not held",
-                 "compared": "signed" if signed else "magnitude"})
+                 "compared": "signed" if signed else "magnitude", "sign": SIGNS[sign]})
 
 
 def _claim(rows, item, paper, ours, held, unit=""):
     rows.append({"item": item, "paper": paper, "ours": ours, "unit": unit,
-                 "held": "held" if held else "not held", "compared": "test"})
+                 "held": "held" if held else "not held", "compared": "test", "sign": ""})
 
 
 def _exponent(x, y):
@@ -184,15 +207,17 @@ def _static(F, rows):
         p = STATIC[form]
         for T in STATIC_T:
             _guard(lambda: _num(rows, f"static {label} T={T}s: sway peak", p["sway"],
-                                _peak(F[f"static-{form}-{T}"], "sway"), "m", signed=False))
+                                _peak(F[f"static-{form}-{T}"], "sway"), "m", signed=False,
+                                sign="sway"))
         for T, (hp, hm) in p["heave"].items():
+            peak = max(abs(hp), abs(hm))
             _guard(lambda: _num(rows, f"static {label} T={T}s: heave max", hp,
-                                F[f"static-{form}-{T}"]["heave"].max(), "m"))
+                                F[f"static-{form}-{T}"]["heave"].max(), "m", peak))
             _guard(lambda: _num(rows, f"static {label} T={T}s: heave min", hm,
-                                F[f"static-{form}-{T}"]["heave"].min(), "m", abs_tol=0.05))
+                                F[f"static-{form}-{T}"]["heave"].min(), "m", peak))
         for T in STATIC_T:
             _guard(lambda: _num(rows, f"static {label} T={T}s: roll peak", p["roll"],
-                                _peak(F[f"static-{form}-{T}"], "roll"), "deg"))
+                                _peak(F[f"static-{form}-{T}"], "roll"), "deg", sign="roll"))
 
 
 def _tables(F, rows):
@@ -207,18 +232,21 @@ def _tables_all(F, rows):
     for T, byb in TABLE3.items():
         for b, v in byb.items():
             f = F[f"wind-T{T}-bf{b}"]
+            # a zero: within 10 % of the windless sway curve's peak (the paper's 0.54 m)
             _num(rows, f"Table 3: sway at end of spreading, T={T}s, Beaufort {b}", v,
-                 float(f["sway"].iloc[-1]), "m", abs_tol=0.05)
+                 float(f["sway"].iloc[-1]), "m", STATIC["seq"]["sway"] if v == 0 else 0.0,
+                 sign="Table 3")
     # --- Table 4 ---
     for T, byk in TABLE4.items():
         f = F[f"fluct-T{T}"]
         for (m, k), v in byk.items():
             ours = f[m].max() if k == "max" else f[m].min()
-            _num(rows, f"Table 4: {m} {k}, pulse wind, T={T}s", v, ours, "kN·m")
+            _num(rows, f"Table 4: {m} {k}, pulse wind, T={T}s", v, ours, "kN·m", sign="Table 4")
     # --- §6.1 figures quoted in the text ---
     f = F["wind-T60-bf6"]
     _num(rows, "mean wind T=60s Beaufort 6: heave peak", 0.35, f["heave"].max(), "m")
-    _num(rows, "mean wind T=60s Beaufort 6: roll peak", -30.9, _peak(f, "roll"), "deg")
+    _num(rows, "mean wind T=60s Beaufort 6: roll peak", -30.9, _peak(f, "roll"), "deg",
+         sign="roll")
 
 
 def _conclusions(F, rows):
@@ -394,20 +422,51 @@ def _cell(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
-def to_markdown(rows) -> str:
+def _reading_names(rows) -> list[str]:
+    """The readings whose columns ``rows`` carry (``ours [name]``), in order."""
+    if not rows:
+        return []
+    return [k[6:-1] for k in rows[0] if k.startswith("ours [")]
+
+
+def to_markdown(rows, notes: dict | None = None) -> str:
+    """The table as Markdown; with the diagnosis (``status`` in the rows; ``notes`` from
+    :func:`validation.paper_diagnosis.notes`) the score first, then the readings, the band and
+    the columns band, status, diagnosis and one per reading."""
     bem = any("ours_bem" in r for r in rows)
-    L = ["# Paper reproduction", "", RULE_TEXT, "", SIGN_TEXT, ""]
+    diag = any("status" in r for r in rows)
+    readings = _reading_names(rows) if diag else []
+    L = ["# Paper reproduction", ""]
+    if diag and notes:
+        L += ["**" + notes["score"][0].upper() + notes["score"][1:] + "** (held: by our point "
+              "value; held in band: the paper's value inside the reconstruction band; "
+              "explained: an experiment below reproduces it or isolates the cause; "
+              "unexplained: what was tried is said).", ""]
+    L += [RULE_TEXT, "", SIGN_TEXT, ""]
+    if diag and notes:
+        L += ["Readings of the paper (each the same for every case; the whole suite runs "
+              "under each):", ""] + [f"* {t}" for t in notes["readings"]]
+        L += ["", "Readings not implemented (they need kernel changes), with their estimated "
+              "effect:", ""] + [f"* {t}" for t in notes["not_implemented"]]
+        L += ["", notes["band"], ""] + [f"* {t}" for t in notes["band_ranges"]] + [""]
+    head = ["item", "paper", "ours", "unit", "compared", "held"]
     if bem:
         L += [BEM_TEXT, "", "What changes with BEM:", ""] + [f"* {t}" for t in bem_changes(rows)]
-        L += ["", "| item | paper | ours | unit | compared | held | ours with BEM | held with BEM |",
-              "|---|---|---|---|---|---|---|---|"]
-    else:
-        L += ["| item | paper | ours | unit | compared | held |", "|---|---|---|---|---|---|"]
+        L += [""]
+        head += ["ours with BEM", "held with BEM"]
+    if diag:
+        head += ["band", "status"] + [f"ours [{n}]" for n in readings] + ["diagnosis", "sign"]
+    L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["item"], r["paper"], _cell(r["ours"]), r["unit"], r.get("compared", ""),
                  r["held"]]
         if bem:
             cells += [_cell(r.get("ours_bem", "—")), r.get("held_bem", "—")]
+        if diag:
+            cells += [r.get("band", ""), r.get("status", "")]
+            cells += [f"{_cell(r.get(f'ours [{n}]', '—'))} ({r.get(f'held [{n}]', '—')})"
+                      for n in readings]
+            cells += [r.get("diagnosis", ""), r.get("sign", "")]
         L.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
     L += ["", count_text(rows) + ".", ""]
     if any(r["held"] == NOT_RUN for r in rows):

@@ -71,6 +71,8 @@ class ReportContext:
     reproduction_bem: str | None = None     # the model of the "ours with BEM" column (--bem)
     #: ``{item: [scenario names]}`` of the reproduction (validation.paper.item_scenarios)
     reproduction_scenarios: dict | None = None
+    #: the diagnosis's texts (validation.paper_diagnosis.notes): score, readings, band
+    reproduction_notes: dict | None = None
     #: --quantities: the quantities compared and reported; None: every one of the tables
     quantities: list[str] | None = None
     #: --tolerance: the tiers overridden, ``{tier: fraction of range}``
@@ -914,7 +916,8 @@ class Figure:
 #: the colour class of a verdict word
 VERDICT_KIND = {"PASS": "pass", "FAIL": "fail", "ERROR": "fail", "STOPPED": "stopped",
                 "INTERRUPTED": "interrupted", "ONE ENGINE": "neutral", "held": "pass",
-                "not held": "miss", "not run (interrupted)": "interrupted"}
+                "not held": "miss", "not run (interrupted)": "interrupted",
+                "held in band": "stopped", "explained": "neutral", "unexplained": "fail"}
 
 
 def _num(x, fmt=".3e") -> str:
@@ -1045,12 +1048,20 @@ def _reproduction(ctx) -> list:
     rows = ctx.reproduction or []
     engine = ctx.reproduction_engine or ("hmm" if "hmm" in ctx.engines or not ctx.engines
                                          else ctx.engines[0])
-    B = [Heading(2, "Paper reproduction", "reproduction"),
-         Para([Strong(paper.count_text(rows)),
-               f" (our numbers from engine {engine} beside every number "
-               "the paper gives, and each of its conclusions tested on our results)."]),
-         Para(paper.RULE_TEXT),
-         Para(paper.SIGN_TEXT)]
+    notes = getattr(ctx, "reproduction_notes", None)
+    diag = any("status" in r for r in rows)
+    B = [Heading(2, "Paper reproduction", "reproduction")]
+    if diag and notes:
+        B.append(Para([Strong(notes["score"][0].upper() + notes["score"][1:] + "."),
+                       " Held: by our point value; held in band: the paper's value lies inside "
+                       "the reconstruction band; explained: an experiment the suite reruns "
+                       "reproduces it or isolates the cause; unexplained: the diagnosis says "
+                       "what was tried."]))
+    B += [Para([Strong(paper.count_text(rows)),
+                f" (our numbers from engine {engine} beside every number "
+                "the paper gives, and each of its conclusions tested on our results)."]),
+          Para(paper.RULE_TEXT),
+          Para(paper.SIGN_TEXT)]
     bem = any("ours_bem" in r for r in rows)
     if bem:
         B.append(Para(paper.BEM_TEXT + (f" Model: {ctx.reproduction_bem}."
@@ -1068,14 +1079,65 @@ def _reproduction(ctx) -> list:
             ob = r.get("ours_bem", "—")
             row += [f"{ob:.4g}" if isinstance(ob, float) else str(ob),
                     Mark(VERDICT_KIND.get(r.get("held_bem"), "neutral"), r.get("held_bem", "—"))]
+        if diag:
+            row += [r.get("band", ""), Mark(VERDICT_KIND.get(r.get("status"), "neutral"),
+                                            r.get("status", ""))]
         T.append(row)
     head = ["item", "paper", "ours", "unit", "compared", "held"]
     if bem:
         head += ["ours with BEM", "held with BEM"]
+    if diag:
+        head += ["band", "status"]
     B.append(Table(head, T,
                    "compared: signed = our value with its sign against the paper's; magnitude = "
                    "|ours| against |paper| (the paper gives no sign); test = a conclusion checked "
-                   "on our results.", "reproduction"))
+                   "on our results. band: min … max over the reconstruction band (a conclusion: "
+                   "in how many variants it holds); status: see the score above.",
+                   "reproduction"))
+    if diag:
+        B += _diagnosis_blocks(rows, notes)
+    return B
+
+
+def _diagnosis_blocks(rows, notes) -> list:
+    from validation import paper
+
+    B = [Heading(3, "Why an item does not hold", "diagnosis"),
+         Para("Every item that does not hold by our point value, with the cause the suite's "
+              "own experiments find (validation/paper_diagnosis.py; the numbers are computed "
+              "by this run).")]
+    D = [[r["item"], Mark(VERDICT_KIND.get(r["status"], "neutral"), r["status"]),
+          r["diagnosis"]] for r in rows if r.get("status") not in ("held", "", None)]
+    B.append(Table(["item", "status", "diagnosis"], D, "Diagnoses, in the table's order.",
+                   "diagnoses"))
+    if notes:
+        B += [Heading(3, "Readings of the paper", "readings"),
+              Para("Each reading is a statement about the paper's equations, the same for every "
+                   "case, expressed through model or scenario parameters; the whole suite runs "
+                   "under each (engine hmm)."),
+              Bullets([[t] for t in notes["readings"]])]
+    names = paper._reading_names(rows)
+    R = []
+    for r in rows:
+        if r.get("status") == "held" and all(r.get(f"held [{n}]") == "held" for n in names):
+            continue
+        cells = [r["item"], f"{r['paper']:g}" if isinstance(r["paper"], float) else
+                 str(r["paper"]), f"{r['ours']:.4g}" if isinstance(r["ours"], float)
+                 else str(r["ours"])]
+        for n in names:
+            v, h = r.get(f"ours [{n}]", "—"), r.get(f"held [{n}]", "—")
+            cells.append(Mark(VERDICT_KIND.get(h, "neutral"),
+                              f"{v:.4g}" if isinstance(v, float) else str(v)))
+        R.append(cells)
+    B.append(Table(["item", "paper", "ours"] + names, R,
+                   "Items whose verdict is not 'held' under every reading; a cell is our value "
+                   "under that reading, marked by its verdict.", "reading-table"))
+    if notes:
+        B += [Para("Readings not implemented (they need kernel changes), with their estimated "
+                   "effect:"), Bullets([[t] for t in notes["not_implemented"]]),
+              Heading(3, "The reconstruction band", "band"), Para(notes["band"])]
+        if notes["band_ranges"]:
+            B.append(Bullets([[t] for t in notes["band_ranges"]]))
     return B
 
 
@@ -1241,6 +1303,10 @@ def blocks(data: dict, figs: dict, context: ReportContext | None = None) -> list
     S = data["scenarios"]
     engines = list(dict.fromkeys([*ctx.engines, *(e for s in S for e in s["status"])]))
     B = [Heading(1, "Agreement report"), Banner(data["kind"], data["verdict"])]
+    rn = getattr(ctx, "reproduction_notes", None)
+    if rn and rn.get("score"):
+        # the paper suite's reproduction score, under the engines' verdict
+        B.append(Banner("neutral", "Paper " + rn["score"] + " (section Paper reproduction)"))
     B.append(Para(f"{len(S)} scenario(s) × {len(engines)} engine(s) ({', '.join(engines)})"
                   + (f", model {ctx.model_path}" if ctx.model_path else "")
                   + (f", suite {ctx.suite}" if ctx.suite else "")
