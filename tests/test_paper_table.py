@@ -163,3 +163,134 @@ def test_bem_option_needs_the_suite_and_a_hydrodynamic_model(argv, words, capsys
     assert compare.main(argv + ["--out", "/nonexistent/never-written"]) == 2
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------------------- the rules
+
+def test_scaled_rule_for_small_minima_and_zeros():
+    """A heave minimum is held within 10 % of the paper's largest heave of the same case (not
+    0.05 m): at T = 90 s sequential (paper +0.164/−0.022) that is ±0.0164 m around −0.022."""
+    F = _synthetic()
+    for heave_min, want in ((-0.0002, "not held"), (-0.0060, "held"), (-0.0050, "not held"),
+                            (-0.030, "held")):
+        F["static-seq-90"] = _frame([0, -0.55, -0.2, 0, 0], [0, 0.16, heave_min, 0, 0],
+                                    [0, -30, 5, 0, 0])
+        r = {x["item"]: x for x in paper.reproduction(F)}["static sequential T=90s: heave min"]
+        assert r["held"] == want, (heave_min, r)
+    # -0.0060: |−0.006 + 0.022| = 0.016 <= 0.0164; −0.0050: 0.017 > 0.0164 (the old 0.05 m
+    # rule held both, and −0.0002 too)
+    assert paper.CURVE_REL == 0.1
+    # a Table 3 zero: within 10 % of the windless sway peak, 0.054 m
+    for end, want in ((0.05, "held"), (-0.053, "held"), (0.056, "not held")):
+        F["wind-T15-bf0"] = _frame([0, 0, 0, 0, end], [0, 0.3, 0, 0, 0], [0, -30, 0, 0, 0])
+        r = {x["item"]: x for x in paper.reproduction(F)}[
+            "Table 3: sway at end of spreading, T=15s, Beaufort 0"]
+        assert r["held"] == want, (end, r)
+
+
+def test_every_row_states_its_sign_convention():
+    rows = paper.reproduction(_synthetic())
+    for r in rows:
+        if r["compared"] == "test":
+            assert r["sign"] == ""
+        else:
+            assert r["sign"], r["item"]
+    sway = [r for r in rows if r["item"].endswith("sway peak")]
+    assert sway and all(r["compared"] == "magnitude" and "none" in r["sign"] for r in sway)
+
+
+def test_band_text_and_inside():
+    from validation.paper_diagnosis import band_text
+
+    row = {"paper": -0.022, "compared": "signed"}
+    assert band_text(row, [-0.0003, -0.0002], 2) == ("-0.0003 … -0.0002", False)
+    assert band_text(row, [-0.03, -0.01], 2)[1]
+    mag = {"paper": 0.54, "compared": "magnitude"}
+    assert band_text(mag, [-0.75, -0.6], 2) == ("-0.75 … -0.6", False)
+    assert band_text(mag, [-0.75, -0.5], 2)[1]
+    test = {"paper": "held", "compared": "test"}
+    assert band_text(test, ["not held", "held", "not held"], 3) == ("holds in 1 of 3", True)
+    assert band_text(test, ["not held"] * 3, 3) == ("holds in 0 of 3", False)
+
+
+# --------------------------------------------------------------------------- the diagnosis
+
+@pytest.fixture(scope="module")
+def diagnosed():
+    """The whole suite on engine hmm, its experiments (readings, sensitivities, seeds) and a
+    band of 3 models, serially (about 15 s with compiled kernels)."""
+    from validation import paper_diagnosis as D
+
+    m = D.paper_model()
+    frames = D.run_many([D.suite_jobs(m, paper.required_scenarios())])[0]
+    ex = D.run(frames, band_n=3)
+    return frames, ex, D.diagnose(paper.reproduction(frames), ex)
+
+
+def test_every_item_not_held_has_a_diagnosis(diagnosed):
+    from validation import paper_diagnosis as D
+
+    frames, ex, rows = diagnosed
+    assert len(rows) == 74
+    for r in rows:
+        if r["held"] == "held":
+            assert r["status"] == "held" and r["diagnosis"] == ""
+        else:
+            assert r["status"] in ("held in band", "explained", "unexplained"), r["item"]
+            assert len(r["diagnosis"]) > 40, r["item"]
+            assert "could not run" not in r["diagnosis"], r["diagnosis"]
+            assert "no experiment targets" not in r["diagnosis"], r["item"]
+        assert r["band"], r["item"]
+        for rd in D.READINGS:
+            assert r[f"held [{rd.name}]"] in ("held", "not held"), (r["item"], rd.name)
+    s = D.score(rows)
+    assert sum(s.values()) == 74 and s["held"] == sum(r["held"] == "held" for r in rows)
+    md = paper.to_markdown(rows, D.notes(rows, ex))
+    assert D.score_text(rows)[1:] in md and "| diagnosis |" in md.replace("diagnosis | sign",
+                                                                            "diagnosis |")
+    assert md.count("\n|") == len(rows) + 2
+
+
+def test_table3_is_the_wind_force_per_metre(diagnosed):
+    """Table 3's nearly constant factor is L = 13 m: the reading 'A per metre' holds every
+    non-zero cell within 20 % and the diagnosis quotes the mean factor from the runs."""
+    frames, ex, rows = diagnosed
+    by = {r["item"]: r for r in rows}
+    ratios = []
+    for T in paper.WIND_T:
+        for b in (2, 4, 6):
+            r = by[f"Table 3: sway at end of spreading, T={T}s, Beaufort {b}"]
+            assert r["held"] == "not held" and r["status"] == "explained"
+            assert r["held [area-per-metre]"] == "held"
+            assert r["ours [area-per-metre]"] == pytest.approx(paper.TABLE3[T][b], rel=0.2)
+            ratios.append(r["ours"] / paper.TABLE3[T][b])
+    assert 11.0 < np.mean(ratios) < 14.0
+    assert f"{np.mean(ratios):.1f} × on average" in r["diagnosis"]
+    # the other readings leave Table 3 where it is, or do not fix it
+    assert r["held [p-0.625v2]"] == "not held" and r["held [pulse-mean]"] == "not held"
+
+
+def test_diagnosis_numbers_come_from_the_runs(diagnosed):
+    frames, ex, rows = diagnosed
+    by = {r["item"]: r for r in rows}
+    r = by["static sequential T=15s: heave max"]
+    h15, h90 = frames["static-seq-15"]["heave"].max(), frames["static-seq-90"]["heave"].max()
+    assert f"ours {h15:.3f} m = the quasi-static {h90:.3f} m" in r["diagnosis"]
+    r = by["waves: roll peak under tau=5s below tau=3s (same T, H)"]
+    assert r["status"] == "explained" and f"{ex.est['T_roll']:.1f} s" in r["diagnosis"]
+    assert 5.0 < ex.est["T_roll"] < 6.5          # 2π √(86.5e3 / (40000 · 9.81 · 0.2728))
+    r = by["Table 4: M3 min, pulse wind, T=60s"]
+    assert r["status"] == "unexplained" and f"over {len(ex.seeds['default'])} seeds" in \
+        r["diagnosis"].replace("Over", "over")
+
+
+def test_a_failing_experiment_is_unexplained_not_silent(diagnosed):
+    """An item whose experiment raises is 'unexplained' and says so (never left empty)."""
+    from validation import paper_diagnosis as D
+
+    frames, ex, rows = diagnosed
+    broken = D.Experiments(frames={k: v for k, v in frames.items() if k != "static-seq-90"},
+                           est=ex.est)
+    out = D.diagnose(paper.reproduction(frames), broken)
+    r = {x["item"]: x for x in out}["static sequential T=15s: heave max"]
+    assert r["status"] == "unexplained" and "could not run" in r["diagnosis"]

@@ -95,13 +95,11 @@ def held_number(paper: float, ours: float, signed: bool, abs_tol: float = 0.0) -
 
 #: the sign convention of each kind of item (the ``sign`` column)
 SIGNS = {
-    "sway": "paper: no sign given, compared as a magnitude; ours < 0 = towards −x, away from "
-            "deck 4 (no horizontal force: the base moves against the deck that unfolds first)",
-    "heave": "+ up, in the paper and ours",
-    "roll": "+ counter-clockwise; the paper's 'negative 30°' has our sign (deck 4's side down)",
-    "Table 3": "+ downwind = +x (our wind blows towards +x)",
-    "Table 4": "+ counter-clockwise, the parent's torque on the child; the paper's positive "
-               "maxima and negative minima have our signs",
+    "sway": "paper: none (magnitude); ours − = towards −x, away from deck 4",
+    "heave": "+ up (paper and ours)",
+    "roll": "+ counter-clockwise; paper's −30° = ours",
+    "Table 3": "+ downwind = +x",
+    "Table 4": "+ counter-clockwise, parent on child",
     "test": "",
 }
 

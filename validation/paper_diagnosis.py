@@ -53,8 +53,13 @@ class Reading:
     text: str
     rho_air_factor: float = 1.0
     pulse_mean: float | None = None
+    #: {body name: inertia (kg·m²)} replacing the model's
+    inertia: tuple = ()
 
     def model(self, m):
+        if self.inertia:
+            m = vary(m, bodies={m.index_of(n): {"inertia": v} for n, v in self.inertia},
+                     tag=self.name)
         if self.rho_air_factor == 1.0:
             return m
         lengths = {b.length for b in m.bodies if b.hull is not None}
@@ -90,6 +95,10 @@ READINGS = (
     Reading("area-per-metre+pulse-mean", "A per metre + pulse mean",
             "Both: the wind force per metre of length and the pulse wind with its 23.6 m/s "
             "mean.", 1.0 / LENGTH, PULSE_MEAN),
+    Reading("inertia-Izz", "I = Table 2's Izz",
+            "The planar model's moment of inertia is Table 2's I_zz column (3.96e5 and 9.83e4 "
+            "kg·m², which hold the length L) instead of I_xx + I_yy (26210 and 9180 kg·m²).",
+            inertia=(("base", 3.96e5), ("deck2", 9.83e4), ("deck4", 9.83e4))),
 )
 BY_NAME = {r.name: r for r in READINGS}
 
@@ -288,8 +297,8 @@ def run(frames: dict, band_n: int = 0, executor=None, band_executor=None,
                      bem_rows={r["item"]: r for r in (bem_rows or [])})
     jobs, keys = [], []
     for r in READINGS:
-        only = names if r.rho_air_factor != 1.0 else [n for n in names
-                                                      if n.startswith("fluct-")]
+        only = (names if r.rho_air_factor != 1.0 or r.inertia
+                else [n for n in names if n.startswith("fluct-")])
         jobs.append(suite_jobs(r.model(m), only, r.edit))
         keys.append(("reading", r.name))
     for which, col in (("c_y", 1), ("c_θ", 2)):
@@ -539,6 +548,12 @@ def _wind_heave(ex, row):
             f"weight; B = {e['breadth']:.1f} m of waterline), while Eq. 27–28 give a "
             f"horizontal {Fh / 1e3:.1f} kN at Beaufort 6 (÷ 13 per metre): no reading of "
             "them lifts the base.")
+    izz = ex.readings.get("inertia-Izz")
+    if izz is not None:
+        v, h = _ours(ex, "inertia-Izz", row["item"])
+        w = float(izz["static-seq-60"]["heave"].max())
+        text += (f" Reading 'I = Izz' gives {_f(v)} m ({h}), but its windless peak is {w:.3f} "
+                 f"m: its wind adds {100 * (v - w):.1f} cm, the rest is its own overshoot.")
     return text, False
 
 
@@ -563,6 +578,7 @@ def _damped(ex, form, T, kind):
 def _static_heave(ex, row):
     form, T, kind = _static_parts(row)
     F = ex.frames
+    band = ex.band.get(row["item"], [])
     p = paper.STATIC[form]["heave"]
     qs = {t: float(F[f"static-{form}-{t}"]["heave"].max()) for t in paper.STATIC_T}
     pp = p[T][0 if kind == "max" else 1]
@@ -584,12 +600,20 @@ def _static_heave(ex, row):
         head = (f"Quasi-static: at T = {T} s inertia is negligible (our heave maxima at 60 and "
                 f"90 s: {qs[60]:.3f}, {qs[90]:.3f} m), so the paper's dip of {pp:.3f} m is a "
                 f"sinking of its base below the start during spreading that ours "
-                f"({row['ours']:.4f} m) does not have, in any band model either. ")
+                f"({row['ours']:.2g} m) does not have"
+                + (f", nor any of the {ex.band_n} band models ({_band_range(band)[0]:.2g} … "
+                   f"{_band_range(band)[1]:.2g} m). " if _band_range(band) else ". "))
+    hi = max(r.hi for r in BAND if "damping" in r.name)
     if fits:
         w, k, h, o = fits[0]
-        return (head + f"Explained by damping: with {w} × {k:g} both extremes hold ({h:.3f}, "
-                f"{o:.3f} m); the paper's Shen et al. force damps more than our hull "
-                f"coefficients. Tried: {sens}.{bem_text}"), True
+        return (head + f"Explained by damping: with {w} × {k:g} (beyond the band's × {hi:g}) "
+                f"both extremes hold ({h:.3f}, {o:.3f} m): the paper's dynamic fluid force "
+                f"damps more than our hull coefficients. Tried: {sens}.{bem_text}"), True
+    if kind == "min":
+        v = [h for _, _, h, _ in tried]
+        return (head + f"Unexplained: damping × {min(DAMPING_FACTORS):g} … "
+                f"{max(DAMPING_FACTORS):g} in heave or roll leaves it at {min(v):.2g} … "
+                f"{max(v):.2g} m.{bem_text}"), False
     return (head + f"Unexplained: no damping factor fits this extreme and the other one "
             f"(paper {other:.3f}) together — {sens}.{bem_text}"), False
 
@@ -606,9 +630,10 @@ def _roll_T(ex, row):
             f"quasi-static {r[-1]:.1f}° at 90 s (the paper: about 30° at every T, no "
             "overshoot). ")
     if holds:
+        hi = max(r.hi for r in BAND if "damping" in r.name)
         return text + ("Explained by damping: the test holds with " + "; ".join(holds[:2])
-                       + ": the paper's roll is more heavily damped than our hull "
-                       "coefficients make it."), True
+                       + f" (beyond the band's × {hi:g}): the paper's roll is more heavily "
+                       "damped than our hull coefficients make it."), True
     return text + "Unexplained: no damping factor tried removes the overshoot.", False
 
 
@@ -736,8 +761,9 @@ def diagnose(rows, ex: Experiments) -> list[dict]:
             fn = next((f for match, f in DIAGNOSES if match(r["item"])), _generic)
             try:
                 text, ok = fn(ex, r)
-            except (KeyError, ZeroDivisionError, ValueError) as exc:
-                text, ok = f"Unexplained: the experiment could not run ({exc!r}).", False
+            except Exception as exc:  # noqa: BLE001 - a missing experiment is said, not fatal
+                text, ok = (f"Unexplained: the experiment could not run ({type(exc).__name__}: "
+                            f"{exc}).", False)
             r["diagnosis"] = text
             r["status"] = "held in band" if inside else ("explained" if ok else "unexplained")
         out.append(r)

@@ -1082,17 +1082,20 @@ def _reproduction(ctx) -> list:
         if diag:
             row += [r.get("band", ""), Mark(VERDICT_KIND.get(r.get("status"), "neutral"),
                                             r.get("status", ""))]
+        row.append(r.get("sign", ""))
         T.append(row)
     head = ["item", "paper", "ours", "unit", "compared", "held"]
     if bem:
         head += ["ours with BEM", "held with BEM"]
     if diag:
         head += ["band", "status"]
+    head.append("sign")
     B.append(Table(head, T,
                    "compared: signed = our value with its sign against the paper's; magnitude = "
                    "|ours| against |paper| (the paper gives no sign); test = a conclusion checked "
                    "on our results. band: min … max over the reconstruction band (a conclusion: "
-                   "in how many variants it holds); status: see the score above.",
+                   "in how many variants it holds); status: see the score above; sign: the "
+                   "convention the item is read in.",
                    "reproduction"))
     if diag:
         B += _diagnosis_blocks(rows, notes)
