@@ -469,7 +469,6 @@ def _table3(ex, row):
         return 2.0 * s * e["mass"] / (pressure(BEAUFORT[b], e["rho_air"]) * T ** 2)
     a_paper = np.mean([area(paper.TABLE3[T][b], T, b) for T, b in cells])
     a_ours = np.mean([area(ours[c], *c) for c in cells])
-    T, b = (int(x) for x in row["item"].split("T=")[1].replace("s, Beaufort", "").split())
     v, h = _ours(ex, "area-per-metre", row["item"])
     dev = max(abs(_ours(ex, "area-per-metre", f"Table 3: sway at end of spreading, T={c[0]}s, "
                                               f"Beaufort {c[1]}")[0] / paper.TABLE3[c[0]][c[1]]
