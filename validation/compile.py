@@ -123,9 +123,7 @@ def _systems():
 
 
 def _engines(group: str, systems) -> list:
-    """The engines of ``group`` built on each of ``systems`` (``[(engine, system)]``).
-    Building an engine compiles nothing (models, tables and native libraries only), so the
-    adapters' process does it while the in-house process compiles the shared kernels."""
+    """The engines of ``group`` built on each of ``systems`` (``[(engine, system)]``)."""
     import engines
     from hmm_core.errors import NotApplicable
 
@@ -142,19 +140,10 @@ def _engines(group: str, systems) -> list:
 
 
 def _exercise_shared(plain) -> None:
-    """Compile the kernels that both groups call (the loads, the schedule, the base hull's
-    radiation terms and the common RK4's stage arithmetic) first, in one process, so that
-    the other loads them from the cache instead of compiling them a second time."""
-    import numpy as np
-
-    import engines
-    from hmm_core.integrate import rk4_step
-
-    eng = engines.get_engine("hmm", plain)
-    y = np.array(plain.initial_base_state, dtype=float)
-    plain.loads.evaluate(0.5, eng.body_states(0.5, y))
+    """The kernels every group calls first: building the Systems compiled the loads (their
+    equilibrium solve calls them); the schedule here. The other process waits for these
+    before it builds its Systems, and then loads them from the cache."""
     plain.scenario.schedule(0.5)
-    rk4_step(lambda t, x: x, 0.0, y, 0.1)           # the common RK4's compiled stages
 
 
 def _exercise_engines(built) -> None:
@@ -186,9 +175,14 @@ def exercise(group: str, wait=None, after_shared=None) -> None:
     given, is called then), then engine hmm (one call, one step, a run, its body states) on
     the paper model and its BEM variant;
     ``"adapters"``: the Pinocchio, MuJoCo and Drake engines on both (``wait``, if given, is
-    called after the engines are built and before any kernel runs: the in-house process
-    compiles the shared kernels meanwhile); ``"batch"``: the batch kernel on one thread and
-    on several."""
+    called after the engines' libraries are imported and before any kernel runs: the
+    in-house process compiles the shared kernels meanwhile); ``"batch"``: the batch kernel
+    on one thread and on several."""
+    if wait is not None:
+        import engines
+
+        engines.available_engines()                 # imports the engines' libraries
+        wait()
     plain, bem = _systems()
     if group == "batch":
         from hmm_core.batch import simulate_batch
@@ -200,10 +194,7 @@ def exercise(group: str, wait=None, after_shared=None) -> None:
         _exercise_shared(plain)
         if after_shared is not None:
             after_shared()
-    built = _engines(group, (plain, bem))
-    if wait is not None:
-        wait()
-    _exercise_engines(built)
+    _exercise_engines(_engines(group, (plain, bem)))
 
 
 def _release(child) -> None:
