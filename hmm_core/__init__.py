@@ -1,7 +1,8 @@
 """hmm_core: the problem definition and the homogeneous-matrix solver.
 
-Pure numpy/scipy (pandas only inside ``Result.to_frame``). Never imports
-``engines``, ``validation``, Pinocchio or MuJoCo.
+numpy and scipy, with numba for the compiled kernels (``kernels``, ``plane``, ``stepping``,
+``batchkernel``, ``linalg``; pandas only inside ``Result.to_frame``). Never imports
+``engines``, ``validation``, Pinocchio, MuJoCo or Drake.
 
 The names below are imported on first use (PEP 562 ``__getattr__``):
 ``from hmm_core import System`` works as always, while ``import hmm_core.shipped``
