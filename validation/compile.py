@@ -127,8 +127,10 @@ def _engines(group: str, systems) -> list:
     import engines
     from hmm_core.errors import NotApplicable
 
+    # the in-house process also takes Pinocchio's few kernels: the two then take about the
+    # same time (MuJoCo's and Drake's adapters have the most kernels)
     names = [n for n in engines.available_engines() if n != "hmm-reference"
-             and (n == "hmm") == (group == "inhouse")]
+             and (n in ("hmm", "pinocchio")) == (group == "inhouse")]
     built = []
     for s in systems:
         for n in names:
@@ -172,9 +174,9 @@ def exercise(group: str, wait=None, after_shared=None) -> None:
     """Run every path of ``group`` once on tiny cases (compiling or loading its kernels).
 
     ``"inhouse"``: the shared kernels first (:func:`_exercise_shared`; ``after_shared``, if
-    given, is called then), then engine hmm (one call, one step, a run, its body states) on
-    the paper model and its BEM variant;
-    ``"adapters"``: the Pinocchio, MuJoCo and Drake engines on both (``wait``, if given, is
+    given, is called then), then engines hmm and pinocchio (one call, one step, a run, the
+    body states) on the paper model and its BEM variant;
+    ``"adapters"``: the MuJoCo and Drake engines on both (``wait``, if given, is
     called after the engines' libraries are imported and before any kernel runs: the
     in-house process compiles the shared kernels meanwhile); ``"batch"``: the batch kernel
     on one thread and on several."""
