@@ -128,6 +128,7 @@ def capsys_err(capfd) -> str:
     return capfd.readouterr().err
 
 
+@pytest.mark.slow
 def test_cache_makes_a_rerun_free(hull, tmp_path, monkeypatch, capfd):
     st = H.Settings(mesh_size=0.8, omegas=(0.5, 1.0))
     ds, path, hit = H.database(hull, st, cache_dir=tmp_path, progress=False)
