@@ -1476,12 +1476,15 @@ def to_html(B: list, pngs: dict) -> str:
     H = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8">',
          '<meta name="viewport" content="width=device-width, initial-scale=1">',
          f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style></head><body>"]
+    banners = 0
     for b in B:
         if isinstance(b, Heading):
             anchor = f' id="{html.escape(b.anchor)}"' if b.anchor else ""
             H.append(f"<h{b.level}{anchor}>{html.escape(b.text)}</h{b.level}>")
-        elif isinstance(b, Banner):
-            H.append(f'<div class="banner {b.kind}" id="verdict" role="status">'
+        elif isinstance(b, Banner):           # the first banner is the verdict (#verdict)
+            bid = "verdict" if banners == 0 else f"banner-{banners + 1}"
+            banners += 1
+            H.append(f'<div class="banner {b.kind}" id="{bid}" role="status">'
                      f"{html.escape(b.text)}</div>")
         elif isinstance(b, Para):
             cls = f' class="{b.cls}"' if b.cls else ""
