@@ -242,6 +242,52 @@ def fill_case(table: Table, system) -> None:
 _CS = Case
 
 
+# ------------------------------------------------- what every adapter's kinematics shares
+#: one turn (rad)
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, error_model="numpy")
+def on_branch(wrapped, ref):
+    """A body angle from an engine's rotation (``wrapped``, in (−π, π]: ``atan2`` of its
+    rotation matrix), on the branch of ``ref`` (the sum of the model coordinates along the
+    body's chain, which fixes the revolution count): the angle ``≡ wrapped (mod 2π)``
+    nearest ``ref``. Every adapter unwraps its engine's angles with it."""
+    return wrapped + TWO_PI * np.round((ref - wrapped) * (1.0 / TWO_PI))
+
+
+@njit(cache=True, error_model="numpy")
+def chain_angle(wrapped, path, k, coords):
+    """:func:`on_branch` with ``ref = Σ_j path[k, j] coords[j]`` (``path``: which model
+    coordinates turn body ``k``)."""
+    ref = 0.0
+    for j in range(path.shape[1]):
+        ref += path[k, j] * coords[j]
+    return on_branch(wrapped, ref)
+
+
+@njit(cache=True, error_model="numpy")
+def frame_state_into(k, ox, oy, c, s, cbx, cby, vx, vy, w, origin, com, com_vel, omega):
+    """Body ``k``'s world state from its frame: origin ``(ox, oy)``, rotation ``(c, s)``,
+    the COM ``(cbx, cby)`` in body axes, the origin's velocity ``(vx, vy)`` (world axes) and
+    ``ω``: ``com = o + R c_b``, ``v_c = v_o + ω ẑ × (R c_b)``."""
+    rx = c * cbx - s * cby                              # COM − origin, world axes
+    ry = s * cbx + c * cby
+    origin[k, 0], origin[k, 1] = ox, oy
+    com[k, 0], com[k, 1] = ox + rx, oy + ry
+    omega[k] = w
+    com_vel[k, 0] = vx - w * ry
+    com_vel[k, 1] = vy + w * rx
+
+
+@njit(cache=True, error_model="numpy")
+def moment_about(torque, cx, cy, fx, fy, ox, oy):
+    """The moment about ``(ox, oy)`` of a load applied at ``(cx, cy)``: the torque about
+    the COM plus ``(c − o) × F``. Every adapter moves the loads to its engine's points
+    with it."""
+    return torque + (cx - ox) * fy - (cy - oy) * fx
+
+
 @njit(cache=True, error_model="numpy")
 def case_schedule(t, tab):
     """The prescribed ``q, q̇, q̈`` at ``t`` into the QS, QDS, QDDS slots."""

@@ -118,12 +118,12 @@ from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
-                            checked_state, f1, f2, fill_case, i1, lean_loads, slots)
+                            chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
+                            i1, lean_loads, moment_about, slots)
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
            "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY", "default_rotor_inertia"]
 
-_TWO_PI = 2.0 * math.pi
 
 
 class Plant:
@@ -894,20 +894,9 @@ def _world_states(T, S, path, u, com_body, origin, angle, com, com_vel, omega):
     n = T.shape[0]
     for k in range(n):
         c, s = T[k, 0, 0], T[k, 1, 0]
-        ref = 0.0
-        for j in range(path.shape[1]):
-            ref += path[k, j] * u[j]
-        wrapped = math.atan2(s, c)
-        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
-        ox, oy = T[k, 0, 3], T[k, 1, 3]
-        origin[k, 0], origin[k, 1] = ox, oy
-        rx = c * com_body[k, 0] - s * com_body[k, 1]        # COM − origin, world axes
-        ry = s * com_body[k, 0] + c * com_body[k, 1]
-        com[k, 0], com[k, 1] = ox + rx, oy + ry
-        w = S[k, 2]
-        omega[k] = w
-        com_vel[k, 0] = S[k, 3] - w * ry                    # v_Bo + ω ẑ × r
-        com_vel[k, 1] = S[k, 4] + w * rx
+        angle[k] = chain_angle(math.atan2(s, c), path, k, u)
+        frame_state_into(k, T[k, 0, 3], T[k, 1, 3], c, s, com_body[k, 0], com_body[k, 1],
+                         S[k, 3], S[k, 4], S[k, 2], origin, com, com_vel, omega)
 
 
 @njit(cache=True, error_model="numpy")
@@ -917,8 +906,8 @@ def _wrenches(origin, com, force, torque, rows):
     n = origin.shape[0]
     for k in range(n):
         fx, fy = force[k, 0], force[k, 1]
-        rows[k, 2] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
-                      - (com[k, 1] - origin[k, 1]) * fx)
+        rows[k, 2] = moment_about(torque[k], com[k, 0], com[k, 1], fx, fy, origin[k, 0],
+                                  origin[k, 1])
         rows[k, 3] = fx
         rows[k, 4] = fy
 
@@ -1049,11 +1038,7 @@ def _body_states(tab):
     for k in range(n):
         r = 3 * k
         ox, oy = pose[r, 0], pose[r + 1, 0]
-        ref = 0.0
-        for j in range(N):
-            ref += path[k, j] * u[j]
-        wrapped = math.atan2(pose[r + 1, 2] - oy, pose[r, 2] - ox)
-        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
+        angle[k] = chain_angle(math.atan2(pose[r + 1, 2] - oy, pose[r, 2] - ox), path, k, u)
         origin[k, 0], origin[k, 1] = ox, oy
         com[k, 0], com[k, 1] = pose[r, 1], pose[r + 1, 1]
     for k in range(n):
@@ -1106,8 +1091,8 @@ def _gen_forces(origin, com, force, torque, path, center, vidx, gf):
         acc = 0.0
         for k in range(n):
             if path[k, j] != 0.0:
-                acc += (torque[k] + (com[k, 0] - ox) * force[k, 1]
-                        - (com[k, 1] - oy) * force[k, 0])
+                acc += moment_about(torque[k], com[k, 0], com[k, 1], force[k, 0], force[k, 1],
+                                    ox, oy)
         gf[vidx[j]] = acc
 
 

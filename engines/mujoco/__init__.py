@@ -51,7 +51,7 @@ from hmm_core.loads import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
                             case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
-                            lean_loads, slots)
+                            lean_loads, moment_about, on_branch, slots)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -88,7 +88,6 @@ def __getattr__(name):
         return getattr(mjcf, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-_TWO_PI = 2.0 * math.pi
 # the native calls of one solve, bound once (module attribute lookups cost per call)
 _fwd_position, _fwd_velocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
 _fwd_acceleration, _full_m = mujoco.mj_fwdAcceleration, mujoco.mj_fullM
@@ -839,8 +838,7 @@ def _mj_states_into(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, ori
         for j in chain_qpos[r]:
             if j >= 0:
                 ref += qpos[j]
-        dl = math.atan2(xmat[b, 3], xmat[b, 0]) - ref
-        angle[k] = ref + (dl - _TWO_PI * np.round(dl / _TWO_PI))
+        angle[k] = on_branch(math.atan2(xmat[b, 3], xmat[b, 0]), ref)
         origin[k, 0], origin[k, 1] = xpos[b, 0], xpos[b, 1]
         cx, cy = xipos[b, 0], xipos[b, 1]
         com[k, 0], com[k, 1] = cx, cy
@@ -955,12 +953,12 @@ def _aux_forces(tab, auxb, origin, com, force, torque):
         cx, cy = com[k, 0], com[k, 1]
         extra[0] += fx
         extra[1] += fy
-        extra[2] += tz + (cx - origin[0, 0]) * fy - (cy - origin[0, 1]) * fx
+        extra[2] += moment_about(tz, cx, cy, fx, fy, origin[0, 0], origin[0, 1])
         for c in range(ca.shape[1]):
             a = ca[r, c]
             if a < 0:
                 break
-            extra[cd[r, c]] += tz + (cx - origin[a, 0]) * fy - (cy - origin[a, 1]) * fx
+            extra[cd[r, c]] += moment_about(tz, cx, cy, fx, fy, origin[a, 0], origin[a, 1])
     for r in range(auxb.shape[0]):
         k = auxb[r, 0]
         if auxb[r, 1] != 1:
@@ -972,8 +970,8 @@ def _aux_forces(tab, auxb, origin, com, force, torque):
             while a > k:
                 a = topo[a]
             if a == k:
-                acc += (torque[i] + (com[i, 0] - ox) * force[i, 1]
-                        - (com[i, 1] - oy) * force[i, 0])
+                acc += moment_about(torque[i], com[i, 0], com[i, 1], force[i, 0], force[i, 1],
+                                    ox, oy)
         droptq[k - 1] = -acc
 
 

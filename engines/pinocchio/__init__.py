@@ -66,7 +66,8 @@ from hmm_core.linalg import solve_spd3
 from hmm_core.loads import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
-                            checked_state, f1, f2, fill_case, i1, lean_loads, slots)
+                            chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
+                            i1, lean_loads, moment_about, slots)
 
 #: The table of the compiled calls (engines.common): the shared slots, then
 #: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
@@ -79,7 +80,6 @@ from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_s
 PinSlot = slots("PinSlot", ("OMI", "VEL", "FEXT", "M", "TAU", "Q", "V", "A", "JOINTS", "PATH",
                             "DFS", "VIDX", "COMB"))
 
-_TWO_PI = 2.0 * np.pi
 # the native calls of one solve, bound once (module attribute lookups cost per call)
 _fk, _crba, _rnea = pin.forwardKinematics, pin.crba, pin.rnea
 
@@ -307,7 +307,8 @@ class PinocchioEngine:
         return rows
 
     # -- dynamics ---------------------------------------------------------------------------
-    def _core(self, t: float, base_state, aux=None):
+    def _core(self, t: float, base_state, aux=None) -> Solution:
+        """The general path's evaluation (loads called in Python): a :class:`Solution`."""
         q, v, a = self._configuration(t, base_state)
         states, T = self._states(q, v)
         force, torque = (self.loads.evaluate(t, states) if aux is None
@@ -325,11 +326,6 @@ class PinocchioEngine:
             a_b = solve_spd3(M[:3, :3] + M_add, r_add - r0[:3])
         # M_jb a_b with M_jb = M_bjᵀ, taken back from Pinocchio's order to the listing order
         tau_j = (r0 + a_b @ M[:3, :])[self._vidx]
-        return q, v, a, states, force, torque, rows, a_b, tau_j
-
-    def solve(self, t: float, base_state) -> Solution:
-        """One full evaluation at ``(t, base_state)``; see :class:`Solution`."""
-        q, v, a, states, force, torque, rows, a_b, tau_j = self._core(t, base_state)
         a[:3] = a_b
         tau = np.zeros(self.pmodel.nv)
         tau[self._vidx] = tau_j
@@ -337,6 +333,10 @@ class PinocchioEngine:
         fext[self._joints] = rows
         return Solution(q=q, v=v, a=a, tau=tau, fext=fext, states=states, force=force,
                         torque=torque, base_acc=a_b, joint_torques=tau_j)
+
+    def solve(self, t: float, base_state) -> Solution:
+        """One full evaluation at ``(t, base_state)``; see :class:`Solution`."""
+        return self._core(t, base_state)
 
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m; ``aux``: the
@@ -390,7 +390,7 @@ class PinocchioEngine:
         """The same answer for loads of one's own (an object with ``evaluate``): the loads
         are called in Python on the body states."""
         r = self._core(checks.time(t), base_state, aux)
-        return r[7], r[8]
+        return r.base_acc, r.joint_torques
 
 
 @njit(cache=True, error_model="numpy")
@@ -427,22 +427,10 @@ def _loads_to_fext(t, y, tab):
         T = omi[joints[k]]
         V = vel[joints[k]]
         c, s = T[0], T[1]                                   # R(0, 0), R(1, 0)
-        ref = 0.0
-        for j in range(path.shape[1]):
-            ref += path[k, j] * q[j]
-        wrapped = math.atan2(s, c)
-        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
-        ox, oy = T[9], T[10]
-        origin[k, 0], origin[k, 1] = ox, oy
-        rx = c * comb[k, 0] - s * comb[k, 1]                # COM − origin, world axes
-        ry = s * comb[k, 0] + c * comb[k, 1]
-        com[k, 0], com[k, 1] = ox + rx, oy + ry
-        w = V[5]
-        omega[k] = w
-        vx = c * V[0] - s * V[1]                            # origin velocity, world axes
-        vy = s * V[0] + c * V[1]
-        com_vel[k, 0] = vx - w * ry                         # v_o + ω ẑ × r
-        com_vel[k, 1] = vy + w * rx
+        angle[k] = chain_angle(math.atan2(s, c), path, k, q)
+        frame_state_into(k, T[9], T[10], c, s, comb[k, 0], comb[k, 1],
+                         c * V[0] - s * V[1], s * V[0] + c * V[1],   # v_o, world axes
+                         V[5], origin, com, com_vel, omega)
     case_loads(t, y, tab)
     force, torque = f2(tab, S.FORCE), f1(tab, S.TORQUE)
     for k in range(n):
@@ -454,8 +442,8 @@ def _loads_to_fext(t, y, tab):
         F[2] = 0.0
         F[3] = 0.0
         F[4] = 0.0
-        F[5] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
-                - (com[k, 1] - origin[k, 1]) * fx)
+        F[5] = moment_about(torque[k], com[k, 0], com[k, 1], fx, fy, origin[k, 0],
+                            origin[k, 1])
 
 
 @njit(cache=True, error_model="numpy")
@@ -494,22 +482,10 @@ def _world_states(T, V, path, q, com_body):
     omega = np.empty(n)
     for k in range(n):
         c, s = T[k, 0, 0], T[k, 1, 0]
-        ref = 0.0
-        for j in range(path.shape[1]):
-            ref += path[k, j] * q[j]
-        wrapped = math.atan2(s, c)
-        angle[k] = wrapped + _TWO_PI * np.round((ref - wrapped) * (1.0 / _TWO_PI))
-        ox, oy = T[k, 0, 3], T[k, 1, 3]
-        origin[k, 0], origin[k, 1] = ox, oy
-        rx = c * com_body[k, 0] - s * com_body[k, 1]        # COM − origin, world axes
-        ry = s * com_body[k, 0] + c * com_body[k, 1]
-        com[k, 0], com[k, 1] = ox + rx, oy + ry
-        w = V[k, 5]
-        omega[k] = w
-        vx = c * V[k, 0] - s * V[k, 1]                      # origin velocity, world axes
-        vy = s * V[k, 0] + c * V[k, 1]
-        com_vel[k, 0] = vx - w * ry                         # v_o + ω ẑ × r
-        com_vel[k, 1] = vy + w * rx
+        angle[k] = chain_angle(math.atan2(s, c), path, k, q)
+        frame_state_into(k, T[k, 0, 3], T[k, 1, 3], c, s, com_body[k, 0], com_body[k, 1],
+                         c * V[k, 0] - s * V[k, 1], s * V[k, 0] + c * V[k, 1],  # v_o, world
+                         V[k, 5], origin, com, com_vel, omega)
     return origin, angle, com, com_vel, omega
 
 
@@ -522,6 +498,6 @@ def _local_wrenches(T, origin, com, force, torque):
         fx, fy = force[k, 0], force[k, 1]
         rows[k, 0] = T[k, 0, 0] * fx + T[k, 1, 0] * fy
         rows[k, 1] = T[k, 0, 1] * fx + T[k, 1, 1] * fy
-        rows[k, 5] = (torque[k] + (com[k, 0] - origin[k, 0]) * fy
-                      - (com[k, 1] - origin[k, 1]) * fx)
+        rows[k, 5] = moment_about(torque[k], com[k, 0], com[k, 1], fx, fy, origin[k, 0],
+                                  origin[k, 1])
     return rows
