@@ -20,6 +20,9 @@ from .checks import float_array
 from .geometry import area_centroid, clip_below, transform
 from .model import Model
 
+#: the wind pressure P = WIND_PRESSURE · rho_air · v|v| (Pa): ½ c_P with c_P = 1.25 (Eq. 28)
+WIND_PRESSURE = 0.625
+
 
 class BodyStates(NamedTuple):
     """World states of all ``n`` bodies (frame 0: x right, y up, z towards the viewer).
@@ -88,7 +91,7 @@ class Loads:
         self._hulls = [(b.index, b.hull, b.length, b.hull_area, b.damping)
                        for b in model.bodies if b.hull is not None]
         self._rho_g = env.rho_water * env.g
-        self._q_air = 0.625 * env.rho_air
+        self._q_air = WIND_PRESSURE * env.rho_air
         self._packed = None
 
     @property

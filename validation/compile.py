@@ -23,9 +23,10 @@ others load.
 
 Two tiers: ``engines`` (every engine on the paper model and its BEM variant: one call, one
 step, a short run; the in-house engine's paths and the adapters' in two processes side by
-side: the in-house process first compiles the kernels both call — the loads, the schedule,
-the radiation terms — while the adapters' process imports its engines and builds them, and
-only then lets it go on, so that no kernel is compiled twice) and ``batch`` (the batch kernel of many cases, on one thread and on several).
+side: the in-house process builds its Systems, which compiles the loads, and the schedule,
+while the adapters' process imports its engines' libraries and waits; only then does that
+one build its Systems and engines, so that no kernel is compiled twice) and ``batch`` (the
+batch kernel of many cases, on one thread and on several).
 ``validation/compare.py`` ensures ``engines`` before its runs and says so up front, with
 the time it took; ``validation/sweep.py`` and the test suite (``tests/conftest.py``, once
 per session) ensure both.

@@ -427,7 +427,10 @@ def estimates(m, frames) -> dict:
 
 
 def pressure(v: float, rho_air: float) -> float:
-    return 0.625 * rho_air * v * abs(v)
+    """The wind pressure of the loads (Pa; ``hmm_core.loads.WIND_PRESSURE``)."""
+    from hmm_core.loads import WIND_PRESSURE
+
+    return WIND_PRESSURE * rho_air * v * abs(v)
 
 
 # --------------------------------------------------------------------------- diagnoses
@@ -490,7 +493,7 @@ def _needed_force(ex, item, torque):
     dM = abs(paper_v - windless)                           # kN·m
     F = dM / e["arm4"]                                     # kN
     P = F * 1e3 / e["area4"]
-    v = np.sqrt(P / (0.625 * e["rho_air"]))
+    v = np.sqrt(P / pressure(1.0, e["rho_air"]))              # P = pressure(v) at v = 1 · v²
     return windless, dM, F, v
 
 
