@@ -31,6 +31,7 @@ from hmm_core import checks
 from hmm_core.cummins import added_mass_of
 from hmm_core.kernels import loads_into, schedule_into
 from hmm_core.layout import C_PROFILE
+from hmm_core.linalg import cholesky_solve3
 from hmm_core.loads import Loads
 from hmm_core.plane import aux_rate_into, hydro_wrench_into
 
@@ -354,7 +355,7 @@ def case_aux_rate(y, tab, out):
 def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
     """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
     ``m_ij`` of the base block ``M_bb`` and the right side ``b`` (as
-    ``hmm_core.linalg.solve_spd3``), the added mass at ``(q_b, v_b)``."""
+    ``hmm_core.linalg.cholesky_solve3``), the added mass at ``(q_b, v_b)``."""
     if case_added_mass(qb, vb, tab):
         M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
         m00 += M[0, 0]
@@ -366,20 +367,7 @@ def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
         b0 += r[0]
         b1 += r[1]
         b2 += r[2]
-    l00 = math.sqrt(m00)
-    l10 = m01 / l00
-    l20 = m02 / l00
-    l11 = math.sqrt(m11 - l10 * l10)
-    l21 = (m12 - l20 * l10) / l11
-    l22 = math.sqrt(m22 - l20 * l20 - l21 * l21)
-    y0 = b0 / l00
-    y1 = (b1 - l10 * y0) / l11
-    y2 = (b2 - l20 * y0 - l21 * y1) / l22
-    x2 = y2 / l22
-    x1 = (y1 - l21 * x2) / l11
-    out[0] = (y0 - l10 * x1 - l20 * x2) / l00
-    out[1] = x1
-    out[2] = x2
+    out[0], out[1], out[2] = cholesky_solve3(m00, m01, m02, m11, m12, m22, b0, b1, b2)
 
 
 def checked_state(buffer, base_state, aux):

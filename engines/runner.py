@@ -282,12 +282,6 @@ def _same_step(case: Case):
     return (data.get("dt", 0.005), data.get("output_dt", 0.05))
 
 
-def _has_hydro(m) -> bool:
-    """True for a model (object) with the ``[hydrodynamics]`` option: the batch kernel does
-    not carry it, so such cases run alone (a model given by path is checked when built)."""
-    return getattr(m, "hydrodynamics", None) is not None
-
-
 def plan(cases: list[Case], batch: bool = True, workers: int = 1, reduce=None) -> list[Task]:
     """The tasks of ``cases``: ``hmm`` cases grouped into batches (one model, dt and output
     step; at most :data:`MAX_BATCH` cases, and one batch per worker of a group big enough
@@ -296,7 +290,7 @@ def plan(cases: list[Case], batch: bool = True, workers: int = 1, reduce=None) -
     groups: dict = {}
     order = {id(c): i for i, c in enumerate(cases)}
     for c in cases:
-        if batch and c.engine == "hmm" and not _has_hydro(c.model):
+        if batch and c.engine == "hmm":
             mkey = id(c.model) if not isinstance(c.model, (str, Path)) else str(c.model)
             groups.setdefault((mkey, _same_step(c)), []).append(c)
         else:

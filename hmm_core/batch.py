@@ -25,6 +25,7 @@ from . import batchkernel
 from .checks import float_array
 from .errors import InputError
 from .integrate import compiled_rows, compiled_stop, runaway_limits
+from .kernels import HY_SIZE
 from .layout import C_SIZE, ST_OK
 from .loads import Loads
 
@@ -40,10 +41,11 @@ def _check(systems):
             raise InputError("simulate_batch", f"systems[{i}].loads",
                              "the built-in hmm_core.loads.Loads (custom loads: run one by one)",
                              type(s.loads).__name__)
-        if s.loads.hydro is not None:
+        if (s.loads.hydro is None) != (s0.loads.hydro is None) or (
+                s.loads.hydro is not None and s is not s0
+                and not _same_hydro(s.loads.hydro, s0.loads.hydro)):
             raise InputError("simulate_batch", f"systems[{i}].model.hydrodynamics",
-                             "a model without [hydrodynamics] (the batch kernel carries no "
-                             "added mass or radiation memory: run one by one)",
+                             "the hydrodynamics of systems[0] (one database, one fit)",
                              s.model.source)
         if s is not s0 and s.model is not s0.model:
             b, tp, h = s.model.packed
@@ -56,6 +58,27 @@ def _check(systems):
                              f"dt = {dt:g} s and output_dt = {k * dt:g} s as systems[0]",
                              f"dt = {s.scenario.dt:g} s, output_dt = {s.scenario.output_dt:g} s")
     return body, topo, hull, dt, k
+
+
+def _same_hydro(a, b) -> bool:
+    return all(np.array_equal(x, y) for x, y in ((a.plane, b.plane), (a.A_r, b.A_r),
+                                                 (a.B_r, b.B_r), (a.C_r, b.C_r)))
+
+
+def pack_hydro(systems):
+    """The hydrodynamics of a batch: ``(AM (12,), AR (m, m), BR (m, 3), CR (3, m),
+    HP (B, 10))`` (``hmm_core.cummins.BaseHydro``: the added mass, the radiation state
+    space shared by the cases, each case's excitation); zeros and m = 0 without."""
+    hydro = systems[0].loads.hydro
+    HP = np.zeros((len(systems), HY_SIZE))
+    if hydro is None:
+        return np.zeros(12), np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), HP
+    for b, s in enumerate(systems):
+        HP[b] = s.loads.hydro.packed(s.loads.switches.waves)
+    return (np.ascontiguousarray(hydro.plane, dtype=float),
+            np.ascontiguousarray(hydro.A_r, dtype=float),
+            np.ascontiguousarray(hydro.B_r, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(hydro.C_r, dtype=float).reshape(3, -1), HP)
 
 
 def pack_batch(systems):
@@ -88,13 +111,23 @@ class _Batch:
         self.ST, self.PAR, self.VAL = pack_batch(systems)
         B = len(systems)
         n = systems[0].model.n
+        self.AM, self.AR, self.BR, self.CR, self.HP = pack_hydro(systems)
+        m = self.AR.shape[0]
         self.rows = np.array([s.scenario.n_rows for s in systems], dtype=np.int64)
         self.R = R = int(self.rows.max())
         if initial_states is None:
-            self.Y = np.array([s.initial_base_state for s in systems], dtype=float)
+            base = np.array([s.initial_base_state for s in systems], dtype=float)
         else:
-            self.Y = float_array(initial_states, (B, 6), "initial_states",
-                                 "one base state [x, y, θ, ẋ, ẏ, θ̇] per system").copy()
+            try:
+                shape = np.shape(initial_states)
+            except ValueError:            # ragged: float_array says what was expected
+                shape = None
+            full = m and shape == (B, 6 + m)
+            base = float_array(initial_states, (B, 6 + m) if full else (B, 6), "initial_states",
+                               "one base state [x, y, θ, ẋ, ẏ, θ̇] per system"
+                               + (f" (or a full state, {6 + m} entries)" if m else ""))
+        self.Y = np.zeros((B, 6 + m))
+        self.Y[:, :base.shape[1]] = base    # the radiation memory at rest unless given
         self.Y0 = self.Y.copy()
         self.status = np.zeros(B, dtype=np.int64)
         self.nxt = np.zeros(B, dtype=np.int64)
@@ -124,7 +157,8 @@ class _Batch:
                                 self.Q[b], self.V[b], r)
             if self.status[b] != ST_OK:
                 out.append(compiled_stop(int(self.status[b]), r, int(self.stop_step[b]), self.k,
-                                         self.dt, self.Y[b], self.Y0[b], self.ACC[b], res))
+                                         self.dt, self.Y[b, :6], self.Y0[b, :6], self.ACC[b],
+                                         res))
             else:
                 out.append(res)
         return out
@@ -138,7 +172,8 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     ----------
     systems : list of hmm_core.System (one model, one dt and output_dt)
     progress : callable ``fraction -> None`` or None, called after each chunk of rows
-    initial_states : (B, 6) base states at t = 0; default each system's stowed equilibrium
+    initial_states : (B, 6) base states at t = 0 (with the hydrodynamics also (B, 6 + m)
+        full states); default each system's stowed equilibrium, the radiation memory at rest
     chunk_rows : output rows per compiled call (between progress reports); default all rows
         in one call without ``progress``, about 1 % of the rows with it
     name : engine name recorded in the results
@@ -168,7 +203,7 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
         batchkernel.run_rows_soa(w, workers, order, bounds, r0, r1, b.k, b.dt, b.limits,
                                  b.body, b.topo, b.hull, b.kmax, STG, MJ, b.PAR, b.VAL, b.rows,
                                  b.Y, b.Y0, b.status, b.nxt, b.stop_step, b.ACC, b.T, b.YY,
-                                 b.COM, b.TQ, b.Q, b.V)
+                                 b.COM, b.TQ, b.Q, b.V, b.AM, b.AR, b.BR, b.CR, b.HP)
 
     def advance(r0, r1):
         others = [] if pool is None else [pool.submit(work, w, r0, r1)

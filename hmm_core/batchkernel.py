@@ -59,6 +59,8 @@ from numba import get_num_threads, njit
 from .layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
+from .kernels import hydro_wrench, radiation_rate
+from .linalg import cholesky_solve3
 
 U = np.uint64
 #: cases per chunk (the lane count of every row; a compile-time constant of the kernels)
@@ -114,6 +116,18 @@ _FB = 28
 # case [wind speed, wind pressure q_air v |v|, wave torque]
 _TQ0, _TQD, _TQDD, _TCQ, _TSQ = _f(0), _f(1), _f(2), _f(3), _f(4)
 _TV, _TP, _TW = _f(0), _f(1), _f(2)
+
+# ---------------------------------------------------------------- radiation block ZS
+# the base hull's m radiation states per case (the BEM option; m = 0 without): fields
+# z (m), the initial z (m), the stage z (m), then the slopes k1 … k4 (m each)
+_LI = np.int64(LANES)         # the lane stride as the int64 the shared scalar kernels take
+
+
+@njit(cache=True, error_model="numpy")
+def _zf(i, m):
+    """Offset of the ``i``-th group of ``m`` fields of the radiation block (0: z, 1: initial
+    z, 2: stage z, 3 … 6: k1 … k4)."""
+    return U(i) * U(m) * _L
 
 
 @njit(cache=True, error_model="numpy")
@@ -445,7 +459,31 @@ def _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT):
 
 
 @njit(cache=True, error_model="numpy")
-def _dynamics(ysf, nact, n, body, LN, BW):
+def _hydro(t, zf, nact, BW, ZS, CR, HP, cases):
+    """The base hull's radiation memory and BEM wave excitation added to body 1's load in
+    every lane (:func:`hmm_core.kernels.hydro_wrench`, the radiation states at field
+    ``zf`` of ``ZS``)."""
+    for c in range(nact):
+        fx, fy, tq = hydro_wrench(t, ZS, np.int64(zf + c), _LI, CR, HP[cases[c]],
+                                  BW[_OX + c], BW[_OY + c], BW[_PC + c], BW[_PS + c],
+                                  BW[_GX + c], BW[_GY + c])
+        BW[_FX + c] += fx
+        BW[_FY + c] += fy
+        BW[_TQ + c] += tq
+
+
+@njit(cache=True, error_model="numpy")
+def _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases):
+    """``ż = A_r z + B_r u`` of every lane into the fields at ``kzf``
+    (:func:`hmm_core.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
+    for c in range(nact):
+        radiation_rate(ZS, np.int64(zf + c), _LI, AR, BR, HP[cases[c]], BW[_PC + c],
+                       BW[_PS + c], LN[ysf + _3 * _L + c], LN[ysf + U(4) * _L + c],
+                       LN[ysf + _5 * _L + c], ZS, np.int64(kzf + c), _LI)
+
+
+@njit(cache=True, error_model="numpy")
+def _dynamics(ysf, nact, n, body, LN, BW, AM):
     """Eq. 23 in closed form: the base acceleration into ``LN[_ACC]`` (as ``plane.dynamics``)."""
     mt = 0.0
     for c in range(nact):
@@ -489,7 +527,10 @@ def _dynamics(ysf, nact, n, body, LN, BW):
             LN[_L0 + c] += Bh * S + Dh * Mx - C * My - tau0
             LN[_L1 + c] += A * Mx - Bh * My + C * m - fx
             LN[_L2 + c] += Bh * Mx + A * My + Dh * m - fy
-    _solve(ysf, nact, mt, LN, BW)
+    if AM[0] != 0.0:
+        _solve_added_mass(ysf, nact, mt, LN, BW, AM)
+    else:
+        _solve(ysf, nact, mt, LN, BW)
 
 
 @njit(cache=True, error_model="numpy")
@@ -533,6 +574,52 @@ def _solve(ysf, nact, mt, LN, BW):
 
 
 @njit(cache=True, error_model="numpy")
+def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
+    """Eq. 23 with the base hull's added mass ``−A∞ a_P`` (``hmm_core.cummins.BaseHydro``):
+    with ``a_P = a* + G u``, ``G = [[−p_y, 1, 0], [p_x, 0, 1], [1, 0, 0]]`` (p the world
+    position of P) and ``a* = H*_0_1 [p; 1]``, the system ``B u = l`` becomes
+    ``(B − Gᵀ A∞ G) u = l + Gᵀ A∞ a*``; ``Gᵀ A∞ G − B`` is the mass matrix with the added
+    mass (symmetric positive definite), solved by Cholesky
+    (:func:`hmm_core.linalg.cholesky_solve3`). Then the base acceleration as in
+    :func:`_solve`."""
+    for c in range(nact):
+        cs, sn = BW[_PC + c], BW[_PS + c]
+        px = BW[_OX + c] + cs * AM[1] - sn * AM[2]
+        py = BW[_OY + c] + sn * AM[1] + cs * AM[2]
+        A, Bh, C, Dh = BW[_HA + c], BW[_HB + c], BW[_HC + c], BW[_HD + c]   # H*_0_1
+        a0 = A * px - Bh * py + C
+        a1 = Bh * px + A * py + Dh
+        # GA = Gᵀ A∞, row i; A∞[r, j] = AM[3 + 3 r + j]
+        g00 = -py * AM[3] + px * AM[6] + AM[9]
+        g01 = -py * AM[4] + px * AM[7] + AM[10]
+        g02 = -py * AM[5] + px * AM[8] + AM[11]
+        g10, g11, g12 = AM[3], AM[4], AM[5]
+        g20, g21, g22 = AM[6], AM[7], AM[8]
+        # K = Gᵀ A∞ G − B (upper triangle), B = [[−S, M_y, −M_x], [M_y, −m, 0], [−M_x, 0, −m]]
+        Mx = LN[_SX + c]
+        My = LN[_SY + c]
+        k00 = LN[_SS + c] + (-py * g00 + px * g01 + g02)
+        k01 = -My + g00
+        k02 = Mx + g01
+        k11 = mt + g10
+        k12 = g11
+        k22 = mt + g21
+        al, ax, ay = cholesky_solve3(k00, k01, k02, k11, k12, k22,
+                                     -(LN[_L0 + c] + g00 * a0 + g01 * a1),
+                                     -(LN[_L1 + c] + g10 * a0 + g11 * a1),
+                                     -(LN[_L2 + c] + g20 * a0 + g21 * a1))
+        LN[_AL + c] = al
+        LN[_AX + c] = ax
+        LN[_AY + c] = ay
+        x = LN[ysf + c]
+        y = LN[ysf + _L + c]
+        B0 = Bh + al
+        LN[_ACC + c] = A * x - B0 * y + C + ax
+        LN[_ACC + _L + c] = B0 * x + A * y + Dh + ay
+        LN[_ACC + _2 * _L + c] = al
+
+
+@njit(cache=True, error_model="numpy")
 def _torques(nact, n, body, topo, LN, BW, BWc):
     """Joint torques into ``BW[_TOUT]``: the z moment about each hinge of
     ``Σ_subtree [skew(H_k J_k) − Φ_k]``, summed leaves first (as ``plane.dynamics``);
@@ -570,12 +657,19 @@ def _torques(nact, n, body, topo, LN, BW, BWc):
 
 
 @njit(cache=True, error_model="numpy")
-def _deriv(ysf, kf, s0, nact, n, body, topo, hull, LN, BW, TS, VT):
-    """One solve at the state in field ``ysf`` and the times of slot ``s0``; its slope
-    ``[ẋ, ẏ, θ̇, ẍ, ÿ, θ̈]`` into the six fields at ``kf``."""
+def _deriv(t, ysf, zf, kf, kzf, s0, nact, n, body, topo, hull, LN, BW, TS, VT, ZS, HY, AM,
+           AR, BR, CR, HP, cases):
+    """One solve at ``t``, the base state in field ``ysf`` (radiation states at ``zf``) and
+    the times of slot ``s0``; its slope ``[ẋ, ẏ, θ̇, ẍ, ÿ, θ̈]`` into the six fields at ``kf``
+    (``ż`` at ``kzf``). ``HY``: some lane has hydrodynamic loads (radiation or BEM
+    excitation)."""
     _kinematics(ysf, s0, nact, n, body, topo, LN, BW, BW, TS)
     _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT)
-    _dynamics(ysf, nact, n, body, LN, BW)
+    if HY:
+        _hydro(t, zf, nact, BW, ZS, CR, HP, cases)
+    _dynamics(ysf, nact, n, body, LN, BW, AM)
+    if AR.shape[0] > 0:
+        _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases)
     for c in range(nact):
         LN[kf + c] = LN[ysf + _3 * _L + c]
         LN[kf + _L + c] = LN[ysf + U(4) * _L + c]
@@ -586,19 +680,25 @@ def _deriv(ysf, kf, s0, nact, n, body, topo, hull, LN, BW, TS, VT):
 
 
 @njit(cache=True, error_model="numpy")
-def _stage(nact, a, kf, LN):
-    """``YS = Y + a · K`` (the RK4 stage state; ``a`` is ``0.5 h`` or ``h``)."""
+def _stage(nact, a, kf, LN, i, ZS, m):
+    """``YS = Y + a · K`` (the RK4 stage state; ``a`` is ``0.5 h`` or ``h``; ``K`` the ``i``-th
+    slope, at ``kf`` and in radiation group ``3 + i``)."""
     for j in range(_Z, _6):
         y = _Y + j * _L
         ys = _YS + j * _L
         kj = kf + j * _L
         for c in range(nact):
             LN[ys + c] = LN[y + c] + a * LN[kj + c]
+    z, zs, kz = _zf(U(0), m), _zf(U(2), m), _zf(U(3) + i, m)
+    for j in range(_Z, U(m)):
+        for c in range(nact):
+            ZS[zs + j * _L + c] = ZS[z + j * _L + c] + a * ZS[kz + j * _L + c]
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(nact, h, LN):
-    """``Y += h/6 (k1 + 2 k2 + 2 k3 + k4)``; ``LN[_BAD] = 1`` where the result is non-finite."""
+def _advance(nact, h, LN, ZS, m):
+    """``Y += h/6 (k1 + 2 k2 + 2 k3 + k4)`` (the radiation states too); ``LN[_BAD] = 1`` where
+    the result is non-finite."""
     for c in range(nact):
         LN[_BAD + c] = 0.0
     for j in range(_Z, _6):
@@ -611,6 +711,19 @@ def _advance(nact, h, LN):
             v = LN[y + c] + (h / 6.0) * (LN[k1 + c] + 2.0 * LN[k2 + c] + 2.0 * LN[k3 + c]
                                          + LN[k4 + c])
             LN[y + c] = v
+            if not (abs(v) < np.inf):
+                LN[_BAD + c] = 1.0
+    z = _zf(U(0), m)
+    for j in range(_Z, U(m)):
+        zj = z + j * _L
+        k1 = _zf(U(3), m) + j * _L
+        k2 = _zf(U(4), m) + j * _L
+        k3 = _zf(U(5), m) + j * _L
+        k4 = _zf(U(6), m) + j * _L
+        for c in range(nact):
+            v = ZS[zj + c] + (h / 6.0) * (ZS[k1 + c] + 2.0 * ZS[k2 + c] + 2.0 * ZS[k3 + c]
+                                          + ZS[k4 + c])
+            ZS[zj + c] = v
             if not (abs(v) < np.inf):
                 LN[_BAD + c] = 1.0
 
@@ -635,58 +748,105 @@ def _row_bad(LN, c, n, BW, limits):
 
 
 @njit(cache=True, error_model="numpy")
-def _restart(LN, c):
+def _restart(LN, c, ZS, m):
     """A case that stopped goes on from its initial state (its rows are no longer kept), so
     that the lanes of a chunk stay finite."""
     for j in range(_Z, _6):
         LN[_Y + j * _L + c] = LN[_YI + j * _L + c]
+    for j in range(_Z, U(m)):
+        ZS[_zf(U(0), m) + j * _L + c] = ZS[_zf(U(1), m) + j * _L + c]
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_rest(ts, h, sB, sC, nact, n, M, MJ, cyc, waves, body, topo, hull, LN, BW, TS, VT,
+              SP, VAL, ZS, HY, AM, AR, BR, CR, HP, cases):
+    """The RK4 step from ``ts`` after its first slope (k1, already in place): the stages at
+    ``ts + h/2`` (slot ``sB``) and ``ts + h`` (slot ``sC``), then the advance: the arithmetic
+    of ``hmm_core.integrate.rk4_step``."""
+    m = AR.shape[0]
+    _times(ts + 0.5 * h, sB, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+    _stage(nact, 0.5 * h, _KK, LN, _Z, ZS, m)
+    _deriv(ts + 0.5 * h, _YS, _zf(U(2), m), _KK + _6 * _L, _zf(U(4), m), sB, nact, n, body, topo,
+           hull, LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
+    _stage(nact, 0.5 * h, _KK + _6 * _L, LN, _1, ZS, m)
+    _deriv(ts + 0.5 * h, _YS, _zf(U(2), m), _KK + U(12) * _L, _zf(U(5), m), sB, nact, n, body,
+           topo, hull, LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
+    tC = ts + h
+    _times(tC, sC, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+    _stage(nact, h, _KK + U(12) * _L, LN, _2, ZS, m)
+    _deriv(tC, _YS, _zf(U(2), m), _KK + U(18) * _L, _zf(U(6), m), sC, nact, n, body, topo, hull,
+           LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
+    _advance(nact, h, LN, ZS, m)
+
+
+@njit(cache=True, error_model="numpy")
+def _load_lane(c, b, live, Y, Y0, PAR, STG, LN, BW, SP, ZS, m):
+    """Lane ``c`` of a chunk from case ``b``: its state (``live``) or initial state, the load
+    switches and constants, the stages, the radiation states."""
+    for j in range(6):
+        LN[_Y + U(j) * _L + c] = Y[b, j] if live else Y0[b, j]
+        LN[_YI + U(j) * _L + c] = Y0[b, j]
+    for j in range(m):
+        ZS[_zf(U(0), m) + U(j) * _L + c] = Y[b, 6 + j] if live else Y0[b, 6 + j]
+        ZS[_zf(U(1), m) + U(j) * _L + c] = Y0[b, 6 + j]
+    par = PAR[b]
+    LN[_GRAV + c] = par[C_GRAVITY]
+    LN[_HYD + c] = par[C_HYDRO]
+    LN[_DMP + c] = par[C_DAMP]
+    LN[_WAV + c] = par[C_WAVES]
+    LN[_WND + c] = par[C_WIND]
+    LN[_RHOG + c] = par[C_RHO_G]
+    LN[_QAIR + c] = par[C_Q_AIR]
+    LN[_WAMP + c] = par[C_WAVE_AMP]
+    LN[_WPER + c] = par[C_WAVE_PERIOD]
+    LN[_WMEAN + c] = par[C_WIND_MEAN]
+    LN[_WDT + c] = par[C_WIND_DT]
+    LN[_WN + c] = par[C_WIND_N]
+    LN[_PROF + c] = par[C_PROFILE]
+    n = U(STG.shape[1])
+    M = STG.shape[2]
+    for kb in range(n):
+        BW[kb * U(_FB) * _L + _QL + c] = np.nan
+        for j in range(M):
+            sb = (kb * U(M) + U(j)) * _3 * _L
+            for f in range(3):
+                SP[sb + U(f) * _L + c] = STG[b, kb, j, f]
+
+
+@njit(cache=True, error_model="numpy")
+def _store_lane(c, b, Y, LN, ZS, m):
+    """Case ``b``'s state (base and radiation) from lane ``c``."""
+    for j in range(6):
+        Y[b, j] = LN[_Y + U(j) * _L + c]
+    for j in range(m):
+        Y[b, 6 + j] = ZS[_zf(U(0), m) + U(j) * _L + c]
 
 
 @njit(cache=True, error_model="numpy")
 def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc, PAR, VAL,
                rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V,
-               LN, BW, TS, VT, SP, live):
+               LN, BW, TS, VT, SP, ZS, live, AM, AR, BR, CR, HP):
     """Output rows ``r0 … r1 − 1`` of the ``nl`` cases ``cases`` (one chunk), in lock step.
 
-    Mirrors ``stepping.run_rows`` case by case: at each output row the solve with the joint
-    torques, the stop checks and the row; then ``k`` RK4 steps of ``dt``. ``cases`` is
+    As ``hmm_core.integrate.simulate`` case by case: at each output row the solve with the
+    joint torques, the stop checks and the row; then ``k`` RK4 steps of ``dt``. ``cases`` is
     sorted by decreasing row count, so the cases still running are a prefix.
     """
     n = U(body.shape[0])
     M = STG.shape[2]
+    m = AR.shape[0]
     ns = _slot_size(n)
-    # load the chunk: states, stage slots, switches and constants
-    for c in range(U(nl)):
+    for c in range(U(nl)):        # load the chunk: states, stage slots, switches, constants
         b = cases[c]
         live[c] = status[b] == ST_OK and nxt[b] < rows[b]
-        for j in range(6):
-            LN[_Y + U(j) * _L + c] = Y[b, j] if live[c] else Y0[b, j]
-            LN[_YI + U(j) * _L + c] = Y0[b, j]
-        par = PAR[b]
-        LN[_GRAV + c] = par[C_GRAVITY]
-        LN[_HYD + c] = par[C_HYDRO]
-        LN[_DMP + c] = par[C_DAMP]
-        LN[_WAV + c] = par[C_WAVES]
-        LN[_WND + c] = par[C_WIND]
-        LN[_RHOG + c] = par[C_RHO_G]
-        LN[_QAIR + c] = par[C_Q_AIR]
-        LN[_WAMP + c] = par[C_WAVE_AMP]
-        LN[_WPER + c] = par[C_WAVE_PERIOD]
-        LN[_WMEAN + c] = par[C_WIND_MEAN]
-        LN[_WDT + c] = par[C_WIND_DT]
-        LN[_WN + c] = par[C_WIND_N]
-        LN[_PROF + c] = par[C_PROFILE]
-        for kb in range(n):
-            BW[kb * U(_FB) * _L + _QL + c] = np.nan
-            for j in range(M):
-                sb = (kb * U(M) + U(j)) * _3 * _L
-                for f in range(3):
-                    SP[sb + U(f) * _L + c] = STG[b, kb, j, f]
+        _load_lane(c, b, live[c], Y, Y0, PAR, STG, LN, BW, SP, ZS, m)
     nact = U(nl)
     waves = nl < 0                # False, typed bool (a literal False would type the callees'
     #                               argument Literal[bool] first: a second compiled copy)
+    HY = m > 0
     for c in range(nact):
         waves |= LN[_WAV + c] != 0.0
+        HY |= HP[cases[c], 9] != 0.0
     sA, sB, sC = _Z, ns, _2 * ns                      # slots of t, t + h/2, t + h
     tA = np.nan
     h = dt
@@ -706,7 +866,8 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
         if not (tA == t):
             _times(t, sA, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
             tA = t
-        _deriv(_Y, _KK, sA, nact, n, body, topo, hull, LN, BW, TS, VT)
+        _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), sA, nact, n, body, topo, hull, LN, BW, TS,
+               VT, ZS, HY, AM, AR, BR, CR, HP, cases)
         _torques(nact, n, body, topo, LN, BW, BW)
         for c in range(nact):                          # stop checks and the row
             if not live[c]:
@@ -716,14 +877,13 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
                 status[b] = ST_BAD_ROW
                 nxt[b] = r
                 stop_step[b] = step
-                for j in range(6):
-                    Y[b, j] = LN[_Y + U(j) * _L + c]
+                _store_lane(c, b, Y, LN, ZS, m)
                 for j in range(3):
                     ACC[b, j] = LN[_ACC + U(j) * _L + c]
                 for kb in range(_1, n):
                     ACC[b, _2 + kb] = BW[kb * U(_FB) * _L + _TOUT + c]
                 live[c] = False
-                _restart(LN, c)
+                _restart(LN, c, ZS, m)
                 continue
             T[b, r] = t
             for j in range(6):
@@ -739,25 +899,18 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
             nxt[b] = r + 1
             if r == rows[b] - 1:
                 live[c] = False
-        for m in range(k):
-            ts = (step + m) * dt
-            if m > 0:
+        for mm in range(k):
+            ts = (step + mm) * dt
+            if mm > 0:
                 if not (tA == ts):
                     _times(ts, sA, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
                     tA = ts
-                _deriv(_Y, _KK, sA, nact, n, body, topo, hull, LN, BW, TS, VT)
-            _times(ts + 0.5 * h, sB, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-            _stage(nact, 0.5 * h, _KK, LN)
-            _deriv(_YS, _KK + _6 * _L, sB, nact, n, body, topo, hull, LN, BW, TS, VT)
-            _stage(nact, 0.5 * h, _KK + _6 * _L, LN)
-            _deriv(_YS, _KK + U(12) * _L, sB, nact, n, body, topo, hull, LN, BW, TS, VT)
-            tC = ts + h
-            _times(tC, sC, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-            _stage(nact, h, _KK + U(12) * _L, LN)
-            _deriv(_YS, _KK + U(18) * _L, sC, nact, n, body, topo, hull, LN, BW, TS, VT)
-            _advance(nact, h, LN)
+                _deriv(ts, _Y, _zf(U(0), m), _KK, _zf(U(3), m), sA, nact, n, body, topo, hull, LN,
+                       BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
+            _rk4_rest(ts, h, sB, sC, nact, n, M, MJ, cyc, waves, body, topo, hull, LN, BW, TS,
+                      VT, SP, VAL, ZS, HY, AM, AR, BR, CR, HP, cases)
             sA, sC = sC, sA                            # slot C holds t + h ...
-            tA = tC                                    # ... the next step's t if equal
+            tA = ts + h                                # ... the next step's t if equal
             bad = 0.0
             for c in range(nact):
                 bad += LN[_BAD + c]
@@ -767,22 +920,20 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
                         b = cases[c]
                         status[b] = ST_BAD_STEP
                         nxt[b] = r + 1
-                        stop_step[b] = step + m + 1
-                        for j in range(6):
-                            Y[b, j] = LN[_Y + U(j) * _L + c]
+                        stop_step[b] = step + mm + 1
+                        _store_lane(c, b, Y, LN, ZS, m)
                         live[c] = False
                     if LN[_BAD + c] != 0.0:
-                        _restart(LN, c)
+                        _restart(LN, c, ZS, m)
     for c in range(U(nl)):                             # store the running states
         if live[c]:
-            b = cases[c]
-            for j in range(6):
-                Y[b, j] = LN[_Y + U(j) * _L + c]
+            _store_lane(c, cases[c], Y, LN, ZS, m)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, hull, kmax, STG,
-                 MJ, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V):
+                 MJ, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V,
+                 AM, AR, BR, CR, HP):
     """Output rows ``r0 … r1 − 1`` of worker ``w``'s chunks of a batch: chunk ``j`` holds the
     cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`), worker ``w`` of
     ``workers`` runs chunks ``w, w + workers, …`` one after the other. The call releases
@@ -791,11 +942,15 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, h
 
     Arrays with a leading batch axis hold one case per index; ``STG (B, n, M, 3)`` holds
     each joint's stages ``(start, duration, delta)`` in schedule order, padded with
-    ``(0, 1, 0)``, and ``MJ (n,)`` the number of stage slots used per joint.
+    ``(0, 1, 0)``, and ``MJ (n,)`` the number of stage slots used per joint. ``Y``, ``Y0``
+    ``(B, 6 + m)``: the full states (base, the base hull's m radiation states); the
+    hydrodynamics: ``AM`` (12,) the added mass (``BaseHydro.plane``), ``AR, BR, CR`` the
+    radiation state space (m = 0: none), ``HP (B, 10)`` each case's ``BaseHydro.packed``.
     """
     n = body.shape[0]
     nch = bounds.shape[0] - 1
     M = STG.shape[2]
+    m = AR.shape[0]
     cyc = workers < 0             # False, typed bool (see _run_chunk's ``waves``)
     for b in range(PAR.shape[0]):
         if PAR[b, C_PROFILE] != 0.0:
@@ -805,12 +960,13 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, h
     TS = np.zeros(3 * (5 * n + 3) * LANES)
     VT = np.zeros(2 * max(kmax, 1) * LANES)
     SP = np.zeros(max(n * M * 3, 1) * LANES)
+    ZS = np.zeros(max(7 * m, 1) * LANES)
     live = np.zeros(LANES, dtype=np.bool_)
     for j in range(w, nch, workers):
         lo, hi = bounds[j], bounds[j + 1]
         _run_chunk(order[lo:hi], hi - lo, r0, r1, k, dt, limits, body, topo, hull, STG, MJ,
                    cyc, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ,
-                   Q, V, LN, BW, TS, VT, SP, live)
+                   Q, V, LN, BW, TS, VT, SP, ZS, live, AM, AR, BR, CR, HP)
 
 
 # ---------------------------------------------------------------------- packing

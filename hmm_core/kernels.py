@@ -173,3 +173,51 @@ def _area_cx(p, lo, hi):
     if a == 0.0:
         return 0.0, np.nan
     return a, sx / (6.0 * a)
+
+
+# ------------------------------------------------------- the base hull's hydrodynamics
+#: the packed hydrodynamics of a case (``hmm_core.cummins.BaseHydro.packed``):
+#: ``[P_x, P_y (body 1's frame), Re F (3), Im F (3), ω, waves on (0/1)]``
+HY_SIZE = 10
+
+
+@njit(cache=True, error_model="numpy")
+def hydro_wrench(t, Z, zo, zs, CR, hp, ox, oy, c0, s0, cx, cy):
+    """The base hull's radiation memory ``−C_r z`` and BEM wave excitation
+    ``Re(F e^{−iωt})`` at its reference point P, as a force on body 1 at its COM ``(cx, cy)``
+    and a torque about it: ``(f_x, f_y, τ)`` (world). ``z_j = Z[zo + j·zs]`` (a case's full
+    state ``[base, z]`` with ``zo = 6, zs = 1``, or a lane of the batch kernel); body 1's
+    frame origin ``(ox, oy)`` and rotation ``(c0, s0)``; ``hp`` (:data:`HY_SIZE`). The one
+    compiled form of ``hmm_core.cummins.BaseHydro.wrench``, used by every engine."""
+    m = CR.shape[1]
+    f0, f1, f2 = 0.0, 0.0, 0.0
+    for j in range(m):
+        zj = Z[zo + j * zs]
+        f0 -= CR[0, j] * zj
+        f1 -= CR[1, j] * zj
+        f2 -= CR[2, j] * zj
+    if hp[9] != 0.0:
+        c, s = math.cos(hp[8] * t), math.sin(hp[8] * t)
+        # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
+        f0 += hp[2] * c + hp[5] * s
+        f1 += hp[3] * c + hp[6] * s
+        f2 += hp[4] * c + hp[7] * s
+    px = ox + c0 * hp[0] - s0 * hp[1]
+    py = oy + s0 * hp[0] + c0 * hp[1]
+    return f0, f1, f2 + (px - cx) * f1 - (py - cy) * f0
+
+
+@njit(cache=True, error_model="numpy")
+def radiation_rate(Z, zo, zs, AR, BR, hp, c0, s0, xd, yd, w, OUT, oo, os):
+    """``ż = A_r z + B_r u`` into ``OUT[oo + i·os]``, ``u = [ẋ_P, ẏ_P, θ̇]`` of P (world) from
+    the base velocity ``(ẋ, ẏ, θ̇)`` and rotation ``(c0, s0)``; ``z`` as in
+    :func:`hydro_wrench`: ``hmm_core.cummins.BaseHydro.aux_rate``, every engine's."""
+    m = AR.shape[0]
+    rx = c0 * hp[0] - s0 * hp[1]
+    ry = s0 * hp[0] + c0 * hp[1]
+    u0, u1 = xd - w * ry, yd + w * rx
+    for i in range(m):
+        acc = BR[i, 0] * u0 + BR[i, 1] * u1 + BR[i, 2] * w
+        for j in range(m):
+            acc += AR[i, j] * Z[zo + j * zs]
+        OUT[oo + i * os] = acc

@@ -237,20 +237,31 @@ def test_native_steppers_refuse_the_option_in_one_line(bem_system, name):
     assert isinstance(ei.value, InputError)
 
 
-def test_batch_kernel_refuses_and_the_runner_runs_such_cases_alone(bem_model, bem_system):
+def test_a_batch_of_bem_cases_equals_their_single_runs(bem_model):
+    """The batch kernel carries the added mass, the radiation memory and the BEM excitation:
+    a batch of cases with different wave periods and excitations gives each case's single
+    run (engine hmm, one case) to round-off, and the runner batches such cases."""
     from engines.runner import Case, Serial, run_cases, run_one
 
-    with pytest.raises(InputError) as ei:
-        simulate_batch([bem_system, bem_system])
-    assert "hydrodynamics" in str(ei.value)
+    systems = [System(bem_model, scenario(bem_model, t_end=2.0, waves=w, period=p))
+               for w, p in (("bem", 4.0), ("eq25", 3.0), ("bem", 6.0))]
+    systems.append(System(bem_model, scenario(bem_model, t_end=1.0, waves="bem", height=0.0)))
+    out = simulate_batch(systems, chunk_rows=7)
+    for s, r in zip(systems, out):
+        one = engines.simulate(s, "hmm")
+        a, b = r.to_frame().to_numpy(), one.to_numpy()
+        span = np.maximum(np.ptp(b, axis=0), 1.0)
+        assert a.shape == b.shape
+        assert np.max(np.abs(a - b) / span) < 1e-12
     sc = scenario(bem_model, t_end=0.6)
     cases_ = [Case(bem_model, sc, "hmm", key=i) for i in range(2)]
     cases_.append(Case(bem_model, sc, "mujoco-native", key=2))
     outs = {}
     run_cases(cases_, Serial(), on_outcome=lambda i, o: outs.__setitem__(i, o))
-    assert outs[0].status == "ok" and not outs[0].batched
+    assert outs[0].status == "ok" and outs[0].batched
     alone = run_one(cases_[0])
-    assert np.array_equal(outs[0].frame().to_numpy(), alone.frame().to_numpy())
+    a, b = outs[0].frame().to_numpy(), alone.frame().to_numpy()
+    assert np.max(np.abs(a - b) / np.maximum(np.ptp(b, axis=0), 1.0)) < 1e-12
     assert outs[2].status == "n/a" and outs[2].kind == "n/a" and "mujoco-native" in outs[2].error
 
 

@@ -6,7 +6,7 @@ function, becomes an edge to the project module it names (``from pkg import
 name`` names the submodule ``pkg.name`` when there is one, else ``pkg``
 itself). The graph must have no cycle, ``hmm_core`` must not import
 ``engines`` or ``validation``, and the compiled-kernel leaves must import
-nothing of the package but the layout.
+nothing of the package but the layout and each other.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ PACKAGES = ("hmm_core", "engines", "validation")
 #: leaves: modules that may import only these project modules
 LEAVES = {"hmm_core.layout": set(), "hmm_core.errors": set(), "hmm_core.checks": set(),
           "hmm_core.linalg": set(), "hmm_core.kernels": {"hmm_core.layout"},
-          "hmm_core.batchkernel": {"hmm_core.layout"}}
+          "hmm_core.batchkernel": {"hmm_core.layout", "hmm_core.kernels", "hmm_core.linalg"}}
 
 
 def modules() -> dict[str, Path]:
