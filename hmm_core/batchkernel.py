@@ -969,6 +969,146 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, h
                    Q, V, LN, BW, TS, VT, SP, ZS, live, AM, AR, BR, CR, HP)
 
 
+# ---------------------------------------------------------------------- one case
+# Engine hmm's calls on one case are the batch kernel on one lane (lane 0): the same
+# compiled functions as every batch, on work arrays the engine keeps (:class:`OneCase`).
+
+@njit(cache=True, error_model="numpy")
+def _flags(LN, AR, HP):
+    """Lane 0's switches as run-time booleans: (cycloidal profile, waves, hydrodynamic loads)."""
+    return (LN[_PROF] != 0.0, LN[_WAV] != 0.0, AR.shape[0] > 0 or HP[0, 9] != 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _put_state(y, LN, ZS, m):
+    for j in range(6):
+        LN[_Y + U(j) * _L] = y[j]
+    for j in range(m):
+        ZS[_zf(U(0), m) + U(j) * _L] = y[6 + j]
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_count(n, SP):
+    """The stage slots per joint of a lane's ``SP`` block (see :func:`run_rows_soa`)."""
+    return SP.shape[0] // (3 * n * LANES)
+
+
+@njit(cache=True, error_model="numpy")
+def solve_case(t, y, body, topo, hull, MJ, VAL, LN, BW, TS, VT, SP, ZS, AM, AR, BR, CR, HP,
+               cases, out):
+    """One solve of one case at ``(t, y)``, ``y`` the full state ``[base (6), z (m)]``:
+    ``out = [ẍ, ÿ, θ̈, τ_2 … τ_n]``, exactly what ``HMMSolver.accelerations`` answers (the
+    schedule, loads, hydrodynamics, Eq. 23 and the joint torques of every batch, on lane 0
+    of the engine's work arrays, loaded by :func:`load_case`)."""
+    n = body.shape[0]
+    m = AR.shape[0]
+    cyc, waves, hy = _flags(LN, AR, HP)
+    _put_state(y, LN, ZS, m)
+    _times(t, _Z, _1, U(n), _stage_count(n, SP), MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+    _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z, _1, U(n), body, topo, hull, LN, BW,
+           TS, VT, ZS, hy, AM, AR, BR, CR, HP, cases)
+    _torques(_1, U(n), body, topo, LN, BW, BW)
+    for j in range(3):
+        out[j] = LN[_ACC + U(j) * _L]
+    for k in range(1, n):
+        out[2 + k] = BW[U(k) * U(_FB) * _L + _TOUT]
+
+
+@njit(cache=True, error_model="numpy")
+def step_case(t, y, h, body, topo, hull, MJ, VAL, LN, BW, TS, VT, SP, ZS, AM, AR, BR, CR, HP,
+              cases, out):
+    """One RK4 step of ``h`` of one case from ``(t, y)`` (full state) into ``out`` (may be
+    ``y``): the step every batch takes (lane 0, as :func:`solve_case`)."""
+    n = body.shape[0]
+    m = AR.shape[0]
+    M = _stage_count(n, SP)
+    cyc, waves, hy = _flags(LN, AR, HP)
+    _put_state(y, LN, ZS, m)
+    _times(t, _Z, _1, U(n), M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+    _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z, _1, U(n), body, topo, hull, LN, BW,
+           TS, VT, ZS, hy, AM, AR, BR, CR, HP, cases)
+    ns = _slot_size(U(n))
+    _rk4_rest(t, h, ns, _2 * ns, _1, U(n), M, MJ, cyc, waves, body, topo, hull, LN, BW, TS,
+              VT, SP, VAL, ZS, hy, AM, AR, BR, CR, HP, cases)
+    for j in range(6):
+        out[j] = LN[_Y + U(j) * _L]
+    for j in range(m):
+        out[6 + j] = ZS[_zf(U(0), m) + U(j) * _L]
+
+
+@njit(cache=True, error_model="numpy")
+def kinematics_case(t, y, body, topo, MJ, VAL, LN, BW, TS, SP, AR, HP, cases, origin, angle,
+                    com, com_vel, omega):
+    """The body states of one case at ``(t, y)`` (what the loads are given): the schedule and
+    the kinematics of :func:`solve_case`, read out of lane 0."""
+    n = body.shape[0]
+    cyc, waves, hy = _flags(LN, AR, HP)
+    for j in range(6):
+        LN[_Y + U(j) * _L] = y[j]
+    _times(t, _Z, _1, U(n), _stage_count(n, SP), MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+    _kinematics(_Y, _Z, _1, U(n), body, topo, LN, BW, BW, TS)
+    angle[0] = y[2]
+    for k in range(n):
+        bk = U(k) * U(_FB) * _L
+        if k > 0:
+            angle[k] = angle[topo[k]] + TS[U(k) * _5 * _L + _TQ0]
+        origin[k, 0], origin[k, 1] = BW[bk + _OX], BW[bk + _OY]
+        com[k, 0], com[k, 1] = BW[bk + _GX], BW[bk + _GY]
+        com_vel[k, 0], com_vel[k, 1] = BW[bk + _VX], BW[bk + _VY]
+        omega[k] = BW[bk + _WW]
+
+
+@njit(cache=True, error_model="numpy")
+def dynamics_case(y, body, topo, LN, BW, AM, force, torque, out):
+    """Eq. 23 and the joint torques of one case from given loads (``force`` (n, 2) at the
+    COMs, ``torque`` (n,) about them), after :func:`kinematics_case` at the same state."""
+    n = body.shape[0]
+    for k in range(n):
+        bk = U(k) * U(_FB) * _L
+        BW[bk + _FX], BW[bk + _FY], BW[bk + _TQ] = force[k, 0], force[k, 1], torque[k]
+    _dynamics(_Y, _1, U(n), body, LN, BW, AM)
+    _torques(_1, U(n), body, topo, LN, BW, BW)
+    for j in range(3):
+        out[j] = LN[_ACC + U(j) * _L]
+    for k in range(1, n):
+        out[2 + k] = BW[U(k) * U(_FB) * _L + _TOUT]
+
+
+@njit(cache=True, error_model="numpy")
+def load_case(PAR, STG, LN, BW, SP, ZS, AR):
+    """Lane 0 of a case's work arrays from its packed case (``PAR (1, C_SIZE)``,
+    ``STG (1, n, M, 3)``, :func:`pack_stages`)."""
+    Y = np.zeros((1, 6 + AR.shape[0]))
+    live = AR.shape[0] >= 0       # True, typed bool (literals would compile second copies)
+    _load_lane(_Z, np.int64(0), live, Y, Y, PAR, STG, LN, BW, SP, ZS, AR.shape[0])
+
+
+class OneCase:
+    """The work arrays and packed inputs of one case on the batch kernel (lane 0): what
+    engine ``hmm``'s calls take (:func:`solve_case`, :func:`step_case`,
+    :func:`kinematics_case`, :func:`dynamics_case`), in the order of :attr:`arrays`."""
+
+    #: the arrays in the order the entry points take them (after ``t, y``)
+    NAMES = ("body", "topo", "hull", "MJ", "VAL", "LN", "BW", "TS", "VT", "SP", "ZS", "AM",
+             "AR", "BR", "CR", "HP", "cases")
+
+    def __init__(self, body, topo, hull, kmax, STG, MJ, PAR, VAL, AM, AR, BR, CR, HP):
+        n = body.shape[0]
+        M = STG.shape[2]
+        m = AR.shape[0]
+        self.body, self.topo, self.hull = body, topo, hull
+        self.MJ, self.VAL = MJ, VAL
+        self.AM, self.AR, self.BR, self.CR, self.HP = AM, AR, BR, CR, HP
+        self.LN = np.zeros(_NLN * LANES)
+        self.BW = np.zeros(n * _FB * LANES)
+        self.TS = np.zeros(3 * (5 * n + 3) * LANES)
+        self.VT = np.zeros(2 * max(kmax, 1) * LANES)
+        self.SP = np.zeros(max(n * M * 3, 1) * LANES)
+        self.ZS = np.zeros(max(7 * m, 1) * LANES)
+        self.cases = np.zeros(1, dtype=np.int64)
+        load_case(PAR, STG, self.LN, self.BW, self.SP, self.ZS, AR)
+
+
 # ---------------------------------------------------------------------- packing
 def pack_stages(systems, n: int):
     """``(STG (B, n, M, 3), MJ (n,))``: every case's stages per joint, in schedule order.

@@ -2,17 +2,16 @@
 
 * ``hmm`` — :class:`HMMEngine`: the method specialised to the plane (3×3
   instead of 4×4 matrices, the dropped rows and columns being identically
-  zero) and compiled with numba, schedule and loads included
-  (:mod:`hmm_core.plane`), with its own compiled RK4 (:mod:`hmm_core.stepping`,
-  the same steps as the common RK4).
+  zero) and compiled with numba, schedule, loads and hydrodynamics included: the batch
+  kernel (:mod:`hmm_core.batchkernel`) on one case. A call, a step, a run and a batch of
+  many cases are the same compiled functions (one case is a batch of one).
 * ``hmm-reference`` — :class:`HMMReferenceEngine`: :class:`hmm_core.HMMSolver`,
   the plain 4×4 numpy implementation with the plain numpy schedule and loads,
   integrated by the common RK4. It is the reference the compiled path is
   tested against.
 
 Engine ``hmm``'s per-call ``accelerations`` is one compiled call on a table
-(:data:`HmSlot`); ``step`` and whole runs are the compiled RK4 of one case; batches of many
-cases (sweeps) go through :mod:`hmm_core.batchkernel`.
+(:data:`HmSlot`); ``simulate`` is :func:`hmm_core.batch.simulate_batch` of one case.
 """
 from __future__ import annotations
 
@@ -20,23 +19,24 @@ import math
 
 import numpy as np
 
-from hmm_core import checks, plane, stepping
-from hmm_core.integrate import (compiled_rows, compiled_stop, full_state, rk4_step,
-                                runaway_limits, state_rate)
+from hmm_core import batchkernel as bk
+from hmm_core import checks
+from hmm_core.batch import pack_batch, pack_hydro, simulate_batch
+from hmm_core.integrate import full_state, rk4_step, state_rate
 from hmm_core.integrate import simulate as _rk4_simulate
-from hmm_core.layout import C_PROFILE, C_SIZE, ST_OK
+from hmm_core.layout import C_PROFILE, C_SIZE
 from hmm_core.loads import BodyStates, Loads
 from hmm_core.schedule import Schedule
 from hmm_core.solver import HMMSolver
 from numba import njit
 
-from engines.common import Table, checked_state, f1, f2, fill_case, i1, slots
+from engines.common import Table, checked_state, f1, f2, i1, slots
 
-#: The table of the compiled per-call solve (engines.common): the shared slots (the model,
-#: the case, the hydrodynamics), then WORK, the plane solver's flat work buffer
-#: (``hmm_core.plane.PlaneData``), and Y, the full state's buffer (its length is the one
-#: :func:`_solve` accepts).
-HmSlot = slots("HmSlot", ("WORK", "Y"))
+#: The table of the compiled per-call solve (engines.common): the shared slots (unused but
+#: BODY, TOPO, HULL), then the batch kernel's one-case arrays (``batchkernel.OneCase``) and
+#: Y, the full state's buffer (its length is the one :func:`_solve` accepts).
+HmSlot = slots("HmSlot", ("MJ", "VAL2", "LN", "BW", "TS", "VT", "SP", "ZS", "AM1", "AR1",
+                          "BR1", "CR1", "HP2", "CASES", "Y"))
 
 
 class HMMEngine:
@@ -66,40 +66,43 @@ class HMMEngine:
         hydro = getattr(system.loads, "hydro", None)
         self.fused = builtin and hydro is None
         #: the built-in loads with the base hull's hydrodynamics: compiled too
-        #: (``plane.solve``, ``stepping.run_rows``)
         self.fused_hydro = builtin and hydro is not None
-        self._am = plane.NO_ADDED_MASS if hydro is None else hydro.plane
-        if self.fused_hydro:
-            self._hp = hydro.packed(system.loads.switches.waves)
-            self._Ar = np.ascontiguousarray(hydro.A_r, dtype=float)
-            self._Br = np.ascontiguousarray(hydro.B_r, dtype=float)
-            self._Cr = np.ascontiguousarray(hydro.C_r, dtype=float)
-            self._m = hydro.aux_size
-        else:              # the one compiled RK4 (stepping) with no hydrodynamics: exact zeros
-            self._hp = np.zeros(plane.HY_SIZE)
-            self._Ar, self._Br, self._Cr = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0))
-            self._m = 0
-        self.body, self.topo, self.hull = system.model.packed
+        n = system.model.n
+        body, topo, hull = system.model.packed
+        self.body = np.ascontiguousarray(body, dtype=float)
+        self.topo = np.ascontiguousarray(topo, dtype=np.int64)
+        self.hull = np.ascontiguousarray(hull, dtype=float).reshape(-1, 2)
         if self.fused or self.fused_hydro:
-            self.stages, self.par, self.values = system.packed_case()
-        else:
-            self.stages = system.scenario.schedule.packed
-            self.par, self.values = np.zeros(C_SIZE), np.zeros(1)
-            self.par[C_PROFILE] = system.scenario.schedule.profile_code
-        self.work = plane.work_buffer(system.model.n, system.model.kmax)
-        #: named views of the work buffer, made once (boxing them costs tens of µs a call)
-        self._d = plane.plane_data(self.work, system.model.n)
-        self._nout = 3 + system.model.n - 1
+            _, PAR, VAL = pack_batch([system])
+            AM, AR, BR, CR, HP = pack_hydro([system])
+        else:          # a user's loads: the compiled schedule and kinematics, loads in Python
+            PAR, VAL = np.zeros((1, C_SIZE)), np.zeros((1, 1))
+            PAR[0, C_PROFILE] = system.scenario.schedule.profile_code
+            AM = np.zeros(12) if hydro is None else np.ascontiguousarray(hydro.plane)
+            AR, BR, CR, HP = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), \
+                np.zeros((1, 10))
+        STG, MJ = bk.pack_stages([system], n)
+        self._one = one = bk.OneCase(self.body, self.topo, self.hull, system.model.kmax, STG,
+                                     MJ, PAR, VAL, AM, AR, BR, CR, HP)
+        self._args = tuple(getattr(one, a) for a in bk.OneCase.NAMES)
+        self._m = AR.shape[0]
+        self._nout = 3 + n - 1
         if self.fused or self.fused_hydro:
-            # one table, one compiled call per accelerations(): the arguments of the plane
-            # solve are slots, so the call unboxes one array instead of eleven
-            self._tab = Table(HmSlot)
-            fill_case(self._tab, system)
-            self._tab.put(HmSlot.WORK, self.work)
-            self._rows = self._tab.rows
-            self._m = system.loads.aux_size
+            # one table, one compiled call per accelerations(): the arguments of the solve
+            # are slots, so the call unboxes one array instead of seventeen
+            S = HmSlot
+            self._tab = t = Table(HmSlot)
+            t.put(S.BODY, self.body)
+            t.put(S.TOPO, self.topo)
+            t.put(S.HULL, self.hull)
+            for slot, a in ((S.MJ, one.MJ), (S.VAL2, one.VAL), (S.LN, one.LN), (S.BW, one.BW),
+                            (S.TS, one.TS), (S.VT, one.VT), (S.SP, one.SP), (S.ZS, one.ZS),
+                            (S.AM1, one.AM), (S.AR1, one.AR), (S.BR1, one.BR),
+                            (S.CR1, one.CR), (S.HP2, one.HP), (S.CASES, one.cases)):
+                t.put(slot, np.ascontiguousarray(a))
+            self._rows = t.rows
             self._y = np.zeros(6 + self._m)
-            self._tab.put(HmSlot.Y, self._y)
+            t.put(S.Y, self._y)
             #: no radiation states: the public call can hand the caller's state straight to
             #: the compiled call (:func:`_solve`, which checks its length there)
             self._lean = self._m == 0
@@ -108,7 +111,7 @@ class HMMEngine:
                 # one signature (a float, writable C arrays): any other type raises TypeError
                 # at the call instead of compiling a new kernel, and is checked in Python
                 _solve.disable_compile()
-        if not (self.fused or self.fused_hydro):
+        else:
             self.accelerations = self._accelerations_split
 
     def accelerations(self, t: float, base_state, aux=None):
@@ -116,7 +119,7 @@ class HMMEngine:
 
         ``aux``: the loads' auxiliary states (``Loads.aux_size``: the base hull's radiation
         memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call,
-        :func:`_solve`: without radiation states it takes the caller's state as it is when
+        ``hmm_core.batchkernel.solve_case``. The fast path takes the state as given when
         ``t`` is a float and the state a writable float64 array (its length and ``t``'s
         finiteness checked there, in compiled code); anything else, and the radiation
         states, are checked here first (:func:`engines.common.checked_state`,
@@ -132,53 +135,27 @@ class HMMEngine:
         _solve(checks.time(t), y, self._rows, out)
         return out[:3], out[3:]
 
-    def _simulate_compiled(self, progress=None, initial_state=None):
-        """The compiled RK4 of the full state (``stepping.run_rows``), row chunks for
-        progress; the steps, rows and stop rules of the common RK4."""
-        system = self.system
-        sc = system.scenario
-        n = system.model.n
-        y = full_state(self.loads, system.initial_base_state if initial_state is None
-                       else initial_state)
-        y0 = y[:6].copy()
-        R, k = sc.n_rows, sc.steps_per_output
-        T, Y, COM = np.zeros(R), np.zeros((R, 6)), np.zeros((R, 2))
-        TQ, Q, V = np.zeros((R, n - 1)), np.zeros((R, n)), np.zeros(R)
-        acc = np.zeros(self._nout)
-        limits = runaway_limits()
-        chunk = R if progress is None else max(1, -(-R // 100))
-        r = 0
-        status, step = ST_OK, 0
-        while r < R and status == ST_OK:
-            status, r, step = stepping.run_rows(
-                y, y0, r, min(r + chunk, R), R, k, sc.dt, limits, self.body, self.topo,
-                self.hull, self.stages, self.par, self.values, self._am, self._hp, self._Ar,
-                self._Br, self._Cr, self.work, T, Y, COM, TQ, Q, V, acc)
-            if progress is not None:
-                progress(r / R)
-        res = compiled_rows(system, self.name, T, Y, COM, TQ, Q, V, r)
-        if status != ST_OK:
-            raise compiled_stop(int(status), r, int(step), k, sc.dt, y[:6], y0, acc, res)
-        return res
-
-    def _states_of_work(self) -> BodyStates:
-        d = self._d
-        return BodyStates(origin=d.origin.copy(), angle=d.angle.copy(), com=d.com.copy(),
-                          com_vel=d.com_vel.copy(), omega=d.omega.copy())
+    def _states(self, t: float, base_state) -> BodyStates:
+        n = self.model.n
+        st = BodyStates(origin=np.zeros((n, 2)), angle=np.zeros(n), com=np.zeros((n, 2)),
+                        com_vel=np.zeros((n, 2)), omega=np.zeros(n))
+        o = self._one
+        bk.kinematics_case(t, base_state, o.body, o.topo, o.MJ, o.VAL, o.LN, o.BW, o.TS, o.SP,
+                           o.AR, o.HP, o.cases, st.origin, st.angle, st.com, st.com_vel,
+                           st.omega)
+        return st
 
     def _accelerations_split(self, t: float, base_state, aux=None):
         state = checks.base_state(base_state)
         t = checks.time(t)
-        plane.kinematics_into(t, state, self.body, self.topo, self.stages, self.par,
-                              self.work)
-        states = self._states_of_work()
+        states = self._states(t, state)
         force, torque = (self.loads.evaluate(t, states) if aux is None
                          else self.loads.evaluate(t, states, aux))
-        d = self._d
-        d.force[:] = force
-        d.torque[:] = torque
         out = np.empty(self._nout)
-        plane.dynamics_into(state, self.body, self.topo, self.work, out, self._am)
+        o = self._one
+        bk.dynamics_case(state, o.body, o.topo, o.LN, o.BW, o.AM,
+                         np.ascontiguousarray(force, dtype=float).reshape(-1, 2),
+                         np.ascontiguousarray(torque, dtype=float).reshape(-1), out)
         return out[:3], out[3:]
 
     def step(self, t: float, base_state, h: float):
@@ -189,34 +166,31 @@ class HMMEngine:
                             h)
         y = full_state(self.loads, base_state) if self._m else checks.base_state(base_state)
         out = np.empty_like(y)
-        stepping.rk4_step(checks.time(t), y, checks.time(h, "h"), self.body, self.topo,
-                          self.hull, self.stages, self.par, self.values, self._am, self._hp,
-                          self._Ar, self._Br, self._Cr, self.work, np.empty(self._nout),
-                          np.empty((5, y.shape[0])), out)
+        bk.step_case(checks.time(t), y, checks.time(h, "h"), *self._args[:-1],
+                     self._one.cases, out)
         return out
 
     def body_states(self, t: float, base_state) -> BodyStates:
         """The :class:`~hmm_core.loads.BodyStates` this engine hands to the loads at ``t``."""
-        if self.fused:
-            self.accelerations(t, base_state)
-        else:
-            plane.kinematics_into(checks.time(t), checks.base_state(base_state), self.body,
-                                  self.topo, self.stages, self.par, self.work)
-        return self._states_of_work()
+        return self._states(checks.time(t), checks.base_state(base_state))
 
     def simulate(self, progress=None, initial_state=None):
         """Run the scenario; returns a :class:`hmm_core.integrate.Result`.
 
-        The compiled RK4 of one case (:func:`hmm_core.stepping.run_rows`, with or without the
-        hydrodynamics): the steps, rows and stop rules of the common RK4. Many cases at once
-        go through the batch kernel instead (:func:`hmm_core.batch.simulate_batch`, the same
-        rows to round-off). Raises :class:`hmm_core.errors.SimulationError` (rows so far in
-        ``partial``) on a runaway or non-finite state, like the common RK4.
+        One case of the batch kernel (:func:`hmm_core.batch.simulate_batch`, with or without
+        the hydrodynamics): the steps, rows and stop rules of the common RK4. Raises
+        :class:`hmm_core.errors.SimulationError` (rows so far in ``partial``) on a runaway
+        or non-finite state, like the common RK4.
         """
         if not (self.fused or self.fused_hydro):
             return _rk4_simulate(self.system, self, initial_state=initial_state,
                                  progress=progress, name=self.name)
-        return self._simulate_compiled(progress, initial_state)
+        y0 = None if initial_state is None else [full_state(self.loads, initial_state)]
+        res = simulate_batch([self.system], progress=progress, initial_states=y0,
+                             name=self.name, threads=False)[0]
+        if isinstance(res, Exception):
+            raise res
+        return res
 
 
 class HMMReferenceEngine:
@@ -237,18 +211,17 @@ class HMMReferenceEngine:
 @njit(cache=True, error_model="numpy")
 def _solve(t, y, tab, out):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
-    ``hmm_core.plane.solve`` (``y`` the full state ``[base, radiation states]``; without the
-    hydrodynamics there are none and their terms are exact zeros). False, and nothing
-    computed, unless ``y`` has the full state's length and ``t`` is finite (the public
-    call's check, made here). One signature only (compiling is disabled after the first
-    call, see ``HMMEngine.__init__``): a read-only or non-contiguous array raises
-    ``TypeError`` at the call instead of compiling anew."""
+    ``hmm_core.batchkernel.solve_case`` (``y`` the full state ``[base, radiation states]``;
+    without the hydrodynamics there are none). False, and nothing computed, unless ``y`` has
+    the full state's length and ``t`` is finite (the public call's check, made here). One
+    signature only (compiling is disabled after the first call, see
+    ``HMMEngine.__init__``): a read-only or non-contiguous array raises ``TypeError`` at
+    the call instead of compiling anew."""
     S = HmSlot
     if y.shape[0] != tab[S.Y, 1] or not math.isfinite(t):
         return False
-    body, topo, hull = f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL)
-    stages, par, values = f2(tab, S.STAGES), f1(tab, S.PAR), f1(tab, S.VALUES)
-    d = plane.plane_data(f1(tab, S.WORK), body.shape[0])
-    plane.solve(t, y, body, topo, hull, stages, par, values, f1(tab, S.AM), f1(tab, S.HP),
-                f2(tab, S.CR), d, out)
+    bk.solve_case(t, y, f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL), i1(tab, S.MJ),
+                  f2(tab, S.VAL2), f1(tab, S.LN), f1(tab, S.BW), f1(tab, S.TS), f1(tab, S.VT),
+                  f1(tab, S.SP), f1(tab, S.ZS), f1(tab, S.AM1), f2(tab, S.AR1),
+                  f2(tab, S.BR1), f2(tab, S.CR1), f2(tab, S.HP2), i1(tab, S.CASES), out)
     return True
