@@ -29,11 +29,10 @@ from numba.extending import intrinsic
 
 from hmm_core import checks
 from hmm_core.cummins import added_mass_of
-from hmm_core.kernels import loads_into, schedule_into
+from hmm_core.kernels import hydro_wrench, loads_into, radiation_rate, schedule_into
 from hmm_core.layout import C_PROFILE
 from hmm_core.linalg import cholesky_solve3
 from hmm_core.loads import Loads
-from hmm_core.plane import aux_rate_into, hydro_wrench_into
 
 
 def _pointer_at(dtype):
@@ -309,8 +308,12 @@ def case_loads(t, y, tab):
     hp = f1(tab, _CS.HP)
     cr = f2(tab, _CS.CR)
     if cr.shape[1] > 0 or hp[9] != 0.0:
-        hydro_wrench_into(t, y[6:], hp, cr, origin[0, 0], origin[0, 1], angle[0], com[0, 0],
-                          com[0, 1], force, torque)
+        fx, fy, tq = hydro_wrench(t, y, np.int64(6), np.int64(1), cr, hp, origin[0, 0],
+                                  origin[0, 1], math.cos(angle[0]), math.sin(angle[0]),
+                                  com[0, 0], com[0, 1])
+        force[0, 0] += fx
+        force[0, 1] += fy
+        torque[0] += tq
 
 
 @njit(cache=True, error_model="numpy")
@@ -348,7 +351,9 @@ def case_aux_rate(y, tab, out):
     """The radiation states' rates ``ż = A_r z + B_r u`` of the full state ``y`` into
     ``out[6:]`` (nothing without radiation states)."""
     if y.shape[0] > 6:
-        aux_rate_into(y, f1(tab, _CS.HP), f2(tab, _CS.AR), f2(tab, _CS.BR), out[6:])
+        radiation_rate(y, np.int64(6), np.int64(1), f2(tab, _CS.AR), f2(tab, _CS.BR),
+                       f1(tab, _CS.HP), math.cos(y[2]), math.sin(y[2]), y[3], y[4], y[5], out,
+                       np.int64(6), np.int64(1))
 
 
 @njit(cache=True, error_model="numpy")

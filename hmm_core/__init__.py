@@ -1,7 +1,7 @@
 """hmm_core: the problem definition and the homogeneous-matrix solver.
 
-numpy and scipy, with numba for the compiled kernels (``kernels``, ``plane``, ``stepping``,
-``batchkernel``, ``linalg``; pandas only inside ``Result.to_frame``). Never imports
+numpy and scipy, with numba for the compiled kernels (``kernels``, ``batchkernel``,
+``linalg``; pandas only inside ``Result.to_frame``). Never imports
 ``engines``, ``validation``, Pinocchio, MuJoCo or Drake.
 
 The names below are imported on first use (PEP 562 ``__getattr__``):

@@ -10,7 +10,7 @@ With a ``[hydrodynamics]`` table in the model (docs/inputs.md), the base hull
   the base block of its own mass matrix in the hybrid solve
   (:meth:`BaseHydro.added_mass_base` for base-origin coordinates, which
   Pinocchio, MuJoCo and Drake use; :meth:`BaseHydro.plane_terms` for the
-  unknowns of the in-house Eq. 23, which ``hmm_core.plane.dynamics`` also
+  unknowns of the in-house Eq. 23, which ``hmm_core.batchkernel`` also
   implements compiled);
 * the **radiation memory** ``−∫ K(t − s) u(s) ds`` with ``u = [ẋ_P, ẏ_P, θ̇]``,
   through the stable state-space fit of K(t) (``hmm_core.radiation``):
@@ -331,7 +331,7 @@ class BaseHydro:
             self.plane[3:] = self.A_inf.ravel()
 
     def packed(self, waves_on: bool = True) -> np.ndarray:
-        """The compiled form (``hmm_core.plane.hydro_into``): ``[P_x, P_y (body 1's frame),
+        """The compiled form (``hmm_core.kernels.hydro_wrench``): ``[P_x, P_y (body 1's frame),
         Re F (3), Im F (3), ω, waves on]`` (F the wave excitation amplitude; zeros without)."""
         hp = np.zeros(10)
         hp[0:2] = self.P_body

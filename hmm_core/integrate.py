@@ -281,7 +281,7 @@ def stopped(t: float, quantity: str, description: str, partial) -> SimulationErr
 
 
 def compiled_rows(system, name, T, Y, COM, TQ, Q, V, r) -> Result:
-    """The :class:`Result` of ``r`` rows of a compiled run (``hmm_core.stepping.run_rows``)."""
+    """The :class:`Result` of ``r`` rows of a compiled run (``hmm_core.batchkernel``)."""
     return Result.from_arrays(system.model.names, T[:r], Y[:r], COM[:r], TQ[:r], Q[:r], V[:r],
                               engine=name, scenario=system.scenario.name)
 

@@ -1,7 +1,5 @@
 """Small compiled linear solves the engines share (no engine imports a solver for them).
 
-* :func:`solve3`: Gaussian elimination with partial pivoting, 3×3, into a given
-  output (the in-house solver's Eq. 23);
 * :func:`cholesky_solve3`: Cholesky for a symmetric positive definite 3×3 (the base
   block of the mass matrix in the Pinocchio, MuJoCo and Drake engines; Eq. 23 with the
   added mass in engine ``hmm``), and :func:`solve_spd3`, the same into a new array.
@@ -12,35 +10,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-
-@njit(cache=True, error_model="numpy")
-def solve3(A, b, a, r, x):
-    """Gaussian elimination with partial pivoting for a 3×3 system, the answer into ``x``
-    (``a``, ``r``: work arrays)."""
-    for i in range(3):            # element loops: an array-to-array slice assignment would
-        for j in range(3):        # make numba compile its generic setitem (seconds)
-            a[i, j] = A[i, j]
-        r[i] = b[i]
-    for c in range(3):
-        piv = c
-        for i in range(c + 1, 3):
-            if abs(a[i, c]) > abs(a[piv, c]):
-                piv = i
-        if piv != c:
-            for j in range(3):
-                a[c, j], a[piv, j] = a[piv, j], a[c, j]
-            r[c], r[piv] = r[piv], r[c]
-        for i in range(c + 1, 3):
-            f = a[i, c] / a[c, c]
-            for j in range(c, 3):
-                a[i, j] -= f * a[c, j]
-            r[i] -= f * r[c]
-    for i in range(2, -1, -1):
-        acc = r[i]
-        for j in range(i + 1, 3):
-            acc -= a[i, j] * x[j]
-        x[i] = acc / a[i, i]
 
 
 @njit(cache=True, error_model="numpy")

@@ -45,8 +45,8 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the modules whose compiled functions the marker covers (their source is the key)
-COMPILED = ("hmm_core/geometry.py", "hmm_core/kernels.py", "hmm_core/plane.py",
-            "hmm_core/stepping.py", "hmm_core/batchkernel.py", "hmm_core/linalg.py",
+COMPILED = ("hmm_core/geometry.py", "hmm_core/kernels.py", "hmm_core/batchkernel.py",
+            "hmm_core/linalg.py",
             "hmm_core/integrate.py", "hmm_core/layout.py", "engines/common.py",
             "engines/hmm/__init__.py", "engines/pinocchio/__init__.py",
             "engines/mujoco/__init__.py", "engines/drake/__init__.py")
