@@ -29,8 +29,8 @@ from numba.extending import intrinsic
 
 from hmm_core import checks
 from hmm_core.cummins import added_mass_of
-from hmm_core.kernels import hydro_wrench, loads_into, radiation_rate, schedule_into
-from hmm_core.layout import C_PROFILE
+from hmm_core import batchkernel as bk
+from hmm_core.kernels import hydro_wrench, radiation_rate
 from hmm_core.linalg import cholesky_solve3
 from hmm_core.loads import Loads
 
@@ -127,14 +127,18 @@ def i1(tab, s):
 #:                          ANGLE, COM, COM_VEL, OMEGA
 #: FORCE       (n, 2)       the loads: world force at each COM (N)
 #: TORQUE      (n,)         the loads: torque about each COM (N·m)
-#: SCRATCH     (2K+2, 2)    the loads kernel's clipped hulls
+#: LN BW TS    (…,)         the batch kernel's one-case work arrays (``batchkernel.OneCase``):
+#: VT SP       (…,)           the schedule and the loads are the batch kernel's on lane 0
+#: MJ VAL2     (n,), (1, L)   stage slots per joint, the wind series as a batch of one
+#: CASES       (1,)           int: the case index of lane 0 (0)
 #: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.cummins.BaseHydro.plane)
 #: HP          (10,)        radiation/excitation constants (BaseHydro.packed)
 #: CR AR BR    (3, m) …     the radiation state space (m ≥ 1 rows, zeros without)
 #: MADD RADD   (3, 3), (3,) the added mass in base-origin coordinates at the call's state
 #: ==========  ===========  ==================================================================
 CASE = ("BODY", "TOPO", "HULL", "STAGES", "PAR", "VALUES", "QS", "QDS", "QDDS", "ORIGIN",
-        "ANGLE", "COM", "COM_VEL", "OMEGA", "FORCE", "TORQUE", "SCRATCH", "AM", "HP", "CR",
+        "ANGLE", "COM", "COM_VEL", "OMEGA", "FORCE", "TORQUE", "LN", "BW", "TS", "VT", "SP", "MJ",
+        "VAL2", "CASES", "AM", "HP", "CR",
         "AR", "BR", "MADD", "RADD")
 
 
@@ -218,7 +222,12 @@ def fill_case(table: Table, system) -> None:
         table.new(s, (n,))
     for s in (S.ORIGIN, S.COM, S.COM_VEL, S.FORCE):
         table.new(s, (n, 2))
-    table.new(S.SCRATCH, (2 * max(model.kmax, 1) + 2, 2))
+    one = bk.OneCase.of(np.ascontiguousarray(body), np.ascontiguousarray(topo, dtype=np.int64),
+                        np.ascontiguousarray(hull, dtype=float).reshape(-1, 2), model.kmax,
+                        system.scenario.schedule, par, values)
+    for s, a in ((S.LN, one.LN), (S.BW, one.BW), (S.TS, one.TS), (S.VT, one.VT),
+                 (S.SP, one.SP), (S.MJ, one.MJ), (S.VAL2, one.VAL), (S.CASES, one.cases)):
+        table.put(s, a)
     hydro = system.loads.hydro
     am = added_mass_of(system.loads)
     table.put(S.AM, np.ascontiguousarray(am.plane, dtype=float) if am is not None
@@ -291,8 +300,8 @@ def moment_about(torque, cx, cy, fx, fy, ox, oy):
 @njit(cache=True, error_model="numpy")
 def case_schedule(t, tab):
     """The prescribed ``q, q̇, q̈`` at ``t`` into the QS, QDS, QDDS slots."""
-    schedule_into(t, f2(tab, _CS.STAGES), int(f1(tab, _CS.PAR)[C_PROFILE]), f1(tab, _CS.QS),
-                  f1(tab, _CS.QDS), f1(tab, _CS.QDDS))
+    bk.schedule_case(t, i1(tab, _CS.MJ), f1(tab, _CS.LN), f1(tab, _CS.SP), f1(tab, _CS.TS),
+                     f1(tab, _CS.BW), f1(tab, _CS.QS), f1(tab, _CS.QDS), f1(tab, _CS.QDDS))
 
 
 @njit(cache=True, error_model="numpy")
@@ -302,9 +311,10 @@ def case_loads(t, y, tab):
     memory and wave excitation on body 1 (``y``: the full state ``[base, z]``)."""
     origin, angle, com = f2(tab, _CS.ORIGIN), f1(tab, _CS.ANGLE), f2(tab, _CS.COM)
     force, torque = f2(tab, _CS.FORCE), f1(tab, _CS.TORQUE)
-    loads_into(t, origin, angle, com, f2(tab, _CS.COM_VEL), f1(tab, _CS.OMEGA),
-               f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL), f1(tab, _CS.PAR),
-               f1(tab, _CS.VALUES), force, torque, f2(tab, _CS.SCRATCH))
+    bk.loads_case(t, origin, angle, com, f2(tab, _CS.COM_VEL), f1(tab, _CS.OMEGA),
+                  f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL), f2(tab, _CS.VAL2),
+                  f1(tab, _CS.LN), f1(tab, _CS.BW), f1(tab, _CS.TS), f1(tab, _CS.VT),
+                  i1(tab, _CS.CASES), force, torque)
     hp = f1(tab, _CS.HP)
     cr = f2(tab, _CS.CR)
     if cr.shape[1] > 0 or hp[9] != 0.0:

@@ -192,7 +192,8 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     b = _Batch(systems, initial_states)
     if not threads:
         workers = 1
-    STG, MJ = batchkernel.pack_stages(systems, systems[0].model.n)
+    STG, MJ = batchkernel.pack_stages([s.scenario.schedule for s in systems],
+                                      systems[0].model.n)
     order, bounds = batchkernel.chunks(b.rows, workers)
     workers = min(workers or batchkernel.get_num_threads(), len(bounds) - 1)
     # worker 0 on this thread, the others on threads of their own: the kernel releases the

@@ -1,18 +1,20 @@
-r"""The batch kernel: many cases of one model advanced together, cases innermost.
+r"""Engine ``hmm``'s one compiled form: the schedule, the loads, the base hull's
+hydrodynamics, Eq. 23, the joint torques and the RK4, for many cases at once.
 
-``hmm_core.stepping`` advances one case at a time with scalar code (engine
-``hmm``). This module advances a *chunk* of up to :data:`LANES` cases of one
-model at once, in a layout the compiler vectorises: every per-body and
-per-case quantity is a row of ``LANES`` numbers, one per case (structure of
-arrays, cases innermost), and the whole RK4 step, the schedule, the loads and
-the Eq. 23 solve are loops over bodies whose inner loop runs over the cases.
-Chunks are spread over the cores (one thread per worker, each taking every
-``workers``-th chunk, in a call that releases the GIL). docs/solver.md ("The batch kernel") has the picture.
+This module advances a *chunk* of up to :data:`LANES` cases of one model at once, in a
+layout the compiler vectorises: every per-body and per-case quantity is a row of
+``LANES`` numbers, one per case (structure of arrays, cases innermost), and the whole RK4
+step, the schedule, the loads and the Eq. 23 solve are loops over bodies whose inner loop
+runs over the cases. Chunks are spread over the cores (one thread per worker, each taking
+every ``workers``-th chunk, in a call that releases the GIL). One case is a batch of one:
+engine ``hmm``'s call, step and run, and the schedule and loads of every other engine, are
+these functions on lane 0 (:class:`OneCase`, :func:`solve_case`, :func:`step_case`,
+:func:`schedule_case`, :func:`loads_case`). docs/solver.md ("The batch kernel") has the
+picture.
 
-The arithmetic per case is that of the single-case kernels
-(``plane.kinematics``, ``kernels.loads_into``, ``plane.dynamics``,
-``stepping.rk4_step``, ``stepping.run_rows``) term by term, with these exact
-changes that make it branch-free or cheaper:
+The arithmetic per case is that of the plain reference (``HMMSolver``,
+``Schedule.reference``, ``Loads.evaluate_reference``, ``integrate.rk4_step``) term by
+term, with these exact changes that make it branch-free or cheaper:
 
 * **Waterline clipping without branches.** The submerged area and its first
   moment are sums over the hull's *edges*, each edge clipped on its own to
@@ -37,10 +39,10 @@ changes that make it branch-free or cheaper:
   a loop from vectorising: they run in loops of their own (:func:`_sincos`,
   loop fission), and a joint's ``cos q, sin q`` only where its ``q`` moved.
 
-These change round-off only: every row of a batch equals its single run
-(``engines.simulate(system, "hmm")``) to a few 1e-14 of each signal's range
-(``tests/test_batchkernel.py``, which also checks with ``inspect_asm`` that
-every lane kernel holds packed ``ymm`` arithmetic).
+These change round-off only (``tests/test_fast.py`` against the reference); a case
+gives the same rows in any chunk, alone or among others, to a few 1e-14 of each signal's
+range (``tests/test_batchkernel.py``, which also checks with ``inspect_asm`` that every lane
+kernel holds packed ``ymm`` arithmetic).
 
 **Why unsigned offsets.** Every lane loop indexes flat arrays with
 ``uint64`` offsets ``block + field · LANES + c``: with signed indices numba
@@ -59,7 +61,7 @@ from numba import get_num_threads, njit
 from .layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
-from .kernels import hydro_wrench, radiation_rate
+from .kernels import hydro_wrench, radiation_rate, wind_at
 from .linalg import cholesky_solve3
 
 U = np.uint64
@@ -140,7 +142,7 @@ def _slot_size(n):
 def _sincos(X, xo, C, co, S, so, nact):
     """``C[co + c] = cos X[xo + c]``, ``S[so + c] = sin X[xo + c]`` for the lanes ``c``.
 
-    libm's ``cos`` and ``sin``, the single path's, in a loop of their own (loop fission):
+    libm's ``cos`` and ``sin`` in a loop of their own (loop fission):
     numba's LLVM has no vector math library here (no SVML), so a call stops a loop from
     vectorising; the arithmetic around them stays in loops that do. (A vectorised
     polynomial, fdlibm's kernels, measured within 3 % of this at 32 and 256 cases per
@@ -156,9 +158,16 @@ def _sincos(X, xo, C, co, S, so, nact):
 # ---------------------------------------------------------------------- time
 @njit(cache=True, error_model="numpy")
 def _times(t, s0, nact, n, M, mj, cyc, waves, LN, SP, TS, BW, VAL, cases):
-    """The schedule, wind and wave torque at ``t`` into the slot at ``s0`` (as
-    ``kernels.schedule_into``, ``kernels.wind_speed`` and the wave term of ``kernels.loads_into``);
-    ``cyc``, ``waves``: some case of the chunk has the cycloidal profile, waves."""
+    """The schedule, wind and wave torque at ``t`` into the slot at ``s0``; ``cyc``,
+    ``waves``: some case of the chunk has the cycloidal profile, waves."""
+    _schedule_at(t, s0, nact, n, M, mj, cyc, LN, SP, TS, BW)
+    _wind_waves_at(t, s0, nact, n, waves, LN, TS, VAL, cases)
+
+
+@njit(cache=True, error_model="numpy")
+def _schedule_at(t, s0, nact, n, M, mj, cyc, LN, SP, TS, BW):
+    """The joint schedule at ``t`` (``q, q̇, q̈, cos q, sin q`` of every joint) into the slot
+    at ``s0``: the one compiled form of ``Schedule.reference`` (docs/model.md §4)."""
     for k in range(_Z, n):
         qb = s0 + k * _5 * _L
         for c in range(nact):
@@ -217,25 +226,16 @@ def _times(t, s0, nact, n, M, mj, cyc, waves, LN, SP, TS, BW, VAL, cases):
                     BW[bk + _SQL + c] = math.sin(q)
                 TS[qb + _TCQ + c] = BW[bk + _CQL + c]
                 TS[qb + _TSQ + c] = BW[bk + _SQL + c]
+
+
+@njit(cache=True, error_model="numpy")
+def _wind_waves_at(t, s0, nact, n, waves, LN, TS, VAL, cases):
+    """The wind speed, its pressure ``q_air v |v|`` and the Eq. 25 wave torque at ``t``
+    into the slot at ``s0`` (``waves``: some case of the chunk has waves)."""
     lb = s0 + _5 * n * _L
     for c in range(nact):                              # wind (a look-up per case) and waves
-        v = 0.0
-        if LN[_WND + c] != 0.0:
-            mean = LN[_WMEAN + c]
-            nv = int(LN[_WN + c])
-            if nv == 0:
-                v = mean
-            else:
-                u = t / LN[_WDT + c]
-                i = int(u)
-                b = cases[c]
-                if i < 0:
-                    v = mean + VAL[b, 0]
-                elif i >= nv - 1:
-                    v = mean + VAL[b, nv - 1]
-                else:
-                    f = u - i
-                    v = mean + ((1.0 - f) * VAL[b, i] + f * VAL[b, i + 1])
+        v = wind_at(t, LN[_WND + c], LN[_WMEAN + c], LN[_WN + c], LN[_WDT + c],
+                    VAL[cases[c]])
         TS[lb + _TV + c] = v
         TS[lb + _TP + c] = LN[_QAIR + c] * v * abs(v)
     if waves:
@@ -252,7 +252,7 @@ def _times(t, s0, nact, n, M, mj, cyc, waves, LN, SP, TS, BW, VAL, cases):
 # ---------------------------------------------------------------------- one solve
 @njit(cache=True, error_model="numpy")
 def _kinematics(ysf, s0, nact, n, body, topo, LN, BW, BWp, TS):
-    """Position, velocity and H* matrices and the body states (as ``plane.kinematics``).
+    """Position, velocity and H* matrices and the body states (Eq. 2, 7; docs/solver.md).
 
     ``BWp`` is ``BW`` again: the parent's block is read through it, so that LLVM sees two
     arrays whose overlap it checks at run time (the blocks never overlap) instead of one
@@ -353,7 +353,7 @@ def _edge_sums(VT, K, nact, LN):
     pieces of the line ``y = 0``, where ``y = 0`` and ``dy = 0`` make both
     integrands vanish. So the sum over independently clipped edges is the
     area and first moment of ``P ∩ {y <= 0}``, exactly; the
-    Sutherland–Hodgman polygon (``kernels.loads_into``, ``geometry.clip_below``)
+    Sutherland–Hodgman polygon (``geometry.clip_below``, the plain reference)
     has the same edges plus segments on ``y = 0`` (which add nothing), so the
     two agree to round-off (they sum the same terms in another order, and
     Sutherland–Hodgman's crossings carry ``y = O(ε)`` instead of 0). The test
@@ -388,7 +388,9 @@ def _edge_sums(VT, K, nact, LN):
 
 @njit(cache=True, error_model="numpy")
 def _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT):
-    """The common loads into each body's ``FX, FY, TQ`` (as ``kernels.loads_into``)."""
+    """The common loads into each body's ``FX, FY, TQ`` (docs/model.md §5: weight,
+    buoyancy, damping, wind; the Eq. 25 wave torque on body 1): the one compiled form of
+    ``Loads.evaluate_reference``."""
     off = topo[n:]
     for k in range(_Z, n):
         bk = k * U(_FB) * _L
@@ -484,7 +486,8 @@ def _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases):
 
 @njit(cache=True, error_model="numpy")
 def _dynamics(ysf, nact, n, body, LN, BW, AM):
-    """Eq. 23 in closed form: the base acceleration into ``LN[_ACC]`` (as ``plane.dynamics``)."""
+    """Eq. 23: the base acceleration into ``LN[_ACC]`` (closed form, :func:`_solve`; with the
+    added mass :func:`_solve_added_mass`)."""
     mt = 0.0
     for c in range(nact):
         LN[_SS + c] = 0.0
@@ -593,8 +596,8 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
         g00 = -py * AM[3] + px * AM[6] + AM[9]
         g01 = -py * AM[4] + px * AM[7] + AM[10]
         g02 = -py * AM[5] + px * AM[8] + AM[11]
-        g10, g11, g12 = AM[3], AM[4], AM[5]
-        g20, g21, g22 = AM[6], AM[7], AM[8]
+        g10, g11 = AM[3], AM[4]              # (the third column of GA is not needed)
+        g20, g21 = AM[6], AM[7]
         # K = Gᵀ A∞ G − B (upper triangle), B = [[−S, M_y, −M_x], [M_y, −m, 0], [−M_x, 0, −m]]
         Mx = LN[_SX + c]
         My = LN[_SY + c]
@@ -622,7 +625,7 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
 @njit(cache=True, error_model="numpy")
 def _torques(nact, n, body, topo, LN, BW, BWc):
     """Joint torques into ``BW[_TOUT]``: the z moment about each hinge of
-    ``Σ_subtree [skew(H_k J_k) − Φ_k]``, summed leaves first (as ``plane.dynamics``);
+    ``Σ_subtree [skew(H_k J_k) − Φ_k]``, summed leaves first;
     the child's block is read through ``BWc``, ``BW`` again (see :func:`_kinematics`)."""
     for k in range(_Z, n):
         bk = k * U(_FB) * _L
@@ -732,7 +735,7 @@ def _advance(nact, h, LN, ZS, m):
 @njit(cache=True, error_model="numpy")
 def _row_bad(LN, c, n, BW, limits):
     """True when ``hmm_core.integrate.check_state`` would stop the case at this row
-    (as ``stepping._row_bad``)."""
+    (the same rule)."""
     for j in range(_Z, _6):
         if not math.isfinite(LN[_Y + j * _L + c]):
             return True
@@ -1075,6 +1078,73 @@ def dynamics_case(y, body, topo, LN, BW, AM, force, torque, out):
 
 
 @njit(cache=True, error_model="numpy")
+def schedule_case(t, MJ, LN, SP, TS, BW, q, qd, qdd):
+    """The joint schedule of one case at ``t`` into ``q, q̇, q̈`` (n,) (lane 0 of the case's
+    work arrays): ``Schedule.__call__`` and every adapter's prescribed motion."""
+    n = q.shape[0]
+    _schedule_at(t, _Z, _1, U(n), _stage_count(n, SP), MJ, LN[_PROF] != 0.0, LN, SP, TS, BW)
+    for k in range(n):
+        qb = U(k) * _5 * _L
+        q[k] = TS[qb + _TQ0]
+        qd[k] = TS[qb + _TQD]
+        qdd[k] = TS[qb + _TQDD]
+
+
+@njit(cache=True, error_model="numpy")
+def loads_case(t, origin, angle, com, com_vel, omega, body, topo, hull, VAL, LN, BW, TS, VT,
+               cases, force, torque):
+    """The common loads of one case at ``t`` on given body states (world: frame origins,
+    angles, COMs, COM velocities, angular velocities) into ``force`` (n, 2) at the COMs and
+    ``torque`` (n,) about them: the loads every batch computes (lane 0), for
+    ``Loads.evaluate`` and every adapter."""
+    n = body.shape[0]
+    for k in range(n):
+        bk = U(k) * U(_FB) * _L
+        BW[bk + _PC] = math.cos(angle[k])
+        BW[bk + _PS] = math.sin(angle[k])
+        BW[bk + _OX], BW[bk + _OY] = origin[k, 0], origin[k, 1]
+        BW[bk + _GX], BW[bk + _GY] = com[k, 0], com[k, 1]
+        BW[bk + _VX], BW[bk + _VY] = com_vel[k, 0], com_vel[k, 1]
+        BW[bk + _WW] = omega[k]
+    _wind_waves_at(t, _Z, _1, U(n), LN[_WAV] != 0.0, LN, TS, VAL, cases)
+    _loads(_Z, _1, U(n), body, topo, hull, LN, BW, TS, VT)
+    for k in range(n):
+        bk = U(k) * U(_FB) * _L
+        force[k, 0], force[k, 1] = BW[bk + _FX], BW[bk + _FY]
+        torque[k] = BW[bk + _TQ]
+
+
+@njit(cache=True, error_model="numpy")
+def schedule_of(t, STG, MJ, PAR, q, qd, qdd):
+    """:func:`schedule_case` on work arrays of its own (``Schedule.__call__``: no state kept
+    between calls, so any thread may call it)."""
+    n = q.shape[0]
+    LN = np.zeros(_NLN * LANES)
+    BW = np.zeros(n * _FB * LANES)
+    SP = np.zeros(max(n * STG.shape[2] * 3, 1) * LANES)
+    TS = np.zeros((5 * n + 3) * LANES)
+    load_case(PAR, STG, LN, BW, SP, TS, np.zeros((0, 0)))
+    schedule_case(t, MJ, LN, SP, TS, BW, q, qd, qdd)
+
+
+@njit(cache=True, error_model="numpy")
+def loads_of(t, origin, angle, com, com_vel, omega, body, topo, hull, kmax, PAR, VAL, force,
+             torque):
+    """:func:`loads_case` on work arrays of its own (``Loads.evaluate``: no state kept
+    between calls, so any thread may call it); ``PAR (1, C_SIZE)``, ``VAL (1, L)``."""
+    n = body.shape[0]
+    LN = np.zeros(_NLN * LANES)
+    BW = np.zeros(n * _FB * LANES)
+    TS = np.zeros((5 * n + 3) * LANES)
+    VT = np.zeros(2 * max(kmax, 1) * LANES)
+    STG = np.zeros((1, n, 1, 3))
+    SP = np.zeros(n * 3 * LANES)
+    load_case(PAR, STG, LN, BW, SP, TS, np.zeros((0, 0)))
+    loads_case(t, origin, angle, com, com_vel, omega, body, topo, hull, VAL, LN, BW, TS, VT,
+               np.zeros(1, dtype=np.int64), force, torque)
+
+
+@njit(cache=True, error_model="numpy")
 def load_case(PAR, STG, LN, BW, SP, ZS, AR):
     """Lane 0 of a case's work arrays from its packed case (``PAR (1, C_SIZE)``,
     ``STG (1, n, M, 3)``, :func:`pack_stages`)."""
@@ -1108,25 +1178,45 @@ class OneCase:
         self.cases = np.zeros(1, dtype=np.int64)
         load_case(PAR, STG, self.LN, self.BW, self.SP, self.ZS, AR)
 
+    @classmethod
+    def of(cls, body, topo, hull, kmax, schedule, par, values, hydro=None):
+        """The one-case arrays of a model (``Model.packed``, ``kmax``), a schedule (None: no
+        joint moves) and a packed case (``par (C_SIZE,)``, ``values (L,)``), with the
+        hydrodynamics ``hydro = (AM, AR, BR, CR, HP)`` (``hmm_core.batch.pack_hydro``;
+        None: none)."""
+        n = body.shape[0]
+        if schedule is None:
+            STG, MJ = np.zeros((1, n, 1, 3)), np.zeros(n, dtype=np.int64)
+            STG[:, :, :, 1] = 1.0
+        else:
+            STG, MJ = pack_stages([schedule], n)
+        if hydro is None:
+            hydro = (np.zeros(12), np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)),
+                     np.zeros((1, 10)))
+        return cls(body, topo, hull, kmax, STG, MJ,
+                   np.ascontiguousarray(par, dtype=float).reshape(1, -1),
+                   np.ascontiguousarray(values, dtype=float).reshape(1, -1), *hydro)
+
 
 # ---------------------------------------------------------------------- packing
-def pack_stages(systems, n: int):
-    """``(STG (B, n, M, 3), MJ (n,))``: every case's stages per joint, in schedule order.
+def pack_stages(schedules, n: int):
+    """``(STG (B, n, M, 3), MJ (n,))``: every case's stages per joint, in schedule order
+    (``schedules``: one ``hmm_core.schedule.Schedule`` per case).
 
     A joint's angle is the sum of its stages in schedule order; slot ``j`` of
     joint ``i`` holds its ``j``-th stage ``(start, duration, delta)``. Unused
     slots hold ``(0, 1, 0)``, which add exactly 0 to ``q, q̇, q̈``, so every
-    case sums exactly the terms ``kernels.schedule_into`` sums, in the same order.
+    case sums exactly the terms ``Schedule.reference`` sums, in the same order.
     """
     per = []
-    for s in systems:
+    for sched in schedules:
         slots = [[] for _ in range(n)]
-        for st in s.scenario.schedule.stages:
+        for st in sched.stages:
             slots[st.joint].append((st.start, st.end - st.start, st.delta))
         per.append(slots)
     MJ = np.array([max(len(p[i]) for p in per) for i in range(n)], dtype=np.int64)
     M = max(1, int(MJ.max(initial=0)))
-    STG = np.zeros((len(systems), n, M, 3))
+    STG = np.zeros((len(schedules), n, M, 3))
     STG[:, :, :, 1] = 1.0
     for b, slots in enumerate(per):
         for i, lst in enumerate(slots):

@@ -31,7 +31,6 @@ quasi-static model (docs/hydro.md says what that leaves out).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import kernels
+from . import batchkernel
 from . import layout as L
 from .checks import float_array
 
@@ -148,20 +148,21 @@ class Loads:
     def evaluate(self, t: float, s: BodyStates, aux=None):
         """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m.
 
-        The compiled kernel ``hmm_core.kernels.loads_into``; it computes exactly
-        what :meth:`evaluate_reference` computes (tested to round-off).
+        The compiled loads of every engine (``hmm_core.batchkernel.loads_of``); they
+        compute exactly what :meth:`evaluate_reference` computes (tested to round-off).
         """
         body, topo, hull = self.model.packed
         par, values = self._packed or self.packed
         n = body.shape[0]
         force = np.empty((n, 2))
         torque = np.empty(n)
-        kernels.loads_into(float(t), float_array(s.origin, (n, 2), "states.origin"),
-                        float_array(s.angle, (n,), "states.angle"),
-                        float_array(s.com, (n, 2), "states.com"),
-                        float_array(s.com_vel, (n, 2), "states.com_vel"),
-                        float_array(s.omega, (n,), "states.omega"), body, topo, hull, par,
-                        values, force, torque, np.empty((2 * self.model.kmax + 2, 2)))
+        batchkernel.loads_of(float(t), float_array(s.origin, (n, 2), "states.origin"),
+                             float_array(s.angle, (n,), "states.angle"),
+                             float_array(s.com, (n, 2), "states.com"),
+                             float_array(s.com_vel, (n, 2), "states.com_vel"),
+                             float_array(s.omega, (n,), "states.omega"), body, topo, hull,
+                             self.model.kmax, par.reshape(1, -1), values.reshape(1, -1), force,
+                             torque)
         if self.hydro is not None:
             self._add_hydro(t, s, aux, force, torque)
         return force, torque

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
-from .layout import PROFILE_CODE
+from . import batchkernel
+from .layout import C_PROFILE, C_SIZE, PROFILE_CODE
 
 PROFILES = ("quintic", "cycloidal")
 FORMS = ("sequential", "synchronous", "custom")
@@ -57,6 +57,7 @@ class Schedule:
         #: ``stages (S, 4)``: joint index, start (s), duration (s), delta (rad), as the
         #: compiled kernels take them (hmm_core.layout); ``profile_code`` 0 quintic, 1 cycloidal
         self.packed = st
+        self._lanes = None          # the compiled schedule's packed stages, made on first use
         self.profile_code = PROFILE_CODE[profile]
 
     @property
@@ -67,13 +68,18 @@ class Schedule:
     def __call__(self, t: float):
         """Return ``(q, qd, qdd)``, each shape ``(n,)`` in rad, rad/s, rad/s².
 
-        The compiled kernel ``hmm_core.kernels.schedule_into``; it computes
-        exactly what :meth:`reference` computes (tested to round-off).
+        The compiled schedule of every engine (``hmm_core.batchkernel.schedule_of``); it
+        computes exactly what :meth:`reference` computes (tested to round-off).
         """
+        if self._lanes is None:
+            STG, MJ = batchkernel.pack_stages([self], self.n)
+            PAR = np.zeros((1, C_SIZE))
+            PAR[0, C_PROFILE] = self.profile_code
+            self._lanes = (STG, MJ, PAR)
         q = np.empty(self.n)
         qd = np.empty(self.n)
         qdd = np.empty(self.n)
-        kernels.schedule_into(float(t), self.packed, self.profile_code, q, qd, qdd)
+        batchkernel.schedule_of(float(t), *self._lanes, q, qd, qdd)
         return q, qd, qdd
 
     def reference(self, t: float):

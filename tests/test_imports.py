@@ -108,7 +108,7 @@ def cycles(g: dict[str, set]) -> list[list[str]]:
 def test_the_graph_is_real():
     """The parser sees the project's imports (a test that cannot fail would see none)."""
     g = graph()
-    assert "hmm_core.kernels" in g["hmm_core.loads"]
+    assert "hmm_core.batchkernel" in g["hmm_core.loads"]
     assert "hmm_core.batchkernel" in g["engines.hmm"]
     assert "hmm_core.layout" in g["hmm_core.kernels"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

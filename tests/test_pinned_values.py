@@ -7,12 +7,12 @@ taken from the literature, written as a literal with its source in a comment, th
 every path that computes it:
 
 * ``reference``: ``Loads.evaluate_reference`` (plain numpy);
-* ``kernel``: ``Loads.evaluate`` = ``hmm_core.kernels.loads_into``, the compiled loads of
-  engine ``hmm`` and of the Pinocchio, MuJoCo and Drake adapters, fed the body states of
-  engine ``hmm``'s own compiled kinematics;
-* ``batch``: the batch kernel's own copy (``hmm_core.batchkernel._times`` for the wind
-  pressure and the wave torque, ``_kinematics`` and ``_loads`` for the rest), called
-  directly on one lane.
+* ``kernel``: ``Loads.evaluate`` = ``hmm_core.batchkernel.loads_of``, the compiled loads
+  of engine ``hmm`` and of the Pinocchio, MuJoCo and Drake adapters, fed the body states
+  of engine ``hmm``'s own compiled kinematics;
+* ``batch``: the same compiled form's lane functions called directly on one lane
+  (``hmm_core.batchkernel._times`` for the wind pressure and the wave torque,
+  ``_kinematics`` and ``_loads`` for the rest).
 
 The hand computations use two small bodies whose geometry makes the numbers exact: a
 right-triangle "wedge" (legs 2 m, length 10 m) and a 2 m × 1 m box (length 10 m).

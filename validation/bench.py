@@ -769,8 +769,8 @@ BATCH_MODES = {
     "batch": "hmm_core.batch.simulate_batch: the batch kernel (hmm_core.batchkernel), chunks "
              "of up to 32 cases advanced together in vectorised loops (cases innermost), the "
              "chunks over the cores",
-    "one by one": "engines.run(system, 'hmm') for each case in turn (the single-case path, "
-                  "one core)",
+    "one by one": "engines.run(system, 'hmm') for each case in turn (the batch kernel on one "
+                  "case: one lane, one core)",
 }
 
 

@@ -32,11 +32,11 @@ from numba import njit
 
 from engines.common import Table, checked_state, f1, f2, i1, slots
 
-#: The table of the compiled per-call solve (engines.common): the shared slots (unused but
-#: BODY, TOPO, HULL), then the batch kernel's one-case arrays (``batchkernel.OneCase``) and
-#: Y, the full state's buffer (its length is the one :func:`_solve` accepts).
-HmSlot = slots("HmSlot", ("MJ", "VAL2", "LN", "BW", "TS", "VT", "SP", "ZS", "AM1", "AR1",
-                          "BR1", "CR1", "HP2", "CASES", "Y"))
+#: The table of the compiled per-call solve (engines.common): the shared slots (BODY, TOPO,
+#: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
+#: one-case arrays (``batchkernel.OneCase``) and Y, the full state's buffer (its length is
+#: the one :func:`_solve` accepts).
+HmSlot = slots("HmSlot", ("ZS", "AM1", "AR1", "BR1", "CR1", "HP2", "Y"))
 
 
 class HMMEngine:
@@ -81,7 +81,7 @@ class HMMEngine:
             AM = np.zeros(12) if hydro is None else np.ascontiguousarray(hydro.plane)
             AR, BR, CR, HP = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), \
                 np.zeros((1, 10))
-        STG, MJ = bk.pack_stages([system], n)
+        STG, MJ = bk.pack_stages([system.scenario.schedule], n)
         self._one = one = bk.OneCase(self.body, self.topo, self.hull, system.model.kmax, STG,
                                      MJ, PAR, VAL, AM, AR, BR, CR, HP)
         self._args = tuple(getattr(one, a) for a in bk.OneCase.NAMES)
