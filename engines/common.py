@@ -225,8 +225,9 @@ def fill_case(table: Table, system) -> None:
     one = bk.OneCase.of(np.ascontiguousarray(body), np.ascontiguousarray(topo, dtype=np.int64),
                         np.ascontiguousarray(hull, dtype=float).reshape(-1, 2), model.kmax,
                         system.scenario.schedule, par, values)
-    for s, a in ((S.LN, one.LN), (S.BW, one.BW), (S.TS, one.TS), (S.VT, one.VT),
-                 (S.SP, one.SP), (S.MJ, one.MJ), (S.VAL2, one.VAL), (S.CASES, one.cases)):
+    ln = one.ln
+    for s, a in ((S.LN, ln.LN), (S.BW, ln.BW), (S.TS, ln.TS), (S.VT, ln.VT), (S.SP, ln.SP),
+                 (S.MJ, one.cs.MJ), (S.VAL2, one.cs.VAL), (S.CASES, ln.cases)):
         table.put(s, a)
     hydro = system.loads.hydro
     am = added_mass_of(system.loads)
@@ -298,10 +299,29 @@ def moment_about(torque, cx, cy, fx, fy, ox, oy):
 
 
 @njit(cache=True, error_model="numpy")
+def model_arrays(tab):
+    """The model of a table as the batch kernel's :data:`hmm_core.batchkernel.ModelArrays`."""
+    return bk.ModelArrays(f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL))
+
+
+@njit(cache=True, error_model="numpy")
+def _case_arrays(tab):
+    return bk.CaseArrays(i1(tab, _CS.MJ), f2(tab, _CS.VAL2))
+
+
+@njit(cache=True, error_model="numpy")
+def _lanes(tab):
+    """The one-case lane arrays of a table (no radiation block: the schedule and the loads
+    never read it, so LN stands in for it)."""
+    return bk.Lanes(f1(tab, _CS.LN), f1(tab, _CS.BW), f1(tab, _CS.TS), f1(tab, _CS.VT),
+                    f1(tab, _CS.SP), f1(tab, _CS.LN), i1(tab, _CS.CASES))
+
+
+@njit(cache=True, error_model="numpy")
 def case_schedule(t, tab):
     """The prescribed ``q, q̇, q̈`` at ``t`` into the QS, QDS, QDDS slots."""
-    bk.schedule_case(t, i1(tab, _CS.MJ), f1(tab, _CS.LN), f1(tab, _CS.SP), f1(tab, _CS.TS),
-                     f1(tab, _CS.BW), f1(tab, _CS.QS), f1(tab, _CS.QDS), f1(tab, _CS.QDDS))
+    bk.schedule_case(t, _case_arrays(tab), _lanes(tab), f1(tab, _CS.QS), f1(tab, _CS.QDS),
+                     f1(tab, _CS.QDDS))
 
 
 @njit(cache=True, error_model="numpy")
@@ -311,10 +331,9 @@ def case_loads(t, y, tab):
     memory and wave excitation on body 1 (``y``: the full state ``[base, z]``)."""
     origin, angle, com = f2(tab, _CS.ORIGIN), f1(tab, _CS.ANGLE), f2(tab, _CS.COM)
     force, torque = f2(tab, _CS.FORCE), f1(tab, _CS.TORQUE)
-    bk.loads_case(t, origin, angle, com, f2(tab, _CS.COM_VEL), f1(tab, _CS.OMEGA),
-                  f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL), f2(tab, _CS.VAL2),
-                  f1(tab, _CS.LN), f1(tab, _CS.BW), f1(tab, _CS.TS), f1(tab, _CS.VT),
-                  i1(tab, _CS.CASES), force, torque)
+    bk.loads_case(t, bk.BodyArrays(origin, angle, com, f2(tab, _CS.COM_VEL),
+                                   f1(tab, _CS.OMEGA)),
+                  model_arrays(tab), _case_arrays(tab), _lanes(tab), force, torque)
     hp = f1(tab, _CS.HP)
     cr = f2(tab, _CS.CR)
     if cr.shape[1] > 0 or hp[9] != 0.0:

@@ -200,11 +200,17 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     # GIL, so they run side by side (no compiled thread pool: one kernel serves every count)
     pool = ThreadPoolExecutor(workers - 1) if workers > 1 else None
 
+    bk = batchkernel
+    steps = bk.Steps(b.k, b.dt, b.limits)
+    md = bk.ModelArrays(b.body, b.topo, b.hull)
+    cs = bk.CaseArrays(MJ, b.VAL)
+    hy = bk.HydroArrays(b.AM, b.AR, b.BR, b.CR, b.HP)
+    st = bk.RunState(b.Y, b.Y0, b.rows, b.status, b.nxt, b.stop_step, b.ACC)
+    out = bk.Rows(b.T, b.YY, b.COM, b.TQ, b.Q, b.V)
+
     def work(w, r0, r1):
-        batchkernel.run_rows_soa(w, workers, order, bounds, r0, r1, b.k, b.dt, b.limits,
-                                 b.body, b.topo, b.hull, b.kmax, STG, MJ, b.PAR, b.VAL, b.rows,
-                                 b.Y, b.Y0, b.status, b.nxt, b.stop_step, b.ACC, b.T, b.YY,
-                                 b.COM, b.TQ, b.Q, b.V, b.AM, b.AR, b.BR, b.CR, b.HP)
+        bk.run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, b.kmax, cs, hy, st, out,
+                        b.PAR, STG)
 
     def advance(r0, r1):
         others = [] if pool is None else [pool.submit(work, w, r0, r1)

@@ -54,6 +54,7 @@ loop (with a run-time stride it gives up: "too many memory checks").
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import get_num_threads, njit
@@ -65,6 +66,40 @@ from .kernels import hydro_wrench, radiation_rate, wind_at
 from .linalg import cholesky_solve3
 
 U = np.uint64
+
+# ---------------------------------------------------------------- the named inputs
+# Every compiled entry point takes these few named structures (numba types a namedtuple of
+# arrays as one argument; the fields are read by name); each is declared once, here.
+#: the model (``Model.packed``): ``body (n, B_SIZE)``, ``topo (2n + 1,)`` int (parents, hull
+#: offsets), ``hull (K, 2)`` vertices in body frames
+ModelArrays = namedtuple("ModelArrays", ["body", "topo", "hull"])
+#: the cases' time series: ``MJ (n,)`` int, stage slots used per joint; ``VAL (B, L)`` each
+#: case's fluctuating-wind samples
+CaseArrays = namedtuple("CaseArrays", ["MJ", "VAL"])
+#: the base hull's hydrodynamics (``hmm_core.batch.pack_hydro``): ``AM (12,)`` added mass,
+#: ``AR (m, m)``, ``BR (m, 3)``, ``CR (3, m)`` the radiation state space (m = 0: none),
+#: ``HP (B, 10)`` each case's ``BaseHydro.packed``
+HydroArrays = namedtuple("HydroArrays", ["AM", "AR", "BR", "CR", "HP"])
+#: one worker's lane arrays (below: LN, BW, TS, VT, SP, ZS) and the chunk's case indices
+Lanes = namedtuple("Lanes", ["LN", "BW", "TS", "VT", "SP", "ZS", "cases"])
+#: the running state of every case of a batch: ``Y, Y0 (B, 6 + m)`` full states (now, at
+#: the start), ``rows (B,)`` output rows wanted, ``status, nxt, stop_step (B,)`` int (run
+#: status, next row, the step a case stopped at), ``ACC (B, 3 + n − 1)`` a stopped row's
+#: accelerations and torques
+RunState = namedtuple("RunState", ["Y", "Y0", "rows", "status", "nxt", "stop_step", "ACC"])
+#: the output rows of every case: ``T (B, R)``, ``YY (B, R, 6)`` base states, ``COM (B, R,
+#: 2)`` base COM, ``TQ (B, R, n − 1)`` joint torques, ``Q (B, R, n)`` joint angles, ``V (B,
+#: R)`` wind speed
+Rows = namedtuple("Rows", ["T", "YY", "COM", "TQ", "Q", "V"])
+#: the time stepping: ``k`` RK4 steps of ``dt`` per output row, runaway ``limits`` (3,)
+Steps = namedtuple("Steps", ["k", "dt", "limits"])
+#: body states in world axes (``hmm_core.loads.BodyStates``): ``origin (n, 2)``, ``angle
+#: (n,)``, ``com (n, 2)``, ``com_vel (n, 2)``, ``omega (n,)``
+BodyArrays = namedtuple("BodyArrays", ["origin", "angle", "com", "com_vel", "omega"])
+#: where one solve reads and writes in the lane block: the base state's fields, the
+#: radiation states', the slope's, the radiation slope's, and the time slot
+Fields = namedtuple("Fields", ["y", "z", "k", "kz", "slot"])
+
 #: cases per chunk (the lane count of every row; a compile-time constant of the kernels)
 LANES = 32
 _L = U(LANES)
@@ -81,43 +116,87 @@ def _f(i):
     return U(i * LANES)
 
 
+class _Block:
+    """One declaration of a block's layout: each :meth:`field` call takes the next ``size``
+    rows (of LANES numbers) and returns their offset; :attr:`rows` is the block's size. The
+    offsets follow from the order of the calls, so none is kept by hand."""
+
+    def __init__(self):
+        self.rows = 0
+
+    def field(self, size: int = 1):
+        o = _f(self.rows)
+        self.rows += size
+        return o
+
+
 # ---------------------------------------------------------------- lane block LN
 # per case: state, stage state, RK4 slopes, sums, switches, scenario constants
-_Y = _f(0)           # 6 fields: base state [x, y, θ, ẋ, ẏ, θ̇]
-_YI = _f(6)          # 6: initial state (runaway checks; a stopped case restarts from it)
-_YS = _f(12)         # 6: RK4 stage state
-_KK = _f(18)         # 24: k1 … k4 (6 each)
-_ACC = _f(42)        # 3: base acceleration [ẍ, ÿ, θ̈]
-_ARG, _COS, _SIN = _f(45), _f(46), _f(78)     # sin/cos work fields (cycloid, waves)
-_SS, _SX, _SY = _f(47), _f(48), _f(49)        # Σ trace, Σ m c_x, Σ m c_y of J_k(0)
-_L0, _L1, _L2 = _f(50), _f(51), _f(52)        # left side of Eq. 23
-_AL, _AX, _AY = _f(53), _f(54), _f(55)        # Ẇ_0_1 = (0, α, a_x, a_y)
-_AREA, _MOM, _YMAX, _YMIN = _f(56), _f(57), _f(58), _f(59)   # one hull: 2·area, 6·moment, y range
-_GRAV, _HYD, _DMP, _WAV, _WND = _f(60), _f(61), _f(62), _f(63), _f(64)   # switches (1.0 on)
-_RHOG, _QAIR, _WAMP, _WPER = _f(65), _f(66), _f(67), _f(68)
-_WMEAN, _WDT, _WN, _PROF = _f(69), _f(70), _f(71), _f(72)
-_TAU, _SP, _DSP, _DDSP = _f(73), _f(74), _f(75), _f(76)     # one stage: τ and the profile
-_BAD = _f(77)        # 1.0: the state is non-finite
-_NLN = 79
+_ln = _Block()
+_Y = _ln.field(6)            # base state [x, y, θ, ẋ, ẏ, θ̇]
+_YI = _ln.field(6)           # initial state (runaway checks; a stopped case restarts from it)
+_YS = _ln.field(6)           # RK4 stage state
+_KK = _ln.field(24)          # k1 … k4 (6 each)
+_ACC = _ln.field(3)          # base acceleration [ẍ, ÿ, θ̈]
+_ARG = _ln.field()           # sin/cos work fields (cycloid, waves): argument, cosine
+_COS = _ln.field()
+_SS = _ln.field()            # Σ trace, Σ m c_x, Σ m c_y of J_k(0)
+_SX = _ln.field()
+_SY = _ln.field()
+_L0 = _ln.field()            # left side of Eq. 23
+_L1 = _ln.field()
+_L2 = _ln.field()
+_AL = _ln.field()            # Ẇ_0_1 = (0, α, a_x, a_y)
+_AX = _ln.field()
+_AY = _ln.field()
+_AREA = _ln.field()          # one hull: 2·area, 6·moment, y range
+_MOM = _ln.field()
+_YMAX = _ln.field()
+_YMIN = _ln.field()
+_GRAV = _ln.field()          # switches (1.0 on): gravity, hydrostatics, damping, waves, wind
+_HYD = _ln.field()
+_DMP = _ln.field()
+_WAV = _ln.field()
+_WND = _ln.field()
+_RHOG = _ln.field()          # constants: ρ g, q_air, wave amplitude and period, wind mean,
+_QAIR = _ln.field()          # sample step and count, profile code
+_WAMP = _ln.field()
+_WPER = _ln.field()
+_WMEAN = _ln.field()
+_WDT = _ln.field()
+_WN = _ln.field()
+_PROF = _ln.field()
+_TAU = _ln.field()           # one stage: τ and the profile s, s', s''
+_SP = _ln.field()
+_DSP = _ln.field()
+_DDSP = _ln.field()
+_BAD = _ln.field()           # 1.0: the state is non-finite
+_SIN = _ln.field()           # sine of the sin/cos work fields
+_NLN = _ln.rows
 
 # ---------------------------------------------------------------- body blocks BW
 # per body k at k · _FB · LANES: the plane matrices and the body's loads
-_PC, _PS, _OX, _OY = _f(0), _f(1), _f(2), _f(3)       # M_0_k: cos, sin, origin
-_WW, _WX, _WY = _f(4), _f(5), _f(6)                   # W_0_k = (0, ω, v_x, v_y)
-_HA, _HB, _HC, _HD = _f(7), _f(8), _f(9), _f(10)      # H*_0_k (A, B, C, D)
-_GX, _GY, _VX, _VY = _f(11), _f(12), _f(13), _f(14)   # COM and its velocity
-_FX, _FY, _TQ = _f(15), _f(16), _f(17)                # loads: force at the COM, torque about it
-_JS, _JX, _JY = _f(18), _f(19), _f(20)                # J_k(0): trace, m c_x, m c_y
-_D0, _D1, _D2 = _f(21), _f(22), _f(23)                # skew(H J) − Φ, summed over subtrees
-_TOUT = _f(24)                                        # joint torque (output rows)
-_QL, _CQL, _SQL = _f(25), _f(26), _f(27)              # the q whose cos, sin were last taken
-_FB = 28
+_bw = _Block()
+_PC, _PS, _OX, _OY = (_bw.field() for _ in range(4))    # M_0_k: cos, sin, origin
+_WW, _WX, _WY = (_bw.field() for _ in range(3))         # W_0_k = (0, ω, v_x, v_y)
+_HA, _HB, _HC, _HD = (_bw.field() for _ in range(4))    # H*_0_k (A, B, C, D)
+_GX, _GY, _VX, _VY = (_bw.field() for _ in range(4))    # COM and its velocity
+_FX, _FY, _TQ = (_bw.field() for _ in range(3))         # loads: force at the COM, torque
+_JS, _JX, _JY = (_bw.field() for _ in range(3))         # J_k(0): trace, m c_x, m c_y
+_D0, _D1, _D2 = (_bw.field() for _ in range(3))         # skew(H J) − Φ, summed over subtrees
+_TOUT = _bw.field()                                     # joint torque (output rows)
+_QL, _CQL, _SQL = (_bw.field() for _ in range(3))       # the q whose cos, sin were last taken
+_FB = _bw.rows
 
 # ---------------------------------------------------------------- time slots TS
 # three slots (times t, t + h/2, t + h), each: per body [q, q̇, q̈, cos q, sin q], then per
 # case [wind speed, wind pressure q_air v |v|, wave torque]
-_TQ0, _TQD, _TQDD, _TCQ, _TSQ = _f(0), _f(1), _f(2), _f(3), _f(4)
-_TV, _TP, _TW = _f(0), _f(1), _f(2)
+_ts = _Block()
+_TQ0, _TQD, _TQDD, _TCQ, _TSQ = (_ts.field() for _ in range(5))
+_tc = _Block()
+_TV, _TP, _TW = (_tc.field() for _ in range(3))
+_TS_BODY, _TS_CASE = _ts.rows, _tc.rows    # rows per body and per case of a slot
+_NTB, _NTC = U(_TS_BODY), U(_TS_CASE)
 
 # ---------------------------------------------------------------- radiation block ZS
 # the base hull's m radiation states per case (the BEM option; m = 0 without): fields
@@ -134,7 +213,7 @@ def _zf(i, m):
 
 @njit(cache=True, error_model="numpy")
 def _slot_size(n):
-    return (_5 * n + _3) * _L
+    return (_NTB * n + _NTC) * _L
 
 
 # ---------------------------------------------------------------------- sin and cos
@@ -157,19 +236,22 @@ def _sincos(X, xo, C, co, S, so, nact):
 
 # ---------------------------------------------------------------------- time
 @njit(cache=True, error_model="numpy")
-def _times(t, s0, nact, n, M, mj, cyc, waves, LN, SP, TS, BW, VAL, cases):
+def _times(t, s0, nact, cyc, waves, cs, ln):
     """The schedule, wind and wave torque at ``t`` into the slot at ``s0``; ``cyc``,
     ``waves``: some case of the chunk has the cycloidal profile, waves."""
-    _schedule_at(t, s0, nact, n, M, mj, cyc, LN, SP, TS, BW)
-    _wind_waves_at(t, s0, nact, n, waves, LN, TS, VAL, cases)
+    _schedule_at(t, s0, nact, cyc, cs, ln)
+    _wind_waves_at(t, s0, nact, waves, cs, ln)
 
 
 @njit(cache=True, error_model="numpy")
-def _schedule_at(t, s0, nact, n, M, mj, cyc, LN, SP, TS, BW):
+def _schedule_at(t, s0, nact, cyc, cs, ln):
     """The joint schedule at ``t`` (``q, q̇, q̈, cos q, sin q`` of every joint) into the slot
     at ``s0``: the one compiled form of ``Schedule.reference`` (docs/model.md §4)."""
+    mj, LN, SP, TS, BW = cs.MJ, ln.LN, ln.SP, ln.TS, ln.BW
+    n = U(mj.shape[0])
+    M = _stage_count(mj.shape[0], SP)
     for k in range(_Z, n):
-        qb = s0 + k * _5 * _L
+        qb = s0 + k * _NTB * _L
         for c in range(nact):
             TS[qb + _TQ0 + c] = 0.0
             TS[qb + _TQD + c] = 0.0
@@ -229,10 +311,12 @@ def _schedule_at(t, s0, nact, n, M, mj, cyc, LN, SP, TS, BW):
 
 
 @njit(cache=True, error_model="numpy")
-def _wind_waves_at(t, s0, nact, n, waves, LN, TS, VAL, cases):
+def _wind_waves_at(t, s0, nact, waves, cs, ln):
     """The wind speed, its pressure ``q_air v |v|`` and the Eq. 25 wave torque at ``t``
     into the slot at ``s0`` (``waves``: some case of the chunk has waves)."""
-    lb = s0 + _5 * n * _L
+    LN, TS, VAL, cases = ln.LN, ln.TS, cs.VAL, ln.cases
+    n = U(cs.MJ.shape[0])
+    lb = s0 + _NTB * n * _L
     for c in range(nact):                              # wind (a look-up per case) and waves
         v = wind_at(t, LN[_WND + c], LN[_WMEAN + c], LN[_WN + c], LN[_WDT + c],
                     VAL[cases[c]])
@@ -251,13 +335,15 @@ def _wind_waves_at(t, s0, nact, n, waves, LN, TS, VAL, cases):
 
 # ---------------------------------------------------------------------- one solve
 @njit(cache=True, error_model="numpy")
-def _kinematics(ysf, s0, nact, n, body, topo, LN, BW, BWp, TS):
+def _kinematics(ysf, s0, nact, md, ln, BWp):
     """Position, velocity and H* matrices and the body states (Eq. 2, 7; docs/solver.md).
 
     ``BWp`` is ``BW`` again: the parent's block is read through it, so that LLVM sees two
     arrays whose overlap it checks at run time (the blocks never overlap) instead of one
     array read and written at two unknown offsets, a loop it does not vectorise.
     """
+    body, topo, LN, BW, TS = md.body, md.topo, ln.LN, ln.BW, ln.TS
+    n = U(body.shape[0])
     _sincos(LN, ysf + _2 * _L, BW, _PC, BWp, _PS, nact)     # cos θ, sin θ into M_0_1
     cxb, cyb = body[0, B_CX], body[0, B_CY]
     for c in range(nact):
@@ -288,7 +374,7 @@ def _kinematics(ysf, s0, nact, n, body, topo, LN, BW, BWp, TS):
     for k in range(_1, n):
         bk = k * U(_FB) * _L
         bp = U(topo[k]) * U(_FB) * _L
-        qk = s0 + k * _5 * _L
+        qk = s0 + k * _NTB * _L
         hx, hy = body[k, B_HX], body[k, B_HY]
         cxb, cyb = body[k, B_CX], body[k, B_CY]
         for c in range(nact):
@@ -387,10 +473,12 @@ def _edge_sums(VT, K, nact, LN):
 
 
 @njit(cache=True, error_model="numpy")
-def _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT):
+def _loads(s0, nact, md, ln):
     """The common loads into each body's ``FX, FY, TQ`` (docs/model.md §5: weight,
     buoyancy, damping, wind; the Eq. 25 wave torque on body 1): the one compiled form of
     ``Loads.evaluate_reference``."""
+    body, topo, hull, LN, BW, TS, VT = md.body, md.topo, md.hull, ln.LN, ln.BW, ln.TS, ln.VT
+    n = U(body.shape[0])
     off = topo[n:]
     for k in range(_Z, n):
         bk = k * U(_FB) * _L
@@ -399,7 +487,7 @@ def _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT):
             BW[bk + _FX + c] = 0.0
             BW[bk + _FY + c] = (0.0 - wk) if LN[_GRAV + c] != 0.0 else 0.0
             BW[bk + _TQ + c] = 0.0
-    lb = s0 + _5 * n * _L
+    lb = s0 + _NTB * n * _L
     for k in range(_Z, n):
         a0 = U(off[k])
         K = U(off[k + _1]) - a0
@@ -461,10 +549,11 @@ def _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT):
 
 
 @njit(cache=True, error_model="numpy")
-def _hydro(t, zf, nact, BW, ZS, CR, HP, cases):
+def _hydro(t, zf, nact, ln, hy):
     """The base hull's radiation memory and BEM wave excitation added to body 1's load in
     every lane (:func:`hmm_core.kernels.hydro_wrench`, the radiation states at field
     ``zf`` of ``ZS``)."""
+    BW, ZS, CR, HP, cases = ln.BW, ln.ZS, hy.CR, hy.HP, ln.cases
     for c in range(nact):
         fx, fy, tq = hydro_wrench(t, ZS, np.int64(zf + c), _LI, CR, HP[cases[c]],
                                   BW[_OX + c], BW[_OY + c], BW[_PC + c], BW[_PS + c],
@@ -475,9 +564,10 @@ def _hydro(t, zf, nact, BW, ZS, CR, HP, cases):
 
 
 @njit(cache=True, error_model="numpy")
-def _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases):
+def _radiation_rates(ysf, zf, kzf, nact, ln, hy):
     """``ż = A_r z + B_r u`` of every lane into the fields at ``kzf``
     (:func:`hmm_core.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
+    LN, BW, ZS, AR, BR, HP, cases = ln.LN, ln.BW, ln.ZS, hy.AR, hy.BR, hy.HP, ln.cases
     for c in range(nact):
         radiation_rate(ZS, np.int64(zf + c), _LI, AR, BR, HP[cases[c]], BW[_PC + c],
                        BW[_PS + c], LN[ysf + _3 * _L + c], LN[ysf + U(4) * _L + c],
@@ -485,9 +575,11 @@ def _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases):
 
 
 @njit(cache=True, error_model="numpy")
-def _dynamics(ysf, nact, n, body, LN, BW, AM):
+def _dynamics(ysf, nact, md, ln, AM):
     """Eq. 23: the base acceleration into ``LN[_ACC]`` (closed form, :func:`_solve`; with the
     added mass :func:`_solve_added_mass`)."""
+    body, LN, BW = md.body, ln.LN, ln.BW
+    n = U(body.shape[0])
     mt = 0.0
     for c in range(nact):
         LN[_SS + c] = 0.0
@@ -623,10 +715,12 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
 
 
 @njit(cache=True, error_model="numpy")
-def _torques(nact, n, body, topo, LN, BW, BWc):
+def _torques(nact, md, ln, BWc):
     """Joint torques into ``BW[_TOUT]``: the z moment about each hinge of
     ``Σ_subtree [skew(H_k J_k) − Φ_k]``, summed leaves first;
     the child's block is read through ``BWc``, ``BW`` again (see :func:`_kinematics`)."""
+    body, topo, LN, BW = md.body, md.topo, ln.LN, ln.BW
+    n = U(body.shape[0])
     for k in range(_Z, n):
         bk = k * U(_FB) * _L
         m = body[k, B_J + 8]
@@ -660,19 +754,18 @@ def _torques(nact, n, body, topo, LN, BW, BWc):
 
 
 @njit(cache=True, error_model="numpy")
-def _deriv(t, ysf, zf, kf, kzf, s0, nact, n, body, topo, hull, LN, BW, TS, VT, ZS, HY, AM,
-           AR, BR, CR, HP, cases):
-    """One solve at ``t``, the base state in field ``ysf`` (radiation states at ``zf``) and
-    the times of slot ``s0``; its slope ``[ẋ, ẏ, θ̇, ẍ, ÿ, θ̈]`` into the six fields at ``kf``
-    (``ż`` at ``kzf``). ``HY``: some lane has hydrodynamic loads (radiation or BEM
-    excitation)."""
-    _kinematics(ysf, s0, nact, n, body, topo, LN, BW, BW, TS)
-    _loads(s0, nact, n, body, topo, hull, LN, BW, TS, VT)
-    if HY:
-        _hydro(t, zf, nact, BW, ZS, CR, HP, cases)
-    _dynamics(ysf, nact, n, body, LN, BW, AM)
-    if AR.shape[0] > 0:
-        _radiation_rates(ysf, zf, kzf, nact, LN, BW, ZS, AR, BR, HP, cases)
+def _deriv(t, at, nact, on, md, ln, hy):
+    """One solve at ``t`` and the fields ``at`` (:data:`Fields`: the base state, the
+    radiation states, where the slope ``[ẋ, ẏ, θ̇, ẍ, ÿ, θ̈]`` and ``ż`` go, the time slot).
+    ``on``: some lane has hydrodynamic loads (radiation or BEM excitation)."""
+    _kinematics(at.y, at.slot, nact, md, ln, ln.BW)
+    _loads(at.slot, nact, md, ln)
+    if on:
+        _hydro(t, at.z, nact, ln, hy)
+    _dynamics(at.y, nact, md, ln, hy.AM)
+    if hy.AR.shape[0] > 0:
+        _radiation_rates(at.y, at.z, at.kz, nact, ln, hy)
+    LN, kf, ysf = ln.LN, at.k, at.y
     for c in range(nact):
         LN[kf + c] = LN[ysf + _3 * _L + c]
         LN[kf + _L + c] = LN[ysf + U(4) * _L + c]
@@ -683,9 +776,11 @@ def _deriv(t, ysf, zf, kf, kzf, s0, nact, n, body, topo, hull, LN, BW, TS, VT, Z
 
 
 @njit(cache=True, error_model="numpy")
-def _stage(nact, a, kf, LN, i, ZS, m):
-    """``YS = Y + a · K`` (the RK4 stage state; ``a`` is ``0.5 h`` or ``h``; ``K`` the ``i``-th
-    slope, at ``kf`` and in radiation group ``3 + i``)."""
+def _stage(nact, a, i, ln, m):
+    """``YS = Y + a · K_i`` (the RK4 stage state; ``a`` is ``0.5 h`` or ``h``; ``K_i`` the
+    ``i``-th slope, ``i`` = 0, 1, 2, of the base and of the ``m`` radiation states)."""
+    LN, ZS = ln.LN, ln.ZS
+    kf = _KK + i * _6 * _L
     for j in range(_Z, _6):
         y = _Y + j * _L
         ys = _YS + j * _L
@@ -699,9 +794,10 @@ def _stage(nact, a, kf, LN, i, ZS, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(nact, h, LN, ZS, m):
+def _advance(nact, h, ln, m):
     """``Y += h/6 (k1 + 2 k2 + 2 k3 + k4)`` (the radiation states too); ``LN[_BAD] = 1`` where
     the result is non-finite."""
+    LN, ZS = ln.LN, ln.ZS
     for c in range(nact):
         LN[_BAD + c] = 0.0
     for j in range(_Z, _6):
@@ -733,9 +829,10 @@ def _advance(nact, h, LN, ZS, m):
 
 # ---------------------------------------------------------------------- a chunk
 @njit(cache=True, error_model="numpy")
-def _row_bad(LN, c, n, BW, limits):
-    """True when ``hmm_core.integrate.check_state`` would stop the case at this row
+def _row_bad(c, n, ln, limits):
+    """True when ``hmm_core.integrate.check_state`` would stop lane ``c`` at this row
     (the same rule)."""
+    LN, BW = ln.LN, ln.BW
     for j in range(_Z, _6):
         if not math.isfinite(LN[_Y + j * _L + c]):
             return True
@@ -751,9 +848,10 @@ def _row_bad(LN, c, n, BW, limits):
 
 
 @njit(cache=True, error_model="numpy")
-def _restart(LN, c, ZS, m):
+def _restart(c, ln, m):
     """A case that stopped goes on from its initial state (its rows are no longer kept), so
     that the lanes of a chunk stay finite."""
+    LN, ZS = ln.LN, ln.ZS
     for j in range(_Z, _6):
         LN[_Y + j * _L + c] = LN[_YI + j * _L + c]
     for j in range(_Z, U(m)):
@@ -761,31 +859,34 @@ def _restart(LN, c, ZS, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4_rest(ts, h, sB, sC, nact, n, M, MJ, cyc, waves, body, topo, hull, LN, BW, TS, VT,
-              SP, VAL, ZS, HY, AM, AR, BR, CR, HP, cases):
+def _rk4_rest(ts, h, sB, sC, nact, on, md, cs, ln, hy):
     """The RK4 step from ``ts`` after its first slope (k1, already in place): the stages at
     ``ts + h/2`` (slot ``sB``) and ``ts + h`` (slot ``sC``), then the advance: the arithmetic
-    of ``hmm_core.integrate.rk4_step``."""
-    m = AR.shape[0]
-    _times(ts + 0.5 * h, sB, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-    _stage(nact, 0.5 * h, _KK, LN, _Z, ZS, m)
-    _deriv(ts + 0.5 * h, _YS, _zf(U(2), m), _KK + _6 * _L, _zf(U(4), m), sB, nact, n, body, topo,
-           hull, LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
-    _stage(nact, 0.5 * h, _KK + _6 * _L, LN, _1, ZS, m)
-    _deriv(ts + 0.5 * h, _YS, _zf(U(2), m), _KK + U(12) * _L, _zf(U(5), m), sB, nact, n, body,
-           topo, hull, LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
+    of ``hmm_core.integrate.rk4_step``. ``on``: (cycloidal profile, waves, hydrodynamic
+    loads) in some lane."""
+    cyc, waves, hyd = on
+    m = hy.AR.shape[0]
+    _times(ts + 0.5 * h, sB, nact, cyc, waves, cs, ln)
+    _stage(nact, 0.5 * h, _Z, ln, m)
+    _deriv(ts + 0.5 * h, Fields(_YS, _zf(U(2), m), _KK + _6 * _L, _zf(U(4), m), sB), nact,
+           hyd, md, ln, hy)
+    _stage(nact, 0.5 * h, _1, ln, m)
+    _deriv(ts + 0.5 * h, Fields(_YS, _zf(U(2), m), _KK + U(12) * _L, _zf(U(5), m), sB), nact,
+           hyd, md, ln, hy)
     tC = ts + h
-    _times(tC, sC, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-    _stage(nact, h, _KK + U(12) * _L, LN, _2, ZS, m)
-    _deriv(tC, _YS, _zf(U(2), m), _KK + U(18) * _L, _zf(U(6), m), sC, nact, n, body, topo, hull,
-           LN, BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
-    _advance(nact, h, LN, ZS, m)
+    _times(tC, sC, nact, cyc, waves, cs, ln)
+    _stage(nact, h, _2, ln, m)
+    _deriv(tC, Fields(_YS, _zf(U(2), m), _KK + U(18) * _L, _zf(U(6), m), sC), nact, hyd, md,
+           ln, hy)
+    _advance(nact, h, ln, m)
 
 
 @njit(cache=True, error_model="numpy")
-def _load_lane(c, b, live, Y, Y0, PAR, STG, LN, BW, SP, ZS, m):
-    """Lane ``c`` of a chunk from case ``b``: its state (``live``) or initial state, the load
-    switches and constants, the stages, the radiation states."""
+def _load_lane(c, b, live, Y, Y0, PAR, STG, ln, m):
+    """Lane ``c`` from case ``b``: its state ``Y[b]`` (``live``) or initial state ``Y0[b]``,
+    the load switches and constants (``PAR[b]``), the stages (``STG[b]``), the radiation
+    states."""
+    LN, BW, SP, ZS = ln.LN, ln.BW, ln.SP, ln.ZS
     for j in range(6):
         LN[_Y + U(j) * _L + c] = Y[b, j] if live else Y0[b, j]
         LN[_YI + U(j) * _L + c] = Y0[b, j]
@@ -817,39 +918,42 @@ def _load_lane(c, b, live, Y, Y0, PAR, STG, LN, BW, SP, ZS, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _store_lane(c, b, Y, LN, ZS, m):
+def _store_lane(c, b, Y, ln, m):
     """Case ``b``'s state (base and radiation) from lane ``c``."""
     for j in range(6):
-        Y[b, j] = LN[_Y + U(j) * _L + c]
+        Y[b, j] = ln.LN[_Y + U(j) * _L + c]
     for j in range(m):
-        Y[b, 6 + j] = ZS[_zf(U(0), m) + U(j) * _L + c]
+        Y[b, 6 + j] = ln.ZS[_zf(U(0), m) + U(j) * _L + c]
 
 
 @njit(cache=True, error_model="numpy")
-def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc, PAR, VAL,
-               rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V,
-               LN, BW, TS, VT, SP, ZS, live, AM, AR, BR, CR, HP):
-    """Output rows ``r0 … r1 − 1`` of the ``nl`` cases ``cases`` (one chunk), in lock step.
+def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
+    """Output rows ``r0 … r1 − 1`` of the ``nl`` cases ``ln.cases`` (one chunk), in lock
+    step, into ``out`` (:data:`Rows`), the states in ``st`` (:data:`RunState`).
 
     As ``hmm_core.integrate.simulate`` case by case: at each output row the solve with the
-    joint torques, the stop checks and the row; then ``k`` RK4 steps of ``dt``. ``cases`` is
-    sorted by decreasing row count, so the cases still running are a prefix.
+    joint torques, the stop checks and the row; then ``steps.k`` RK4 steps of ``steps.dt``.
+    The cases are sorted by decreasing row count, so the cases still running are a prefix.
     """
+    body, cases, LN, BW, TS = md.body, ln.cases, ln.LN, ln.BW, ln.TS
+    Y, Y0, rows, status, nxt, stop_step, ACC = st
+    k, dt, limits = steps
     n = U(body.shape[0])
-    M = STG.shape[2]
-    m = AR.shape[0]
+    m = hy.AR.shape[0]
     ns = _slot_size(n)
+    live = np.empty(nl, dtype=np.bool_)
     for c in range(U(nl)):        # load the chunk: states, stage slots, switches, constants
         b = cases[c]
         live[c] = status[b] == ST_OK and nxt[b] < rows[b]
-        _load_lane(c, b, live[c], Y, Y0, PAR, STG, LN, BW, SP, ZS, m)
+        _load_lane(c, b, live[c], Y, Y0, PAR, STG, ln, m)
     nact = U(nl)
     waves = nl < 0                # False, typed bool (a literal False would type the callees'
     #                               argument Literal[bool] first: a second compiled copy)
-    HY = m > 0
+    hyd = m > 0
     for c in range(nact):
         waves |= LN[_WAV + c] != 0.0
-        HY |= HP[cases[c], 9] != 0.0
+        hyd |= hy.HP[cases[c], 9] != 0.0
+    on = (cyc, waves, hyd)
     sA, sB, sC = _Z, ns, _2 * ns                      # slots of t, t + h/2, t + h
     tA = np.nan
     h = dt
@@ -867,38 +971,37 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
         step = r * k
         t = step * dt
         if not (tA == t):
-            _times(t, sA, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+            _times(t, sA, nact, cyc, waves, cs, ln)
             tA = t
-        _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), sA, nact, n, body, topo, hull, LN, BW, TS,
-               VT, ZS, HY, AM, AR, BR, CR, HP, cases)
-        _torques(nact, n, body, topo, LN, BW, BW)
+        _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), sA), nact, hyd, md, ln, hy)
+        _torques(nact, md, ln, BW)
         for c in range(nact):                          # stop checks and the row
             if not live[c]:
                 continue
             b = cases[c]
-            if _row_bad(LN, c, n, BW, limits):
+            if _row_bad(c, n, ln, limits):
                 status[b] = ST_BAD_ROW
                 nxt[b] = r
                 stop_step[b] = step
-                _store_lane(c, b, Y, LN, ZS, m)
+                _store_lane(c, b, Y, ln, m)
                 for j in range(3):
                     ACC[b, j] = LN[_ACC + U(j) * _L + c]
                 for kb in range(_1, n):
                     ACC[b, _2 + kb] = BW[kb * U(_FB) * _L + _TOUT + c]
                 live[c] = False
-                _restart(LN, c, ZS, m)
+                _restart(c, ln, m)
                 continue
-            T[b, r] = t
+            out.T[b, r] = t
             for j in range(6):
-                YY[b, r, j] = LN[_Y + U(j) * _L + c]
-            cs, sn = BW[_PC + c], BW[_PS + c]
-            COM[b, r, 0] = LN[_Y + c] + cs * cx0 - sn * cy0
-            COM[b, r, 1] = LN[_Y + _L + c] + sn * cx0 + cs * cy0
+                out.YY[b, r, j] = LN[_Y + U(j) * _L + c]
+            cs0, sn0 = BW[_PC + c], BW[_PS + c]
+            out.COM[b, r, 0] = LN[_Y + c] + cs0 * cx0 - sn0 * cy0
+            out.COM[b, r, 1] = LN[_Y + _L + c] + sn0 * cx0 + cs0 * cy0
             for kb in range(_1, n):
-                TQ[b, r, kb - _1] = BW[kb * U(_FB) * _L + _TOUT + c]
+                out.TQ[b, r, kb - _1] = BW[kb * U(_FB) * _L + _TOUT + c]
             for kb in range(_Z, n):
-                Q[b, r, kb] = TS[sA + kb * _5 * _L + _TQ0 + c]
-            V[b, r] = TS[sA + _5 * n * _L + _TV + c]
+                out.Q[b, r, kb] = TS[sA + kb * _NTB * _L + _TQ0 + c]
+            out.V[b, r] = TS[sA + _NTB * n * _L + _TV + c]
             nxt[b] = r + 1
             if r == rows[b] - 1:
                 live[c] = False
@@ -906,12 +1009,11 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
             ts = (step + mm) * dt
             if mm > 0:
                 if not (tA == ts):
-                    _times(ts, sA, nact, n, M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
+                    _times(ts, sA, nact, cyc, waves, cs, ln)
                     tA = ts
-                _deriv(ts, _Y, _zf(U(0), m), _KK, _zf(U(3), m), sA, nact, n, body, topo, hull, LN,
-                       BW, TS, VT, ZS, HY, AM, AR, BR, CR, HP, cases)
-            _rk4_rest(ts, h, sB, sC, nact, n, M, MJ, cyc, waves, body, topo, hull, LN, BW, TS,
-                      VT, SP, VAL, ZS, HY, AM, AR, BR, CR, HP, cases)
+                _deriv(ts, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), sA), nact, hyd, md, ln,
+                       hy)
+            _rk4_rest(ts, h, sB, sC, nact, on, md, cs, ln, hy)
             sA, sC = sC, sA                            # slot C holds t + h ...
             tA = ts + h                                # ... the next step's t if equal
             bad = 0.0
@@ -924,52 +1026,50 @@ def _run_chunk(cases, nl, r0, r1, k, dt, limits, body, topo, hull, STG, MJ, cyc,
                         status[b] = ST_BAD_STEP
                         nxt[b] = r + 1
                         stop_step[b] = step + mm + 1
-                        _store_lane(c, b, Y, LN, ZS, m)
+                        _store_lane(c, b, Y, ln, m)
                         live[c] = False
                     if LN[_BAD + c] != 0.0:
-                        _restart(LN, c, ZS, m)
+                        _restart(c, ln, m)
     for c in range(U(nl)):                             # store the running states
         if live[c]:
-            _store_lane(c, cases[c], Y, LN, ZS, m)
+            _store_lane(c, cases[c], Y, ln, m)
+
+
+@njit(cache=True, error_model="numpy")
+def _lanes(n, M, m, kmax, cases):
+    """New lane arrays for ``n`` bodies, ``M`` stage slots per joint, ``m`` radiation
+    states and hulls of at most ``kmax`` vertices (:data:`Lanes`)."""
+    return Lanes(np.zeros(_NLN * LANES), np.zeros(n * _FB * LANES),
+                 np.zeros(3 * (_TS_BODY * n + _TS_CASE) * LANES), np.zeros(2 * max(kmax, 1) * LANES),
+                 np.zeros(max(n * M * 3, 1) * LANES), np.zeros(max(7 * m, 1) * LANES), cases)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, hull, kmax, STG,
-                 MJ, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ, Q, V,
-                 AM, AR, BR, CR, HP):
+def run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, kmax, cs, hy, st, out, PAR,
+                 STG):
     """Output rows ``r0 … r1 − 1`` of worker ``w``'s chunks of a batch: chunk ``j`` holds the
     cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`), worker ``w`` of
     ``workers`` runs chunks ``w, w + workers, …`` one after the other. The call releases
     the GIL: ``hmm_core.batch`` runs the workers on threads of their own, side by side (one
     worker: on the calling thread).
 
-    Arrays with a leading batch axis hold one case per index; ``STG (B, n, M, 3)`` holds
-    each joint's stages ``(start, duration, delta)`` in schedule order, padded with
-    ``(0, 1, 0)``, and ``MJ (n,)`` the number of stage slots used per joint. ``Y``, ``Y0``
-    ``(B, 6 + m)``: the full states (base, the base hull's m radiation states); the
-    hydrodynamics: ``AM`` (12,) the added mass (``BaseHydro.plane``), ``AR, BR, CR`` the
-    radiation state space (m = 0: none), ``HP (B, 10)`` each case's ``BaseHydro.packed``.
+    The named inputs (:data:`Steps`, :data:`ModelArrays`, :data:`CaseArrays`,
+    :data:`HydroArrays`, :data:`RunState`, :data:`Rows`) hold one case per index of their
+    leading batch axis; ``PAR (B, C_SIZE)`` each case's switches and constants, ``STG (B, n,
+    M, 3)`` each joint's stages ``(start, duration, delta)`` in schedule order, padded with
+    ``(0, 1, 0)``; ``kmax`` the most vertices of a hull.
     """
-    n = body.shape[0]
+    n = md.body.shape[0]
     nch = bounds.shape[0] - 1
-    M = STG.shape[2]
-    m = AR.shape[0]
     cyc = workers < 0             # False, typed bool (see _run_chunk's ``waves``)
     for b in range(PAR.shape[0]):
         if PAR[b, C_PROFILE] != 0.0:
             cyc = True
-    LN = np.zeros(_NLN * LANES)
-    BW = np.zeros(n * _FB * LANES)
-    TS = np.zeros(3 * (5 * n + 3) * LANES)
-    VT = np.zeros(2 * max(kmax, 1) * LANES)
-    SP = np.zeros(max(n * M * 3, 1) * LANES)
-    ZS = np.zeros(max(7 * m, 1) * LANES)
-    live = np.zeros(LANES, dtype=np.bool_)
+    ln = _lanes(n, STG.shape[2], hy.AR.shape[0], kmax, order)
     for j in range(w, nch, workers):
         lo, hi = bounds[j], bounds[j + 1]
-        _run_chunk(order[lo:hi], hi - lo, r0, r1, k, dt, limits, body, topo, hull, STG, MJ,
-                   cyc, PAR, VAL, rows, Y, Y0, status, nxt, stop_step, ACC, T, YY, COM, TQ,
-                   Q, V, LN, BW, TS, VT, SP, ZS, live, AM, AR, BR, CR, HP)
+        lj = Lanes(ln.LN, ln.BW, ln.TS, ln.VT, ln.SP, ln.ZS, order[lo:hi])
+        _run_chunk(hi - lo, r0, r1, cyc, steps, md, cs, hy, st, out, lj, PAR, STG)
 
 
 # ---------------------------------------------------------------------- one case
@@ -977,17 +1077,17 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, k, dt, limits, body, topo, h
 # compiled functions as every batch, on work arrays the engine keeps (:class:`OneCase`).
 
 @njit(cache=True, error_model="numpy")
-def _flags(LN, AR, HP):
+def _flags(LN, hy):
     """Lane 0's switches as run-time booleans: (cycloidal profile, waves, hydrodynamic loads)."""
-    return (LN[_PROF] != 0.0, LN[_WAV] != 0.0, AR.shape[0] > 0 or HP[0, 9] != 0.0)
+    return (LN[_PROF] != 0.0, LN[_WAV] != 0.0, hy.AR.shape[0] > 0 or hy.HP[0, 9] != 0.0)
 
 
 @njit(cache=True, error_model="numpy")
-def _put_state(y, LN, ZS, m):
+def _put_state(y, ln, m):
     for j in range(6):
-        LN[_Y + U(j) * _L] = y[j]
+        ln.LN[_Y + U(j) * _L] = y[j]
     for j in range(m):
-        ZS[_zf(U(0), m) + U(j) * _L] = y[6 + j]
+        ln.ZS[_zf(U(0), m) + U(j) * _L] = y[6 + j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -997,117 +1097,113 @@ def _stage_count(n, SP):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_case(t, y, body, topo, hull, MJ, VAL, LN, BW, TS, VT, SP, ZS, AM, AR, BR, CR, HP,
-               cases, out):
+def solve_case(t, y, md, cs, ln, hy, out):
     """One solve of one case at ``(t, y)``, ``y`` the full state ``[base (6), z (m)]``:
     ``out = [ẍ, ÿ, θ̈, τ_2 … τ_n]``, exactly what ``HMMSolver.accelerations`` answers (the
     schedule, loads, hydrodynamics, Eq. 23 and the joint torques of every batch, on lane 0
     of the engine's work arrays, loaded by :func:`load_case`)."""
-    n = body.shape[0]
-    m = AR.shape[0]
-    cyc, waves, hy = _flags(LN, AR, HP)
-    _put_state(y, LN, ZS, m)
-    _times(t, _Z, _1, U(n), _stage_count(n, SP), MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-    _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z, _1, U(n), body, topo, hull, LN, BW,
-           TS, VT, ZS, hy, AM, AR, BR, CR, HP, cases)
-    _torques(_1, U(n), body, topo, LN, BW, BW)
+    n = md.body.shape[0]
+    m = hy.AR.shape[0]
+    cyc, waves, hyd = _flags(ln.LN, hy)
+    _put_state(y, ln, m)
+    _times(t, _Z, _1, cyc, waves, cs, ln)
+    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, hyd, md, ln, hy)
+    _torques(_1, md, ln, ln.BW)
     for j in range(3):
-        out[j] = LN[_ACC + U(j) * _L]
+        out[j] = ln.LN[_ACC + U(j) * _L]
     for k in range(1, n):
-        out[2 + k] = BW[U(k) * U(_FB) * _L + _TOUT]
+        out[2 + k] = ln.BW[U(k) * U(_FB) * _L + _TOUT]
 
 
 @njit(cache=True, error_model="numpy")
-def step_case(t, y, h, body, topo, hull, MJ, VAL, LN, BW, TS, VT, SP, ZS, AM, AR, BR, CR, HP,
-              cases, out):
+def step_case(t, y, h, md, cs, ln, hy, out):
     """One RK4 step of ``h`` of one case from ``(t, y)`` (full state) into ``out`` (may be
     ``y``): the step every batch takes (lane 0, as :func:`solve_case`)."""
-    n = body.shape[0]
-    m = AR.shape[0]
-    M = _stage_count(n, SP)
-    cyc, waves, hy = _flags(LN, AR, HP)
-    _put_state(y, LN, ZS, m)
-    _times(t, _Z, _1, U(n), M, MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-    _deriv(t, _Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z, _1, U(n), body, topo, hull, LN, BW,
-           TS, VT, ZS, hy, AM, AR, BR, CR, HP, cases)
+    n = md.body.shape[0]
+    m = hy.AR.shape[0]
+    on = _flags(ln.LN, hy)
+    _put_state(y, ln, m)
+    _times(t, _Z, _1, on[0], on[1], cs, ln)
+    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, on[2], md, ln, hy)
     ns = _slot_size(U(n))
-    _rk4_rest(t, h, ns, _2 * ns, _1, U(n), M, MJ, cyc, waves, body, topo, hull, LN, BW, TS,
-              VT, SP, VAL, ZS, hy, AM, AR, BR, CR, HP, cases)
+    _rk4_rest(t, h, ns, _2 * ns, _1, on, md, cs, ln, hy)
     for j in range(6):
-        out[j] = LN[_Y + U(j) * _L]
+        out[j] = ln.LN[_Y + U(j) * _L]
     for j in range(m):
-        out[6 + j] = ZS[_zf(U(0), m) + U(j) * _L]
+        out[6 + j] = ln.ZS[_zf(U(0), m) + U(j) * _L]
 
 
 @njit(cache=True, error_model="numpy")
-def kinematics_case(t, y, body, topo, MJ, VAL, LN, BW, TS, SP, AR, HP, cases, origin, angle,
-                    com, com_vel, omega):
-    """The body states of one case at ``(t, y)`` (what the loads are given): the schedule and
-    the kinematics of :func:`solve_case`, read out of lane 0."""
-    n = body.shape[0]
-    cyc, waves, hy = _flags(LN, AR, HP)
+def kinematics_case(t, y, md, cs, ln, hy, states):
+    """The body states of one case at ``(t, y)`` (what the loads are given) into ``states``
+    (:data:`BodyArrays`): the schedule and the kinematics of :func:`solve_case`, read out of
+    lane 0."""
+    n = md.body.shape[0]
+    LN, BW, TS = ln.LN, ln.BW, ln.TS
+    cyc, waves, hyd = _flags(LN, hy)
     for j in range(6):
         LN[_Y + U(j) * _L] = y[j]
-    _times(t, _Z, _1, U(n), _stage_count(n, SP), MJ, cyc, waves, LN, SP, TS, BW, VAL, cases)
-    _kinematics(_Y, _Z, _1, U(n), body, topo, LN, BW, BW, TS)
-    angle[0] = y[2]
+    _times(t, _Z, _1, cyc, waves, cs, ln)
+    _kinematics(_Y, _Z, _1, md, ln, BW)
+    states.angle[0] = y[2]
     for k in range(n):
         bk = U(k) * U(_FB) * _L
         if k > 0:
-            angle[k] = angle[topo[k]] + TS[U(k) * _5 * _L + _TQ0]
-        origin[k, 0], origin[k, 1] = BW[bk + _OX], BW[bk + _OY]
-        com[k, 0], com[k, 1] = BW[bk + _GX], BW[bk + _GY]
-        com_vel[k, 0], com_vel[k, 1] = BW[bk + _VX], BW[bk + _VY]
-        omega[k] = BW[bk + _WW]
+            states.angle[k] = states.angle[md.topo[k]] + TS[U(k) * _NTB * _L + _TQ0]
+        states.origin[k, 0], states.origin[k, 1] = BW[bk + _OX], BW[bk + _OY]
+        states.com[k, 0], states.com[k, 1] = BW[bk + _GX], BW[bk + _GY]
+        states.com_vel[k, 0], states.com_vel[k, 1] = BW[bk + _VX], BW[bk + _VY]
+        states.omega[k] = BW[bk + _WW]
 
 
 @njit(cache=True, error_model="numpy")
-def dynamics_case(y, body, topo, LN, BW, AM, force, torque, out):
+def dynamics_case(y, md, ln, AM, force, torque, out):
     """Eq. 23 and the joint torques of one case from given loads (``force`` (n, 2) at the
     COMs, ``torque`` (n,) about them), after :func:`kinematics_case` at the same state."""
-    n = body.shape[0]
+    n = md.body.shape[0]
+    BW = ln.BW
     for k in range(n):
         bk = U(k) * U(_FB) * _L
         BW[bk + _FX], BW[bk + _FY], BW[bk + _TQ] = force[k, 0], force[k, 1], torque[k]
-    _dynamics(_Y, _1, U(n), body, LN, BW, AM)
-    _torques(_1, U(n), body, topo, LN, BW, BW)
+    _dynamics(_Y, _1, md, ln, AM)
+    _torques(_1, md, ln, BW)
     for j in range(3):
-        out[j] = LN[_ACC + U(j) * _L]
+        out[j] = ln.LN[_ACC + U(j) * _L]
     for k in range(1, n):
         out[2 + k] = BW[U(k) * U(_FB) * _L + _TOUT]
 
 
 @njit(cache=True, error_model="numpy")
-def schedule_case(t, MJ, LN, SP, TS, BW, q, qd, qdd):
+def schedule_case(t, cs, ln, q, qd, qdd):
     """The joint schedule of one case at ``t`` into ``q, q̇, q̈`` (n,) (lane 0 of the case's
     work arrays): ``Schedule.__call__`` and every adapter's prescribed motion."""
     n = q.shape[0]
-    _schedule_at(t, _Z, _1, U(n), _stage_count(n, SP), MJ, LN[_PROF] != 0.0, LN, SP, TS, BW)
+    _schedule_at(t, _Z, _1, ln.LN[_PROF] != 0.0, cs, ln)
+    TS = ln.TS
     for k in range(n):
-        qb = U(k) * _5 * _L
+        qb = U(k) * _NTB * _L
         q[k] = TS[qb + _TQ0]
         qd[k] = TS[qb + _TQD]
         qdd[k] = TS[qb + _TQDD]
 
 
 @njit(cache=True, error_model="numpy")
-def loads_case(t, origin, angle, com, com_vel, omega, body, topo, hull, VAL, LN, BW, TS, VT,
-               cases, force, torque):
-    """The common loads of one case at ``t`` on given body states (world: frame origins,
-    angles, COMs, COM velocities, angular velocities) into ``force`` (n, 2) at the COMs and
-    ``torque`` (n,) about them: the loads every batch computes (lane 0), for
-    ``Loads.evaluate`` and every adapter."""
-    n = body.shape[0]
+def loads_case(t, states, md, cs, ln, force, torque):
+    """The common loads of one case at ``t`` on given body states (:data:`BodyArrays`,
+    world) into ``force`` (n, 2) at the COMs and ``torque`` (n,) about them: the loads every
+    batch computes (lane 0), for ``Loads.evaluate`` and every adapter."""
+    n = md.body.shape[0]
+    BW = ln.BW
     for k in range(n):
         bk = U(k) * U(_FB) * _L
-        BW[bk + _PC] = math.cos(angle[k])
-        BW[bk + _PS] = math.sin(angle[k])
-        BW[bk + _OX], BW[bk + _OY] = origin[k, 0], origin[k, 1]
-        BW[bk + _GX], BW[bk + _GY] = com[k, 0], com[k, 1]
-        BW[bk + _VX], BW[bk + _VY] = com_vel[k, 0], com_vel[k, 1]
-        BW[bk + _WW] = omega[k]
-    _wind_waves_at(t, _Z, _1, U(n), LN[_WAV] != 0.0, LN, TS, VAL, cases)
-    _loads(_Z, _1, U(n), body, topo, hull, LN, BW, TS, VT)
+        BW[bk + _PC] = math.cos(states.angle[k])
+        BW[bk + _PS] = math.sin(states.angle[k])
+        BW[bk + _OX], BW[bk + _OY] = states.origin[k, 0], states.origin[k, 1]
+        BW[bk + _GX], BW[bk + _GY] = states.com[k, 0], states.com[k, 1]
+        BW[bk + _VX], BW[bk + _VY] = states.com_vel[k, 0], states.com_vel[k, 1]
+        BW[bk + _WW] = states.omega[k]
+    _wind_waves_at(t, _Z, _1, ln.LN[_WAV] != 0.0, cs, ln)
+    _loads(_Z, _1, md, ln)
     for k in range(n):
         bk = U(k) * U(_FB) * _L
         force[k, 0], force[k, 1] = BW[bk + _FX], BW[bk + _FY]
@@ -1119,64 +1215,45 @@ def schedule_of(t, STG, MJ, PAR, q, qd, qdd):
     """:func:`schedule_case` on work arrays of its own (``Schedule.__call__``: no state kept
     between calls, so any thread may call it)."""
     n = q.shape[0]
-    LN = np.zeros(_NLN * LANES)
-    BW = np.zeros(n * _FB * LANES)
-    SP = np.zeros(max(n * STG.shape[2] * 3, 1) * LANES)
-    TS = np.zeros((5 * n + 3) * LANES)
-    load_case(PAR, STG, LN, BW, SP, TS, np.zeros((0, 0)))
-    schedule_case(t, MJ, LN, SP, TS, BW, q, qd, qdd)
+    ln = _lanes(n, STG.shape[2], np.int64(0), np.int64(0), np.zeros(1, dtype=np.int64))
+    cs = CaseArrays(MJ, np.zeros((1, 1)))
+    load_case(PAR, STG, ln, np.int64(0))
+    schedule_case(t, cs, ln, q, qd, qdd)
 
 
 @njit(cache=True, error_model="numpy")
-def loads_of(t, origin, angle, com, com_vel, omega, body, topo, hull, kmax, PAR, VAL, force,
-             torque):
+def loads_of(t, states, md, kmax, PAR, VAL, force, torque):
     """:func:`loads_case` on work arrays of its own (``Loads.evaluate``: no state kept
     between calls, so any thread may call it); ``PAR (1, C_SIZE)``, ``VAL (1, L)``."""
-    n = body.shape[0]
-    LN = np.zeros(_NLN * LANES)
-    BW = np.zeros(n * _FB * LANES)
-    TS = np.zeros((5 * n + 3) * LANES)
-    VT = np.zeros(2 * max(kmax, 1) * LANES)
+    n = md.body.shape[0]
+    ln = _lanes(n, np.int64(1), np.int64(0), kmax, np.zeros(1, dtype=np.int64))
     STG = np.zeros((1, n, 1, 3))
-    SP = np.zeros(n * 3 * LANES)
-    load_case(PAR, STG, LN, BW, SP, TS, np.zeros((0, 0)))
-    loads_case(t, origin, angle, com, com_vel, omega, body, topo, hull, VAL, LN, BW, TS, VT,
-               np.zeros(1, dtype=np.int64), force, torque)
+    load_case(PAR, STG, ln, np.int64(0))
+    loads_case(t, states, md, CaseArrays(np.zeros(n, dtype=np.int64), VAL), ln, force, torque)
 
 
 @njit(cache=True, error_model="numpy")
-def load_case(PAR, STG, LN, BW, SP, ZS, AR):
+def load_case(PAR, STG, ln, m):
     """Lane 0 of a case's work arrays from its packed case (``PAR (1, C_SIZE)``,
-    ``STG (1, n, M, 3)``, :func:`pack_stages`)."""
-    Y = np.zeros((1, 6 + AR.shape[0]))
-    live = AR.shape[0] >= 0       # True, typed bool (literals would compile second copies)
-    _load_lane(_Z, np.int64(0), live, Y, Y, PAR, STG, LN, BW, SP, ZS, AR.shape[0])
+    ``STG (1, n, M, 3)``, :func:`pack_stages`; ``m`` radiation states, at rest)."""
+    Y = np.zeros((1, 6 + m))
+    live = m >= 0                 # True, typed bool (literals would compile second copies)
+    _load_lane(_Z, np.int64(0), live, Y, Y, PAR, STG, ln, m)
 
 
 class OneCase:
-    """The work arrays and packed inputs of one case on the batch kernel (lane 0): what
-    engine ``hmm``'s calls take (:func:`solve_case`, :func:`step_case`,
-    :func:`kinematics_case`, :func:`dynamics_case`), in the order of :attr:`arrays`."""
-
-    #: the arrays in the order the entry points take them (after ``t, y``)
-    NAMES = ("body", "topo", "hull", "MJ", "VAL", "LN", "BW", "TS", "VT", "SP", "ZS", "AM",
-             "AR", "BR", "CR", "HP", "cases")
+    """The packed inputs and work arrays of one case on the batch kernel (lane 0): what
+    engine ``hmm``'s calls and every adapter's schedule and loads take
+    (:func:`solve_case`, :func:`step_case`, :func:`kinematics_case`, :func:`dynamics_case`,
+    :func:`schedule_case`, :func:`loads_case`) as ``md``, ``cs``, ``ln``, ``hy``."""
 
     def __init__(self, body, topo, hull, kmax, STG, MJ, PAR, VAL, AM, AR, BR, CR, HP):
         n = body.shape[0]
-        M = STG.shape[2]
-        m = AR.shape[0]
-        self.body, self.topo, self.hull = body, topo, hull
-        self.MJ, self.VAL = MJ, VAL
-        self.AM, self.AR, self.BR, self.CR, self.HP = AM, AR, BR, CR, HP
-        self.LN = np.zeros(_NLN * LANES)
-        self.BW = np.zeros(n * _FB * LANES)
-        self.TS = np.zeros(3 * (5 * n + 3) * LANES)
-        self.VT = np.zeros(2 * max(kmax, 1) * LANES)
-        self.SP = np.zeros(max(n * M * 3, 1) * LANES)
-        self.ZS = np.zeros(max(7 * m, 1) * LANES)
-        self.cases = np.zeros(1, dtype=np.int64)
-        load_case(PAR, STG, self.LN, self.BW, self.SP, self.ZS, AR)
+        self.md = ModelArrays(body, topo, hull)
+        self.cs = CaseArrays(MJ, VAL)
+        self.hy = HydroArrays(AM, AR, BR, CR, HP)
+        self.ln = _lanes(n, STG.shape[2], AR.shape[0], kmax, np.zeros(1, dtype=np.int64))
+        load_case(PAR, STG, self.ln, AR.shape[0])
 
     @classmethod
     def of(cls, body, topo, hull, kmax, schedule, par, values, hydro=None):

@@ -156,11 +156,12 @@ class Loads:
         n = body.shape[0]
         force = np.empty((n, 2))
         torque = np.empty(n)
-        batchkernel.loads_of(float(t), float_array(s.origin, (n, 2), "states.origin"),
-                             float_array(s.angle, (n,), "states.angle"),
-                             float_array(s.com, (n, 2), "states.com"),
-                             float_array(s.com_vel, (n, 2), "states.com_vel"),
-                             float_array(s.omega, (n,), "states.omega"), body, topo, hull,
+        states = batchkernel.BodyArrays(float_array(s.origin, (n, 2), "states.origin"),
+                                        float_array(s.angle, (n,), "states.angle"),
+                                        float_array(s.com, (n, 2), "states.com"),
+                                        float_array(s.com_vel, (n, 2), "states.com_vel"),
+                                        float_array(s.omega, (n,), "states.omega"))
+        batchkernel.loads_of(float(t), states, batchkernel.ModelArrays(body, topo, hull),
                              self.model.kmax, par.reshape(1, -1), values.reshape(1, -1), force,
                              torque)
         if self.hydro is not None:

@@ -157,15 +157,18 @@ def _one_batch(model, scenario, nact):
     for k in range(n):
         TS[(5 * k + 3) * L:(5 * k + 3) * L + nact] = 1.0      # cos q = 1
     u = U(nact)
-    kin = (bk._Y, U(0), u, U(n), body, topo, LN, BW, BW, TS)
+    md = bk.ModelArrays(body, topo, hull)
+    ln = bk.Lanes(LN, BW, TS, VT, np.zeros(n * 3 * L), np.zeros(L), np.zeros(1, dtype=np.int64))
+    kin = (bk._Y, U(0), u, md, ln, BW)
     bk._kinematics(*kin)
-    loads = (U(0), u, U(n), body, topo, hull, LN, BW, TS, VT)
+    loads = (U(0), u, md, ln)
     bk._loads(*loads)
+    none = np.int64(0)
     return {"_kinematics": kin, "_loads": loads, "_edge_sums": (VT, U(4), u, LN),
-            "_dynamics": (bk._Y, u, U(n), body, LN, BW),
+            "_dynamics": (bk._Y, u, md, ln, np.zeros(12)),
             "_solve": (bk._Y, u, float(s.model.total_mass), LN, BW),
-            "_torques": (u, U(n), body, topo, LN, BW, BW),
-            "_stage": (u, 0.0025, bk._KK, LN), "_advance": (u, 0.005, LN)}
+            "_torques": (u, md, ln, BW),
+            "_stage": (u, 0.0025, U(0), ln, none), "_advance": (u, 0.005, ln, none)}
 
 
 # ------------------------------------------------------------------ rows against single runs

@@ -133,10 +133,12 @@ def _batch_loads(loads, model, t, base_state):
         BW[k * bk._FB * L + int(bk._QL)] = np.nan
     MJ = np.zeros(n, dtype=np.int64)
     cases = np.zeros(1, dtype=np.int64)
-    bk._times(float(t), U(0), U(1), U(n), 1, MJ, False, bool(par[C_WAVES] != 0.0), LN, SP,
-              TS, BW, np.ascontiguousarray(values[None, :]), cases)
-    bk._kinematics(bk._Y, U(0), U(1), U(n), body, topo, LN, BW, BW, TS)
-    bk._loads(U(0), U(1), U(n), body, topo, hull, LN, BW, TS, VT)
+    md = bk.ModelArrays(body, topo, hull)
+    cs = bk.CaseArrays(MJ, np.ascontiguousarray(values[None, :]))
+    ln = bk.Lanes(LN, BW, TS, VT, SP, np.zeros(L), cases)
+    bk._times(float(t), U(0), U(1), False, bool(par[C_WAVES] != 0.0), cs, ln)
+    bk._kinematics(bk._Y, U(0), U(1), md, ln, BW)
+    bk._loads(U(0), U(1), md, ln)
     force = np.array([[BW[k * bk._FB * L + int(bk._FX)], BW[k * bk._FB * L + int(bk._FY)]]
                       for k in range(n)])
     torque = np.array([BW[k * bk._FB * L + int(bk._TQ)] for k in range(n)])

@@ -84,7 +84,6 @@ class HMMEngine:
         STG, MJ = bk.pack_stages([system.scenario.schedule], n)
         self._one = one = bk.OneCase(self.body, self.topo, self.hull, system.model.kmax, STG,
                                      MJ, PAR, VAL, AM, AR, BR, CR, HP)
-        self._args = tuple(getattr(one, a) for a in bk.OneCase.NAMES)
         self._m = AR.shape[0]
         self._nout = 3 + n - 1
         if self.fused or self.fused_hydro:
@@ -95,10 +94,11 @@ class HMMEngine:
             t.put(S.BODY, self.body)
             t.put(S.TOPO, self.topo)
             t.put(S.HULL, self.hull)
-            for slot, a in ((S.MJ, one.MJ), (S.VAL2, one.VAL), (S.LN, one.LN), (S.BW, one.BW),
-                            (S.TS, one.TS), (S.VT, one.VT), (S.SP, one.SP), (S.ZS, one.ZS),
-                            (S.AM1, one.AM), (S.AR1, one.AR), (S.BR1, one.BR),
-                            (S.CR1, one.CR), (S.HP2, one.HP), (S.CASES, one.cases)):
+            ln, cs, hy = one.ln, one.cs, one.hy
+            for slot, a in ((S.MJ, cs.MJ), (S.VAL2, cs.VAL), (S.LN, ln.LN), (S.BW, ln.BW),
+                            (S.TS, ln.TS), (S.VT, ln.VT), (S.SP, ln.SP), (S.ZS, ln.ZS),
+                            (S.AM1, hy.AM), (S.AR1, hy.AR), (S.BR1, hy.BR), (S.CR1, hy.CR),
+                            (S.HP2, hy.HP), (S.CASES, ln.cases)):
                 t.put(slot, np.ascontiguousarray(a))
             self._rows = t.rows
             self._y = np.zeros(6 + self._m)
@@ -140,9 +140,8 @@ class HMMEngine:
         st = BodyStates(origin=np.zeros((n, 2)), angle=np.zeros(n), com=np.zeros((n, 2)),
                         com_vel=np.zeros((n, 2)), omega=np.zeros(n))
         o = self._one
-        bk.kinematics_case(t, base_state, o.body, o.topo, o.MJ, o.VAL, o.LN, o.BW, o.TS, o.SP,
-                           o.AR, o.HP, o.cases, st.origin, st.angle, st.com, st.com_vel,
-                           st.omega)
+        bk.kinematics_case(t, base_state, o.md, o.cs, o.ln, o.hy,
+                           bk.BodyArrays(st.origin, st.angle, st.com, st.com_vel, st.omega))
         return st
 
     def _accelerations_split(self, t: float, base_state, aux=None):
@@ -153,7 +152,7 @@ class HMMEngine:
                          else self.loads.evaluate(t, states, aux))
         out = np.empty(self._nout)
         o = self._one
-        bk.dynamics_case(state, o.body, o.topo, o.LN, o.BW, o.AM,
+        bk.dynamics_case(state, o.md, o.ln, o.hy.AM,
                          np.ascontiguousarray(force, dtype=float).reshape(-1, 2),
                          np.ascontiguousarray(torque, dtype=float).reshape(-1), out)
         return out[:3], out[3:]
@@ -166,8 +165,8 @@ class HMMEngine:
                             h)
         y = full_state(self.loads, base_state) if self._m else checks.base_state(base_state)
         out = np.empty_like(y)
-        bk.step_case(checks.time(t), y, checks.time(h, "h"), *self._args[:-1],
-                     self._one.cases, out)
+        o = self._one
+        bk.step_case(checks.time(t), y, checks.time(h, "h"), o.md, o.cs, o.ln, o.hy, out)
         return out
 
     def body_states(self, t: float, base_state) -> BodyStates:
@@ -220,8 +219,11 @@ def _solve(t, y, tab, out):
     S = HmSlot
     if y.shape[0] != tab[S.Y, 1] or not math.isfinite(t):
         return False
-    bk.solve_case(t, y, f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL), i1(tab, S.MJ),
-                  f2(tab, S.VAL2), f1(tab, S.LN), f1(tab, S.BW), f1(tab, S.TS), f1(tab, S.VT),
-                  f1(tab, S.SP), f1(tab, S.ZS), f1(tab, S.AM1), f2(tab, S.AR1),
-                  f2(tab, S.BR1), f2(tab, S.CR1), f2(tab, S.HP2), i1(tab, S.CASES), out)
+    md = bk.ModelArrays(f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL))
+    cs = bk.CaseArrays(i1(tab, S.MJ), f2(tab, S.VAL2))
+    ln = bk.Lanes(f1(tab, S.LN), f1(tab, S.BW), f1(tab, S.TS), f1(tab, S.VT), f1(tab, S.SP),
+                  f1(tab, S.ZS), i1(tab, S.CASES))
+    hy = bk.HydroArrays(f1(tab, S.AM1), f2(tab, S.AR1), f2(tab, S.BR1), f2(tab, S.CR1),
+                        f2(tab, S.HP2))
+    bk.solve_case(t, y, md, cs, ln, hy, out)
     return True
