@@ -16,14 +16,14 @@ The engine contract. An engine is an object built from a
    hull's radiation memory with the ``[hydrodynamics]`` option, none otherwise):
    ``accelerations(t, base_state, aux=None)`` takes them and hands them to
    ``system.loads.evaluate(t, BodyStates, aux)`` (None: at rest); the integrator
-   carries them beside the base state (``hmm_core.integrate.state_rate``). With
+   carries them beside the base state (``hmm_core.reference.integrate.state_rate``). With
    the option, the base hull's **added mass** A∞ enters the base block of the
    engine's own mass matrix (``system.loads.hydro.added_mass_base`` in base-origin
    coordinates on the adapters' Python paths, its compiled twin
    ``engines.common.case_added_mass`` on their lean ones, from the packed
    ``BaseHydro.plane``; the in-house Eq. 23 its ``plane_terms``). An engine that cannot
    carry an option exactly refuses it when built, with a one-line
-   ``hmm_core.errors.NotApplicable`` (reports mark it n/a).
+   ``hmm_core.problem.errors.NotApplicable`` (reports mark it n/a).
 5. Optionally ``simulate(progress=None) -> hmm_core.Result`` when the engine
    steps itself (``mujoco-native``); otherwise the common RK4 integrates it.
 6. No state between calls that changes the answer: the same inputs give the
@@ -31,7 +31,7 @@ The engine contract. An engine is an object built from a
 7. Optionally, for speed: ``rate_into(t, y, dy)``, the common RK4's right side
    ``dy ← [ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` (float64,
    ``(6 + aux_size,)``) written in place and **unchecked** (the integrator
-   checks its inputs once; ``hmm_core.integrate.simulate`` uses it when present);
+   checks its inputs once; ``hmm_core.reference.integrate.simulate`` uses it when present);
    and ``native_calls()``, a zero-argument call of exactly the engine library's
    calls that one ``accelerations`` makes, at the engine's current state, so that
    ``validation/bench.py`` can report the adapter's cost against them.
@@ -51,7 +51,7 @@ from __future__ import annotations
 import difflib
 import importlib
 
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 
 #: name -> "module:class"
 ENGINES = {
@@ -113,7 +113,7 @@ def run(system, name, progress=None, initial_state=None):
         if initial_state is not None:
             return own(progress=progress, initial_state=initial_state)
         return own(progress=progress)
-    from hmm_core.integrate import simulate as _rk4_simulate   # here: the registry stays light
+    from hmm_core.reference.integrate import simulate as _rk4_simulate   # here: the registry stays light
 
     return _rk4_simulate(system, eng, initial_state=initial_state, progress=progress,
                          name=eng.name)

@@ -27,12 +27,12 @@ from llvmlite import ir
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
-from hmm_core import checks
-from hmm_core.cummins import added_mass_of
-from hmm_core import batchkernel as bk
-from hmm_core.kernels import hydro_wrench, radiation_rate
-from hmm_core.linalg import cholesky_solve3
-from hmm_core.loads import Loads
+from hmm_core.problem import checks
+from hmm_core.hydrodynamics.cummins import added_mass_of
+from hmm_core.compiled import batchkernel as bk
+from hmm_core.compiled.kernels import hydro_wrench, radiation_rate
+from hmm_core.compiled.linalg import cholesky_solve3
+from hmm_core.loads.common import Loads
 
 
 def _pointer_at(dtype):
@@ -116,7 +116,7 @@ def i1(tab, s):
 #: S stages, L wind samples, m radiation states):
 #:
 #: ==========  ===========  ==================================================================
-#: BODY        (n, B_SIZE)  the model (hmm_core.layout)            } Model.packed
+#: BODY        (n, B_SIZE)  the model (hmm_core.compiled.layout)            } Model.packed
 #: TOPO        (2n + 1,)    int: parents, hull offsets              }
 #: HULL        (K, 2)       hull vertices, body frames              }
 #: STAGES      (S, 4)       the joint schedule                      } System.packed_case
@@ -131,7 +131,7 @@ def i1(tab, s):
 #: VT SP       (…,)           the schedule and the loads are the batch kernel's on lane 0
 #: MJ VAL2     (n,), (1, L)   stage slots per joint, the wind series as a batch of one
 #: CASES       (1,)           int: the case index of lane 0 (0)
-#: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.cummins.BaseHydro.plane)
+#: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.hydrodynamics.cummins.BaseHydro.plane)
 #: HP          (10,)        radiation/excitation constants (BaseHydro.packed)
 #: CR AR BR    (3, m) …     the radiation state space (m ≥ 1 rows, zeros without)
 #: MADD RADD   (3, 3), (3,) the added mass in base-origin coordinates at the call's state
@@ -200,7 +200,7 @@ class Table:
 
 def lean_loads(system) -> bool:
     """True when the adapters may compute ``system``'s loads in their compiled call: the
-    built-in :class:`hmm_core.loads.Loads` (a user's or a test's own loads object, with its
+    built-in :class:`hmm_core.loads.common.Loads` (a user's or a test's own loads object, with its
     own ``evaluate``, is called in Python instead)."""
     return type(system.loads) is Loads
 
@@ -300,7 +300,7 @@ def moment_about(torque, cx, cy, fx, fy, ox, oy):
 
 @njit(cache=True, error_model="numpy")
 def model_arrays(tab):
-    """The model of a table as the batch kernel's :data:`hmm_core.batchkernel.ModelArrays`."""
+    """The model of a table as the batch kernel's :data:`hmm_core.compiled.batchkernel.ModelArrays`."""
     return bk.ModelArrays(f2(tab, _CS.BODY), i1(tab, _CS.TOPO), f2(tab, _CS.HULL))
 
 
@@ -350,7 +350,7 @@ def case_added_mass(qb, vb, tab):
     """The base hull's added mass in base-origin coordinates at ``q_b = (x, y, θ)``,
     ``v_b = (ẋ, ẏ, θ̇)`` into MADD (3, 3) and RADD (3,): ``M_add = Jᵀ A∞ J``,
     ``r_add = −Jᵀ A∞ c`` with ``J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]``,
-    ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O`` (as ``hmm_core.cummins.BaseHydro.added_mass_base``).
+    ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O`` (as ``hmm_core.hydrodynamics.cummins.BaseHydro.added_mass_base``).
     Returns whether the added mass is on (MADD, RADD untouched when off)."""
     am = f1(tab, _CS.AM)
     if am[0] == 0.0:
@@ -389,7 +389,7 @@ def case_aux_rate(y, tab, out):
 def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
     """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
     ``m_ij`` of the base block ``M_bb`` and the right side ``b`` (as
-    ``hmm_core.linalg.cholesky_solve3``), the added mass at ``(q_b, v_b)``."""
+    ``hmm_core.compiled.linalg.cholesky_solve3``), the added mass at ``(q_b, v_b)``."""
     if case_added_mass(qb, vb, tab):
         M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
         m00 += M[0, 0]

@@ -8,7 +8,7 @@ their cases through :func:`run_cases`:
   or objects already parsed) and an engine;
 * cases of engine ``hmm`` that share a model, a time step and an output step
   are sent to the in-house engine together, as batches
-  (:func:`hmm_core.batch.simulate_batch`: the batch kernel, cases in vector lanes); every
+  (:func:`hmm_core.compiled.batch.simulate_batch`: the batch kernel, cases in vector lanes); every
   other case runs alone (``engines.run``);
 * the work goes to an executor: :class:`Serial` (this process),
   :class:`Processes` (a pool of worker processes that ignore Ctrl-C and end
@@ -32,7 +32,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-from hmm_core.errors import InputError, NotApplicable, SimulationError
+from hmm_core.problem.errors import InputError, NotApplicable, SimulationError
 
 #: cases per batch at most (more cases of one group are split into several batches)
 MAX_BATCH = 256
@@ -42,8 +42,8 @@ MAX_BATCH = 256
 class Case:
     """One run.
 
-    model    : a ``hmm_core.model.Model``, a model file or the name of a shipped model
-    scenario : a ``hmm_core.scenario.Scenario``, a scenario file, the name of a shipped
+    model    : a ``hmm_core.problem.model.Model``, a model file or the name of a shipped model
+    scenario : a ``hmm_core.problem.scenario.Scenario``, a scenario file, the name of a shipped
                scenario, or scenario data (a dict as ``tomllib`` gives it; ``source``
                names it in messages)
     engine   : a registry name (``engines.ENGINES``)
@@ -64,8 +64,8 @@ class Outcome:
     """What became of a case.
 
     status  : ``ok``, ``stopped``, ``error`` or ``n/a`` (the engine cannot carry an option of
-              the model or scenario exactly and refused it: ``hmm_core.errors.NotApplicable``)
-    result  : the rows (``hmm_core.integrate.Result``; for ``stopped`` the rows before the
+              the model or scenario exactly and refused it: ``hmm_core.problem.errors.NotApplicable``)
+    result  : the rows (``hmm_core.reference.integrate.Result``; for ``stopped`` the rows before the
               stop), or None; ``None`` as well when a ``reduce`` function consumed them
     stop    : for ``stopped``: ``{"t": s, "quantity": …, "message": …}``
     error   : for ``error`` and ``n/a``: one line; ``kind`` ``input``, ``internal`` or ``n/a``
@@ -101,15 +101,15 @@ def one_line(exc: BaseException) -> str:
 # --------------------------------------------------------------------------- building
 
 def _model(m):
-    from hmm_core.model import Model, load_model
-    from hmm_core.shipped import resolve_model
+    from hmm_core.problem.model import Model, load_model
+    from hmm_core.problem.shipped import resolve_model
 
     return m if isinstance(m, Model) else load_model(resolve_model(m))
 
 
 def _scenario(s, model, source):
-    from hmm_core.scenario import Scenario, load_scenario, load_scenario_data
-    from hmm_core.shipped import resolve_scenario
+    from hmm_core.problem.scenario import Scenario, load_scenario, load_scenario_data
+    from hmm_core.problem.shipped import resolve_scenario
 
     if isinstance(s, Scenario):
         return s
@@ -193,7 +193,7 @@ def run_batch(cases: list[Case], models=None, threads: bool = True) -> list[Outc
     A case whose system cannot be built gets its own error outcome; the rest run
     together. Each outcome is what :func:`run_one` would give (the rows equal a
     single run's to round-off, tests/test_runner.py)."""
-    from hmm_core.batch import simulate_batch
+    from hmm_core.compiled.batch import simulate_batch
 
     t0 = time.perf_counter()
     outs: list[Outcome | None] = [None] * len(cases)
@@ -265,7 +265,7 @@ def run_task(task: Task) -> list[Outcome]:
 def _same_step(case: Case):
     """``(dt, output_dt)`` of a case's scenario (read cheaply; a file that cannot be read is
     a group of its own, its error comes when it runs)."""
-    from hmm_core.scenario import Scenario
+    from hmm_core.problem.scenario import Scenario
 
     s = case.scenario
     if isinstance(s, Scenario):
@@ -273,8 +273,8 @@ def _same_step(case: Case):
     data = s
     if not isinstance(s, dict):
         try:
-            from hmm_core.shipped import resolve_scenario
-            from hmm_core.tomlio import read_toml
+            from hmm_core.problem.shipped import resolve_scenario
+            from hmm_core.problem.tomlio import read_toml
 
             data = read_toml(resolve_scenario(s))
         except Exception:  # noqa: BLE001

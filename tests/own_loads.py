@@ -2,7 +2,7 @@
 compiled kinematics and dynamics) with the built-in loads' numbers, optionally hooked."""
 from __future__ import annotations
 
-from hmm_core.system import System
+from hmm_core.problem.system import System
 
 
 class OwnLoads:

@@ -1,6 +1,6 @@
 """Hypothesis strategies: random floating trees and scenarios that exercise every feature.
 
-A drawn case is a :class:`Case`: a :class:`~hmm_core.model.Model` built in code
+A drawn case is a :class:`Case`: a :class:`~hmm_core.problem.model.Model` built in code
 (so it goes through the same validation as a file) whose bodies are listed in
 a random parent-first order (generally not depth-first), and the scenario
 data (a dict, as ``tomllib`` would give it) with custom stages on random
@@ -29,9 +29,9 @@ import numpy as np
 from hypothesis import strategies as st
 
 from hmm_core import System
-from hmm_core.errors import InputError
-from hmm_core.model import Body, Environment, Model
-from hmm_core.scenario import load_scenario_data
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.model import Body, Environment, Model
+from hmm_core.problem.scenario import load_scenario_data
 
 RHO = 1025.0
 

@@ -6,8 +6,8 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.batch import simulate_batch
-from hmm_core.errors import InputError, SimulationError
+from hmm_core.compiled.batch import simulate_batch
+from hmm_core.problem.errors import InputError, SimulationError
 
 from conftest import ASYM, DATA, PAPER
 

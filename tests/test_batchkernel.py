@@ -1,8 +1,8 @@
-"""The batch kernel (hmm_core.batchkernel): branch-free clipping, vectorised loops, and every
+"""The batch kernel (hmm_core.compiled.batchkernel): branch-free clipping, vectorised loops, and every
 row of a batch equal to its single run on the paper model and on generated models.
 
 Agreement: a batch case and its single run (engine ``hmm``) do the same arithmetic except
-for round-off-level reorderings (documented in ``hmm_core/batchkernel.py``), so their rows
+for round-off-level reorderings (documented in ``hmm_core/compiled/batchkernel.py``), so their rows
 agree to ``AGREE`` of each signal's range; the same case is bit for bit the same whatever
 chunk, lane or worker count it runs in (lanes are independent and no FMA is contracted).
 """
@@ -16,13 +16,13 @@ from hypothesis import given, settings
 
 import engines
 from hmm_core import System
-from hmm_core import batchkernel as bk
-from hmm_core.batch import simulate_batch
-from hmm_core.errors import SimulationError
-from hmm_core.geometry import area_centroid, clip_below, is_simple
-from hmm_core.loads import LoadSwitches
-from hmm_core.scenario import Fluctuating, Waves, Wind
-from hmm_core.schedule import Schedule
+from hmm_core.compiled import batchkernel as bk
+from hmm_core.compiled.batch import simulate_batch
+from hmm_core.problem.errors import SimulationError
+from hmm_core.problem.geometry import area_centroid, clip_below, is_simple
+from hmm_core.loads.common import LoadSwitches
+from hmm_core.problem.scenario import Fluctuating, Waves, Wind
+from hmm_core.loads.schedule import Schedule
 
 from conftest import ASYM, DATA, PAPER, TREE, examples
 from strategies import build_system, cases

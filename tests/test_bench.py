@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 
 import engines
-from hmm_core.hydrostatics import solve_equilibrium
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario
+from hmm_core.loads.hydrostatics import solve_equilibrium
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario
 
 from conftest import ROOT
 from validation import bench

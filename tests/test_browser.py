@@ -200,7 +200,7 @@ def report(tmp_path_factory):
     chromium_path()                               # fail at once when there is no browser
     out = tmp_path_factory.mktemp("browser")
     runs = []
-    from hmm_core.errors import SimulationError
+    from hmm_core.problem.errors import SimulationError
 
     for scen in ("traj-static.toml", "capsize.toml"):
         s = System.from_files(PAPER, DATA / scen)

@@ -8,7 +8,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import SimulationError
+from hmm_core.problem.errors import SimulationError
 from validation import compare
 
 from conftest import DATA, PAPER
@@ -137,8 +137,8 @@ import os  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 
-from hmm_core.errors import InputError  # noqa: E402
-from hmm_core import shipped  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
+from hmm_core.problem import shipped  # noqa: E402
 from validation import DEFAULT_ENGINES, DEFAULT_SET  # noqa: E402
 from validation import files  # noqa: E402
 
@@ -418,7 +418,7 @@ def test_engine_that_refuses_the_model_is_an_input_error(tmp_path, monkeypatch, 
     out = tmp_path / "o2"
     code = ("import sys\n"
             "from engines.mujoco import MuJoCoEngine\n"
-            "from hmm_core.errors import InputError\n"
+            "from hmm_core.problem.errors import InputError\n"
             "real = MuJoCoEngine.__init__\n"
             "def refuse_b(self, system):\n"
             "    if system.scenario.name == 'b':\n"

@@ -24,8 +24,8 @@ from numba.core.registry import CPUDispatcher
 
 import engines
 from hmm_core import System
-from hmm_core.batch import simulate_batch
-from hmm_core.errors import NotApplicable, SimulationError
+from hmm_core.compiled.batch import simulate_batch
+from hmm_core.problem.errors import NotApplicable, SimulationError
 
 DATA, MODELS = sys.argv[1], sys.argv[2]
 

@@ -23,9 +23,9 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import InputError
-from hmm_core.model import MIN_MASS, Body, Environment, Model
-from hmm_core.scenario import load_scenario_data
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.model import MIN_MASS, Body, Environment, Model
+from hmm_core.problem.scenario import load_scenario_data
 from validation.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import DATA
@@ -197,7 +197,7 @@ def test_relisting_keeps_the_physics():
     assert order != list(range(s.model.n))
     other_model = s.model.relisted(order)
     assert other_model.is_depth_first
-    from hmm_core.scenario import load_scenario
+    from hmm_core.problem.scenario import load_scenario
     other = System(other_model, load_scenario(DATA / "corner-heldout.toml", other_model))
     t, y = 2.3, s.initial_base_state + np.array([0.1, 0.05, 0.05, 0.2, -0.1, 0.1])
     for e in PER_CALL_ENGINES:
@@ -253,10 +253,10 @@ def test_a_hull_of_ten_thousand_vertices_runs_as_its_four_corners(tmp_path, name
 
 
 def test_a_hull_above_the_vertex_limit_is_one_line(tmp_path):
-    """Above the stated limit (hmm_core.geometry.MAX_HULL_VERTICES) a hull is refused with
+    """Above the stated limit (hmm_core.problem.geometry.MAX_HULL_VERTICES) a hull is refused with
     one line naming the limit, before any O(k²) check runs."""
-    from hmm_core.geometry import MAX_HULL_VERTICES
-    from hmm_core.model import load_model
+    from hmm_core.problem.geometry import MAX_HULL_VERTICES
+    from hmm_core.problem.model import load_model
 
     path = _big_hull_model(tmp_path, 4 * (MAX_HULL_VERTICES // 4 + 1))
     with pytest.raises(InputError) as err:
@@ -269,7 +269,7 @@ def test_a_hull_above_the_vertex_limit_is_one_line(tmp_path):
 def test_the_compiled_simplicity_check_finds_a_crossing_among_many_vertices():
     """A bow tie hidden in a 4,000-vertex polygon (two vertices swapped) is not simple; the
     same polygon in order is; a repeated vertex is not."""
-    from hmm_core.geometry import is_simple
+    from hmm_core.problem.geometry import is_simple
 
     p = np.array(_edge_points(4000))
     assert is_simple(p)

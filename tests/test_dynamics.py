@@ -4,7 +4,7 @@ import pytest
 
 import engines
 from hmm_core import HMMSolver, System, rk4_step, simulate
-from hmm_core.geometry import area_centroid, clip_below, transform
+from hmm_core.problem.geometry import area_centroid, clip_below, transform
 
 from conftest import DATA, PAPER, SCEN
 

@@ -25,8 +25,8 @@ import pytest
 
 import engines
 from hmm_core import SimulationError, System
-from hmm_core.errors import InputError
-from hmm_core.geometry import transform
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.geometry import transform
 
 pytest.importorskip("pydrake", reason="engine drake needs the drake wheel (pip install -e .)")
 

@@ -3,7 +3,7 @@
 Before these checks ``hmm``'s compiled ``accelerations`` read past a state of
 length 2, 5 or 7 and returned numbers, and ``engines.simulate(system, "hmm",
 initial_state=np.zeros(1))`` corrupted the heap. The checks live in
-``hmm_core.checks`` and run before any compiled kernel or backend sees the data.
+``hmm_core.problem.checks`` and run before any compiled kernel or backend sees the data.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.loads import BodyStates
+from hmm_core.loads.common import BodyStates
 
 from conftest import DATA, PAPER, ROOT
 
@@ -66,7 +66,7 @@ def test_loads_refuse_states_of_the_wrong_size(system):
 
 
 def test_batch_refuses_bad_initial_states(system):
-    from hmm_core.batch import simulate_batch
+    from hmm_core.compiled.batch import simulate_batch
 
     s = system.with_scenario(t_end=0.1)
     with pytest.raises(ValueError, match="initial_states"):
@@ -94,7 +94,7 @@ def test_a_violent_schedule_stops_cleanly(name):
     (ZeroDivisionError in the base solve); now the compiled kernels follow IEEE arithmetic
     (``error_model="numpy"``) and a singular Eq. 23 gives NaN, so the run stops on a
     non-finite state like the others."""
-    from hmm_core.errors import SimulationError
+    from hmm_core.problem.errors import SimulationError
 
     s = System.from_files(PAPER, DATA / "violent-stage.toml")
     try:

@@ -259,7 +259,7 @@ def test_massless_body_with_inertia_is_rejected(general_system):
     model = general_system.model
     from dataclasses import replace
 
-    from hmm_core.errors import InputError
+    from hmm_core.problem.errors import InputError
 
     bodies = list(model.bodies)
     bodies[1] = replace(bodies[1], inertia=5.0)      # hub: mass 0, inertia 5

@@ -13,7 +13,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.loads import BodyStates
+from hmm_core.loads.common import BodyStates
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "models" / "paper_4body.toml"

@@ -6,7 +6,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.hydrostatics import solve_equilibrium, static_states
+from hmm_core.loads.hydrostatics import solve_equilibrium, static_states
 
 from conftest import DATA, PAPER
 from validation.agreement import TOLERANCE, compare_frames, tier

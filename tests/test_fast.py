@@ -10,9 +10,9 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import SimulationError
-from hmm_core.loads import BodyStates, LoadSwitches
-from hmm_core.schedule import Schedule, Stage
+from hmm_core.problem.errors import SimulationError
+from hmm_core.loads.common import BodyStates, LoadSwitches
+from hmm_core.loads.schedule import Schedule, Stage
 
 from conftest import ASYM, DATA, PAPER, SCEN, TREE
 
@@ -190,7 +190,7 @@ def test_load_switches_reach_the_kernel():
 
 def test_single_step_matches_common_rk4(system):
     """``hmm``'s compiled step and ``mujoco-native``'s mj_step against rk4_step on the reference."""
-    from hmm_core.integrate import rk4_step
+    from hmm_core.reference.integrate import rk4_step
 
     ref = engines.get_engine("hmm-reference", system)
     fast = engines.get_engine("hmm", system)

@@ -84,7 +84,7 @@ def test_the_other_input_classes_are_clean(cls):
 def test_the_extra_checks_catch_a_traceback_and_a_bad_message():
     out = fuzz._outcome(lambda: 1 / 0, [])
     assert out["outcome"] == "traceback" and "ZeroDivisionError" in out["detail"]
-    from hmm_core.errors import InputError
+    from hmm_core.problem.errors import InputError
     out = fuzz._outcome(lambda: (_ for _ in ()).throw(InputError("x.toml", "k", "a\nb")),
                         ["y.toml"])
     assert out["outcome"] == "bad-message"

@@ -13,9 +13,9 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import InputError
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario
 from validation import compare
 
 from conftest import DATA, PAPER, ROOT, SCEN
@@ -235,8 +235,8 @@ def test_a_bit_flipped_in_a_databases_data_is_found_by_its_checksum(tmp_path, na
     """A flip that keeps the value finite and plausible (a change of a few ulps to 1e-13 of
     it) passes every range check; the checksum of the data the file records
     (``data_sha256``, written by validation/hydro.py) finds it: one line naming the file."""
-    from hmm_core.cummins import _DATABASES
-    from hmm_core.hydro import load_hydro
+    from hmm_core.hydrodynamics.cummins import _DATABASES
+    from hmm_core.hydrodynamics.database import load_hydro
 
     raw, value = _flip_in_variable(name, index, bit)
     db = tmp_path / "flipped.hydro.nc"
@@ -253,7 +253,7 @@ def test_a_database_without_a_checksum_is_read_as_it_is(tmp_path):
     read (its ranges and layout checked), the same numbers as with one."""
     from scipy.io import netcdf_file
 
-    from hmm_core.hydro import CHECKSUM_ATTR, load_hydro
+    from hmm_core.hydrodynamics.database import CHECKSUM_ATTR, load_hydro
 
     with netcdf_file(DB, "r", mmap=False) as nc:
         assert CHECKSUM_ATTR in nc._attributes     # the shipped one has it
@@ -277,10 +277,10 @@ def test_a_database_whose_header_bytes_are_flipped_names_the_file(tmp_path):
         b[i] ^= 0xFF
         p, db = _bem_with(tmp_path, bytes(b))
         try:
-            from hmm_core.cummins import _DATABASES
+            from hmm_core.hydrodynamics.cummins import _DATABASES
             _DATABASES.clear()
             load_model(p)
-            from hmm_core.hydro import load_hydro
+            from hmm_core.hydrodynamics.database import load_hydro
             load_hydro(db)
             outcomes.add("ok")
         except InputError as exc:
@@ -292,7 +292,7 @@ def test_a_database_whose_header_bytes_are_flipped_names_the_file(tmp_path):
 @pytest.mark.parametrize("cut", [0, 100, 20000])
 def test_a_truncated_database_names_the_file(tmp_path, cut):
     p, db = _bem_with(tmp_path, DB.read_bytes()[:cut])
-    from hmm_core.hydro import load_hydro
+    from hmm_core.hydrodynamics.database import load_hydro
     with pytest.raises(InputError) as e:
         load_hydro(db)
     _one_line_error(e, db, "")
@@ -301,7 +301,7 @@ def test_a_truncated_database_names_the_file(tmp_path, cut):
 def test_a_pickled_dict_in_the_fit_cache_is_not_loaded_and_is_fitted_again(tmp_path,
                                                                             monkeypatch, capsys):
     """The radiation-fit cache holding a pickle (a dict): a note, a new fit, no exit 3."""
-    from hmm_core import cummins
+    from hmm_core.hydrodynamics import cummins
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     db = cummins.database(DB)
@@ -356,7 +356,7 @@ def _tonnes(tmp_path):
 @pytest.mark.parametrize("path", [PAPER, ROOT / "models" / "asymmetric_3body.toml",
                                   ROOT / "models" / "tree_6body.toml", BEM])
 def test_the_shipped_models_get_no_plausibility_note(path):
-    from hmm_core.plausibility import natural_periods, plausibility_notes
+    from hmm_core.problem.plausibility import natural_periods, plausibility_notes
 
     model = load_model(path)
     assert plausibility_notes(model) == []
@@ -365,7 +365,7 @@ def test_the_shipped_models_get_no_plausibility_note(path):
 
 
 def test_masses_in_tonnes_get_notes_naming_the_draft_displacement_and_heave_period(tmp_path):
-    from hmm_core.plausibility import natural_periods, plausibility_notes
+    from hmm_core.problem.plausibility import natural_periods, plausibility_notes
 
     p = _tonnes(tmp_path)
     model = load_model(p)                                       # not refused

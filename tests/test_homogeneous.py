@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from hmm_core import HMMSolver
-from hmm_core import homogeneous as hm
+from hmm_core.reference import homogeneous as hm
 
 RNG = np.random.default_rng(42)
 

@@ -1,4 +1,4 @@
-"""The hydrodynamic database of the paper's model (hmm_core.hydro) and the
+"""The hydrodynamic database of the paper's model (hmm_core.hydrodynamics.database) and the
 frequency-domain checks on it: conventions and signs, reader, hydrostatic
 stiffness, RAO, natural periods, Eq. 25, mesh convergence. None of these
 needs Capytaine (tests/test_hydro_capytaine.py covers what does)."""
@@ -8,10 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from hmm_core.hydro import (hydrostatic_stiffness, load_hydro, model_damping_matrix,
+from hmm_core.hydrodynamics.database import (hydrostatic_stiffness, load_hydro, model_damping_matrix,
                             natural_periods, rao, rigid_body_mass_matrix, transform_matrix)
-from hmm_core.hydrostatics import solve_equilibrium, static_states
-from hmm_core.model import load_model
+from hmm_core.loads.hydrostatics import solve_equilibrium, static_states
+from hmm_core.problem.model import load_model
 
 from conftest import PAPER, ROOT
 
@@ -81,7 +81,7 @@ def test_reader_matches_xarray(db):
 
 def test_reader_needs_neither_capytaine_nor_xarray():
     code = ("import sys; sys.modules['capytaine'] = None; sys.modules['xarray'] = None\n"
-            "from hmm_core.hydro import load_hydro\nfrom hmm_core import radiation\n"
+            "from hmm_core.hydrodynamics.database import load_hydro\nfrom hmm_core.hydrodynamics import radiation\n"
             f"db = load_hydro({str(DB)!r}); print(db.A_inf[1, 1])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
@@ -89,7 +89,7 @@ def test_reader_needs_neither_capytaine_nor_xarray():
 
 
 def test_bad_file_is_one_line_input_error(tmp_path):
-    from hmm_core.errors import InputError
+    from hmm_core.problem.errors import InputError
 
     bad = tmp_path / "x.nc"
     bad.write_text("not netcdf")

@@ -5,10 +5,10 @@ import pytest
 
 cpt = pytest.importorskip("capytaine")
 
-from hmm_core.errors import InputError  # noqa: E402
-from hmm_core.geometry import area_centroid  # noqa: E402
-from hmm_core.hydro import load_hydro  # noqa: E402
-from hmm_core.model import load_model  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
+from hmm_core.problem.geometry import area_centroid  # noqa: E402
+from hmm_core.hydrodynamics.database import load_hydro  # noqa: E402
+from hmm_core.problem.model import load_model  # noqa: E402
 from validation import hydro as H  # noqa: E402
 
 from conftest import ASYM, PAPER, ROOT  # noqa: E402

@@ -1,4 +1,4 @@
-"""The ``[hydrodynamics]`` option in every engine (hmm_core.cummins, docs/hydro.md).
+"""The ``[hydrodynamics]`` option in every engine (hmm_core.hydrodynamics.cummins, docs/hydro.md).
 
 * per call, every exact engine gives the same base accelerations and joint torques with the
   added mass, the radiation memory (random auxiliary states) and the BEM wave excitation on,
@@ -26,13 +26,13 @@ from hypothesis import strategies as st
 
 import engines
 from hmm_core import System
-from hmm_core.batch import simulate_batch
-from hmm_core.cummins import HydroSpec
-from hmm_core.errors import InputError, NotApplicable
-from hmm_core.hydro import rigid_body_mass_matrix
-from hmm_core.integrate import full_state, rk4_step, state_rate
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario_data
+from hmm_core.compiled.batch import simulate_batch
+from hmm_core.hydrodynamics.cummins import HydroSpec
+from hmm_core.problem.errors import InputError, NotApplicable
+from hmm_core.hydrodynamics.database import rigid_body_mass_matrix
+from hmm_core.reference.integrate import full_state, rk4_step, state_rate
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario_data
 from validation.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import PAPER, ROOT, examples
@@ -178,7 +178,7 @@ def test_added_mass_is_a_inf_in_the_mass_matrix_closed_form(bem_model):
 def test_radiation_states_give_the_convolution_of_the_kernel(bem_model):
     """Integrate the stowed system in BEM waves with the states, then recompute the radiation
     force from the recorded velocity of P by direct convolution with K(t)."""
-    from hmm_core import radiation
+    from hmm_core.hydrodynamics import radiation
 
     system = System(bem_model, scenario(bem_model, t_end=20.0, spread=False, height=0.4,
                                         period=5.0))
@@ -330,7 +330,7 @@ def test_random_models_with_hydrodynamics_agree_per_call(data):
 
 @pytest.mark.slow
 def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch):
-    from hmm_core import cummins
+    from hmm_core.hydrodynamics import cummins
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(cummins, "_FITS", {})
@@ -350,7 +350,7 @@ def test_the_fit_is_cached_on_disk_and_read_back_the_same(tmp_path, monkeypatch)
 
 
 def _small_fit():
-    from hmm_core.radiation import EntryFit, RadiationStateSpace
+    from hmm_core.hydrodynamics.radiation import EntryFit, RadiationStateSpace
 
     rng = np.random.default_rng(5)
     e = EntryFit(1, 1, 2, 3.5e4, 12.0, -np.eye(2) * 0.7, rng.normal(size=2), rng.normal(size=2))
@@ -371,13 +371,13 @@ class _Poison:
 
 
 def test_fit_cache_holds_plain_arrays_checked_against_their_key(tmp_path):
-    """The radiation-fit cache (hmm_core.cummins): a fit written and read back is the same
+    """The radiation-fit cache (hmm_core.hydrodynamics.cummins): a fit written and read back is the same
     fit; a file of other inputs (another key), a changed byte, a truncated file, a pickle
     (which would run code) and a foreign file are each refused with a one-line note and
     never used."""
     import pickle
 
-    from hmm_core import cummins
+    from hmm_core.hydrodynamics import cummins
 
     fit, key, path = _small_fit(), "k" * 64, tmp_path / "fit.npz"
     cummins._write_fit(path, fit, key)
@@ -435,10 +435,10 @@ def test_fit_cache_holds_plain_arrays_checked_against_their_key(tmp_path):
 def test_a_database_of_another_hull_is_refused_in_one_line(tmp_path, change, quantity):
     """The [hydrodynamics] database records the hull it was computed for (length, draft,
     reference point, submerged section); a model whose base hull differs beyond the stated
-    tolerances (hmm_core.cummins.HULL_TOLERANCE: 1 mm, 1 % of the draft) is refused with one
+    tolerances (hmm_core.hydrodynamics.cummins.HULL_TOLERANCE: 1 mm, 1 % of the draft) is refused with one
     line naming the database, the quantity, both values and the command that computes a
     matching one."""
-    from hmm_core.errors import InputError
+    from hmm_core.problem.errors import InputError
 
     src = (ROOT / "models" / "paper_4body_bem.toml").read_text(encoding="utf-8")
     old, new = change
@@ -456,8 +456,8 @@ def test_a_database_of_another_hull_is_refused_in_one_line(tmp_path, change, qua
 
 def test_the_shipped_database_belongs_to_the_shipped_hull():
     """The paper's database against the paper's base hull: within every tolerance."""
-    from hmm_core import cummins
-    from hmm_core.hydrostatics import solve_equilibrium
+    from hmm_core.hydrodynamics import cummins
+    from hmm_core.loads.hydrostatics import solve_equilibrium
 
     sysm = System.from_files(ROOT / "models" / "paper_4body_bem.toml",
                              ROOT / "validation" / "scenarios" / "static-seq-15.toml")

@@ -1,10 +1,10 @@
-"""Radiation memory (hmm_core.radiation): the kernel transform, the state-space fit,
+"""Radiation memory (hmm_core.hydrodynamics.radiation): the kernel transform, the state-space fit,
 and their consistency on the shipped database of the paper's model."""
 import numpy as np
 import pytest
 
-from hmm_core import radiation as R
-from hmm_core.hydro import load_hydro
+from hmm_core.hydrodynamics import radiation as R
+from hmm_core.hydrodynamics.database import load_hydro
 
 from conftest import ROOT
 

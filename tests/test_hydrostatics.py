@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from conftest import ASYM, PAPER, TREE
-from hmm_core.geometry import area_centroid, clip_above, clip_below, transform
-from hmm_core.hydrostatics import net_static_load, solve_equilibrium, static_states
-from hmm_core.loads import BodyStates, Loads, LoadSwitches
-from hmm_core.model import load_model
+from hmm_core.problem.geometry import area_centroid, clip_above, clip_below, transform
+from hmm_core.loads.hydrostatics import net_static_load, solve_equilibrium, static_states
+from hmm_core.loads.common import BodyStates, Loads, LoadSwitches
+from hmm_core.problem.model import load_model
 
 
 def test_paper_draft_gm_mass_roll():
@@ -102,7 +102,7 @@ def test_clip_of_tilted_square_closed_form():
 
 
 def test_cannot_float_is_clear_error(tmp_path):
-    from hmm_core.errors import InputError
+    from hmm_core.problem.errors import InputError
     text = PAPER.read_text().replace("mass = 27000.0", "mass = 270000.0")
     p = tmp_path / "heavy.toml"
     p.write_text(text)

@@ -17,9 +17,9 @@ from conftest import ROOT
 
 PACKAGES = ("hmm_core", "engines", "validation")
 #: leaves: modules that may import only these project modules
-LEAVES = {"hmm_core.layout": set(), "hmm_core.errors": set(), "hmm_core.checks": set(),
-          "hmm_core.linalg": set(), "hmm_core.kernels": {"hmm_core.layout"},
-          "hmm_core.batchkernel": {"hmm_core.layout", "hmm_core.kernels", "hmm_core.linalg"}}
+LEAVES = {"hmm_core.compiled.layout": set(), "hmm_core.problem.errors": set(), "hmm_core.problem.checks": set(),
+          "hmm_core.compiled.linalg": set(), "hmm_core.compiled.kernels": {"hmm_core.compiled.layout"},
+          "hmm_core.compiled.batchkernel": {"hmm_core.compiled.layout", "hmm_core.compiled.kernels", "hmm_core.compiled.linalg"}}
 
 
 def modules() -> dict[str, Path]:
@@ -108,9 +108,9 @@ def cycles(g: dict[str, set]) -> list[list[str]]:
 def test_the_graph_is_real():
     """The parser sees the project's imports (a test that cannot fail would see none)."""
     g = graph()
-    assert "hmm_core.batchkernel" in g["hmm_core.loads"]
-    assert "hmm_core.batchkernel" in g["engines.hmm"]
-    assert "hmm_core.layout" in g["hmm_core.kernels"]
+    assert "hmm_core.compiled.batchkernel" in g["hmm_core.loads.common"]
+    assert "hmm_core.compiled.batchkernel" in g["engines.hmm"]
+    assert "hmm_core.compiled.layout" in g["hmm_core.compiled.kernels"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 

@@ -10,9 +10,9 @@ import sys
 import pytest
 
 from conftest import PAPER, ROOT
-from hmm_core.errors import InputError
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario
 
 BASE_SCEN = '[spreading]\nform = "sequential"\nduration = 15.0\n'
 
@@ -200,7 +200,7 @@ def _accepted_keys(monkeypatch):
     validation/scenarios/ and tests/data/ (each against the first shipped
     model it fits), every model in models/ and tests/data/models/.
     """
-    from hmm_core import tomlio
+    from hmm_core.problem import tomlio
 
     asked, declared = set(), set()
     kind = {"now": None}
@@ -272,7 +272,7 @@ def test_templates_run_and_the_custom_template_is_the_sequential_form():
     import numpy as np
 
     from hmm_core import System
-    from hmm_core.scenario import load_scenario_data
+    from hmm_core.problem.scenario import load_scenario_data
 
     s = System.from_files(EXAMPLES / "model.toml", EXAMPLES / "scenario.toml")
     assert s.model.names == ["base", "deck2", "link3", "deck4"]
@@ -373,8 +373,8 @@ def test_scenario_and_model_built_in_code_are_checked():
     from dataclasses import replace
 
     from hmm_core import Model, System
-    from hmm_core.scenario import Scenario
-    from hmm_core.schedule import Schedule
+    from hmm_core.problem.scenario import Scenario
+    from hmm_core.loads.schedule import Schedule
 
     model = load_model(PAPER)
     sc = Scenario(name="code", t_end=2.0, dt=0.0, output_dt=0.05, schedule=Schedule(model.n, []))
@@ -394,7 +394,7 @@ def test_scenario_and_model_built_in_code_are_checked():
 
 def test_run_limits_refuse_and_can_be_lifted(tmp_path):
     from hmm_core import System
-    from hmm_core.scenario import RunLimits, default_limits, set_default_limits
+    from hmm_core.problem.scenario import RunLimits, default_limits, set_default_limits
 
     model = load_model(PAPER)
     p = tmp_path / "long.toml"
@@ -428,7 +428,7 @@ def test_run_limits_refuse_and_can_be_lifted(tmp_path):
 def load_scenario_data_text(model, text):
     import tomllib
 
-    from hmm_core.scenario import load_scenario_data
+    from hmm_core.problem.scenario import load_scenario_data
 
     return load_scenario_data(tomllib.loads(text), model, "text.toml")
 

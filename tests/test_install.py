@@ -30,7 +30,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hmm_core import System, shipped
+from hmm_core import System
+from hmm_core.problem import shipped
 
 from conftest import ROOT
 
@@ -87,7 +88,7 @@ def test_the_declared_install_layout_finds_the_shipped_files(tmp_path):
                   if c.startswith("validation/scenarios/")) == scenarios
 
     code = ("import json, hmm_core\n"
-            "from hmm_core import System, shipped\n"
+            "from hmm_core import System\nfrom hmm_core.problem import shipped\n"
             "a = System.from_files('paper_4body', 'static-seq-15')\n"
             "b = System.from_files('paper_4body_bem', 'waves-T15-tau4-H0.6')\n"
             "print(json.dumps({'file': hmm_core.__file__, 'models': str(shipped.MODEL_DIR),\n"
@@ -146,7 +147,7 @@ def test_wheel_install_runs_from_any_folder(tmp_path):
 
     work = tmp_path / "elsewhere"
     work.mkdir()
-    r = _run([py, "-c", "import hmm_core, validation, engines; from hmm_core import shipped; "
+    r = _run([py, "-c", "import hmm_core, validation, engines; from hmm_core.problem import shipped; "
               "print(hmm_core.__file__); print(validation.__file__); print(shipped.MODEL_DIR)"],
              work, env)
     assert r.returncode == 0, r.stderr

@@ -109,7 +109,7 @@ def test_hydro_prints_the_asymmetry_of_a_inf_and_what_the_time_domain_keeps():
     part) has their mean."""
     import numpy as np
 
-    from hmm_core.hydro import load_hydro
+    from hmm_core.hydrodynamics.database import load_hydro
     from validation.hydro import a_inf_asymmetry
 
     A = load_hydro(ROOT / "models" / "paper_4body.hydro.nc").A_inf

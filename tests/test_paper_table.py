@@ -5,7 +5,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.scenario import BEAUFORT
+from hmm_core.problem.scenario import BEAUFORT
 from validation import ROOT, paper
 
 from conftest import PAPER, SCEN

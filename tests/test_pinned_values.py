@@ -7,11 +7,11 @@ taken from the literature, written as a literal with its source in a comment, th
 every path that computes it:
 
 * ``reference``: ``Loads.evaluate_reference`` (plain numpy);
-* ``kernel``: ``Loads.evaluate`` = ``hmm_core.batchkernel.loads_of``, the compiled loads
+* ``kernel``: ``Loads.evaluate`` = ``hmm_core.compiled.batchkernel.loads_of``, the compiled loads
   of engine ``hmm`` and of the Pinocchio, MuJoCo and Drake adapters, fed the body states
   of engine ``hmm``'s own compiled kinematics;
 * ``batch``: the same compiled form's lane functions called directly on one lane
-  (``hmm_core.batchkernel._times`` for the wind pressure and the wave torque,
+  (``hmm_core.compiled.batchkernel._times`` for the wind pressure and the wave torque,
   ``_kinematics`` and ``_loads`` for the rest).
 
 The hand computations use two small bodies whose geometry makes the numbers exact: a
@@ -26,16 +26,18 @@ import pytest
 from scipy import integrate
 
 import engines
-from hmm_core import System, cummins, wind
-from hmm_core import batchkernel as bk
-from hmm_core import kernels
-from hmm_core.hydro import HydroDatabase
-from hmm_core.hydrostatics import solve_equilibrium
-from hmm_core.layout import (C_DAMP, C_GRAVITY, C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G,
+from hmm_core import System
+from hmm_core.hydrodynamics import cummins
+from hmm_core.loads import wind
+from hmm_core.compiled import batchkernel as bk
+from hmm_core.compiled import kernels
+from hmm_core.hydrodynamics.database import HydroDatabase
+from hmm_core.loads.hydrostatics import solve_equilibrium
+from hmm_core.compiled.layout import (C_DAMP, C_GRAVITY, C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G,
                              C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES, C_WIND, C_WIND_DT,
                              C_WIND_MEAN, C_WIND_N)
-from hmm_core.model import load_model
-from hmm_core.scenario import BEAUFORT, load_scenario
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import BEAUFORT, load_scenario
 
 EXACT = 1e-12       # relative tolerance of a closed-form value (a few ulps of round-off)
 PATHS = ("reference", "kernel", "batch")

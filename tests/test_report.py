@@ -11,7 +11,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import SimulationError
+from hmm_core.problem.errors import SimulationError
 from validation.agreement import compare_frames
 from validation.report import (ReportContext, ScenarioRuns, analyse, spreading_interval,
                                write_report)
@@ -273,7 +273,7 @@ def test_report_size_per_scenario(tmp_path):
 @pytest.mark.slow
 def test_animation_poses_and_files(tmp_path):
     from PIL import Image
-    from hmm_core.hydrostatics import body_poses
+    from hmm_core.loads.hydrostatics import body_poses
     from validation.animate import animate, poses
 
     s = System.from_files(PAPER, DATA / "traj-static.toml")

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 import validation
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 from validation import compare
 
 from conftest import DATA

@@ -7,8 +7,8 @@ import pytest
 import engines
 from engines.runner import (Case, Dask, Processes, Serial, plan, run_cases, run_one)
 from hmm_core import System
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario
 
 from conftest import DATA, PAPER, SCEN
 

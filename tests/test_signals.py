@@ -137,7 +137,7 @@ SLOW_IMPORT = """
 import importlib.abc, sys, time
 class _Slow(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
-        if name == "hmm_core.shipped":
+        if name == "hmm_core.problem.shipped":
             sys.stderr.write("SLOW-IMPORT\\n"); sys.stderr.flush(); time.sleep(30)
         return None
 sys.meta_path.insert(0, _Slow())

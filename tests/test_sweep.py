@@ -14,10 +14,10 @@ import pytest
 
 import engines
 from hmm_core import System
-from hmm_core.errors import InputError, SimulationError
-from hmm_core.model import load_model
-from hmm_core.scenario import load_scenario, load_scenario_data
-from hmm_core.tomlio import read_toml
+from hmm_core.problem.errors import InputError, SimulationError
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario, load_scenario_data
+from hmm_core.problem.tomlio import read_toml
 from validation import sweep
 
 from conftest import DATA, PAPER, ROOT

@@ -2,7 +2,7 @@
 import pytest
 
 from hmm_core import System
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 from validation.testing import assert_engines_agree
 
 from conftest import DATA, PAPER

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hmm_core.schedule import Schedule, Stage, named_stages
-from hmm_core.wind import (WindSeries, ar_coefficients, ar_series, autocorrelation, davenport,
+from hmm_core.loads.schedule import Schedule, Stage, named_stages
+from hmm_core.loads.wind import (WindSeries, ar_coefficients, ar_series, autocorrelation, davenport,
                            davenport_variance)
-from hmm_core.scenario import Fluctuating
+from hmm_core.problem.scenario import Fluctuating
 
 V10, K = 23.6, 0.03
 
@@ -103,10 +103,10 @@ def test_named_forms_spread_the_paper_system(form, windows):
     flush (tops at the base's deck height 1.64 m) side by side, deck2 over x ∈ [−4.95, −1.65],
     deck4 over [1.65, 4.95] (base frame, m)."""
     from conftest import PAPER
-    from hmm_core.hydrostatics import body_poses
-    from hmm_core.geometry import transform
-    from hmm_core.model import load_model
-    from hmm_core.schedule import Schedule
+    from hmm_core.loads.hydrostatics import body_poses
+    from hmm_core.problem.geometry import transform
+    from hmm_core.problem.model import load_model
+    from hmm_core.loads.schedule import Schedule
 
     T = 60.0
     model = load_model(PAPER)

@@ -8,8 +8,8 @@ _startup.install()   # first: Ctrl-C / SIGTERM while a CLI is still importing (_
 from importlib import import_module  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from hmm_core import shipped  # noqa: E402
-from hmm_core.errors import InputError  # noqa: E402
+from hmm_core.problem import shipped  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
 
 #: the folder holding this package (the repository root in a checkout, site-packages when
 #: installed); paths for people are shown relative to it

@@ -13,8 +13,8 @@ import io
 
 import numpy as np
 
-from hmm_core.geometry import transform
-from hmm_core.hydrostatics import body_poses
+from hmm_core.problem.geometry import transform
+from hmm_core.loads.hydrostatics import body_poses
 from validation.files import write_atomic
 
 

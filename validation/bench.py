@@ -18,7 +18,7 @@ Sections (each writes its own files into ``--out``, default ``results/bench``):
     * ``accelerations``: one ``accelerations(t, base_state)`` call, loads
       included, at ``--points`` (t, state) points taken along a trajectory of
       the scenario;
-    * ``rk4_step``: one ``hmm_core.integrate.rk4_step`` of
+    * ``rk4_step``: one ``hmm_core.reference.integrate.rk4_step`` of
       ``f(t, y) = [y[3:], base_acc]`` at the same points with the scenario's
       ``dt``; an engine that steps itself (it has ``simulate``) is timed by its
       own ``step(t, base_state, h)`` if it has one, otherwise the row is n/a;
@@ -80,9 +80,9 @@ import numpy as np  # noqa: E402
 
 import engines  # noqa: E402
 from hmm_core import System  # noqa: E402
-from hmm_core.errors import InputError, SimulationError  # noqa: E402
-from hmm_core.errors import NotApplicable as EngineNotApplicable  # noqa: E402
-from hmm_core.integrate import rk4_step  # noqa: E402
+from hmm_core.problem.errors import InputError, SimulationError  # noqa: E402
+from hmm_core.problem.errors import NotApplicable as EngineNotApplicable  # noqa: E402
+from hmm_core.reference.integrate import rk4_step  # noqa: E402
 from validation import (OptionError, PAPER_MODEL, SCENARIO_DIR, resolve_model,  # noqa: E402
                         resolve_scenario)
 from validation.files import (OutputFolder, write_atomic, write_csv_atomic,  # noqa: E402
@@ -766,7 +766,7 @@ def run_scaling_section(opts: Options) -> SectionResult:
 
 
 BATCH_MODES = {
-    "batch": "hmm_core.batch.simulate_batch: the batch kernel (hmm_core.batchkernel), chunks "
+    "batch": "hmm_core.compiled.batch.simulate_batch: the batch kernel (hmm_core.compiled.batchkernel), chunks "
              "of up to 32 cases advanced together in vectorised loops (cases innermost), the "
              "chunks over the cores",
     "one by one": "engines.run(system, 'hmm') for each case in turn (the batch kernel on one "
@@ -792,7 +792,7 @@ def batch_systems(opts: Options, scenario: str, size: int) -> list:
 def batch_cores(mode: str, systems) -> int:
     """Cores a mode keeps busy for these cases: the batch kernel's chunks (at most one per
     thread), one for one by one."""
-    from hmm_core import batchkernel
+    from hmm_core.compiled import batchkernel
 
     threads = batchkernel.get_num_threads()
     if mode == "batch":
@@ -804,7 +804,7 @@ def batch_cores(mode: str, systems) -> int:
 def run_batch_section(opts: Options) -> SectionResult:
     """Throughput (simulated seconds per wall second, and per core) against batch size: the
     batch kernel and the single-case path, interleaved."""
-    from hmm_core.batch import simulate_batch
+    from hmm_core.compiled.batch import simulate_batch
 
     out = Path(opts.out)
     sizes = sorted(set(opts.batch_sizes))

@@ -32,7 +32,7 @@ shielding (docs/model.md §5.5), drives the base downwind (c_x = 0): tens of met
 of sway in 15 s, growing with n as the planks' wind area does.
 
 The files are ordinary model and scenario files (docs/model.md §3): they load with
-:func:`hmm_core.model.load_model` / :func:`hmm_core.scenario.load_scenario`
+:func:`hmm_core.problem.model.load_model` / :func:`hmm_core.problem.scenario.load_scenario`
 and every engine takes them (the MJCF generator and the Pinocchio builder work
 on any tree of the model).
 
@@ -48,8 +48,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hmm_core import System
-from hmm_core.model import Model, load_model
-from hmm_core.scenario import load_scenario
+from hmm_core.problem.model import Model, load_model
+from hmm_core.problem.scenario import load_scenario
 
 from .files import write_text_atomic
 

@@ -50,8 +50,8 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 import engines  # noqa: E402
 from engines.runner import (Case, Processes, Serial, build_engine, cores, one_line,  # noqa: E402
                             run_cases)
-from hmm_core.errors import InputError, NotApplicable, SimulationError  # noqa: E402
-from hmm_core.shipped import describe  # noqa: E402
+from hmm_core.problem.errors import InputError, NotApplicable, SimulationError  # noqa: E402
+from hmm_core.problem.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
@@ -433,9 +433,9 @@ def _engine_names(text: str) -> tuple[list[str], list[str]]:
 
 def make_plan(args) -> Plan:
     """Resolve and validate everything before anything runs (InputError on bad input)."""
-    from hmm_core.model import load_model
-    from hmm_core.scenario import load_scenario
-    from hmm_core.system import System
+    from hmm_core.problem.model import load_model
+    from hmm_core.problem.scenario import load_scenario
+    from hmm_core.problem.system import System
     from validation import paper
 
     names, notes = _engine_names(args.engines)
@@ -482,7 +482,7 @@ def make_plan(args) -> Plan:
             notes.append(f"scenario {shown} is written to the folder {f!r} (a safe, unique "
                          "folder name)")
     systems = [System(model, sc) for sc in scenarios]      # input errors now, not in a worker
-    from hmm_core.plausibility import plausibility_notes
+    from hmm_core.problem.plausibility import plausibility_notes
 
     notes += plausibility_notes(model, systems[0].equilibrium)   # once per model: a unit slip?
     bem_systems, bem_path = [], None

@@ -45,9 +45,9 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the modules whose compiled functions the marker covers (their source is the key)
-COMPILED = ("hmm_core/geometry.py", "hmm_core/kernels.py", "hmm_core/batchkernel.py",
-            "hmm_core/linalg.py",
-            "hmm_core/integrate.py", "hmm_core/layout.py", "engines/common.py",
+COMPILED = ("hmm_core/problem/geometry.py", "hmm_core/compiled/kernels.py", "hmm_core/compiled/batchkernel.py",
+            "hmm_core/compiled/linalg.py",
+            "hmm_core/reference/integrate.py", "hmm_core/compiled/layout.py", "engines/common.py",
             "engines/hmm/__init__.py", "engines/pinocchio/__init__.py",
             "engines/mujoco/__init__.py", "engines/drake/__init__.py")
 #: the tiers of paths: ``engines`` (every engine, one case at a time: what compare.py and
@@ -126,7 +126,7 @@ def _systems():
 def _engines(group: str, systems) -> list:
     """The engines of ``group`` built on each of ``systems`` (``[(engine, system)]``)."""
     import engines
-    from hmm_core.errors import NotApplicable
+    from hmm_core.problem.errors import NotApplicable
 
     # the in-house process also takes Pinocchio's few kernels: the two then take about the
     # same time (MuJoCo's and Drake's adapters have the most kernels)
@@ -154,7 +154,7 @@ def _exercise_engines(built) -> None:
     import numpy as np
 
     import engines
-    from hmm_core.errors import SimulationError
+    from hmm_core.problem.errors import SimulationError
 
     for eng, s in built:
         y = np.array(s.initial_base_state, dtype=float)
@@ -188,7 +188,7 @@ def exercise(group: str, wait=None, after_shared=None) -> None:
         wait()
     plain, bem = _systems()
     if group == "batch":
-        from hmm_core.batch import simulate_batch
+        from hmm_core.compiled.batch import simulate_batch
 
         simulate_batch([plain, plain], threads=False)
         simulate_batch([plain] * 3, threads=True, workers=2)

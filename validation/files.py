@@ -36,7 +36,7 @@ import threading
 import unicodedata
 from pathlib import Path, PurePosixPath
 
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 
 
 def _umask() -> int:

@@ -20,8 +20,8 @@ dtypes, NaN, non-contiguous or read-only arrays and odd times). Then it does wha
 would: ``System.from_files``, builds every available engine, calls
 ``accelerations`` at two times and runs a short simulation (every engine, or
 ``hmm`` only). A case is *clean* when all of that works, stops cleanly
-(:class:`~hmm_core.errors.SimulationError`), or raises an
-:class:`~hmm_core.errors.InputError` whose message is one line, names the
+(:class:`~hmm_core.problem.errors.SimulationError`), or raises an
+:class:`~hmm_core.problem.errors.InputError` whose message is one line, names the
 model or the scenario file, and holds no placeholder (``<file>``) or repeated
 prefix. Anything else is a finding: a traceback (any other exception), a bad
 message, or a hang (no answer within ``--timeout`` seconds; every case runs
@@ -460,7 +460,7 @@ def run_case(case: dict, workdir: Path, run_engines: str = "all") -> dict:
     """Run one case; returns ``{"outcome", "detail", ...}`` (never raises)."""
     import engines
     from hmm_core import System
-    from hmm_core.errors import InputError, SimulationError
+    from hmm_core.problem.errors import InputError, SimulationError
 
     workdir.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -549,13 +549,13 @@ EXTRA_PROFILES = {"quick": 4, "deep": 40}
 
 def _outcome(fn, files) -> dict:
     """Run ``fn()``; its outcome as in :func:`run_case` (``files``: what an error must name)."""
-    from hmm_core.errors import InputError, SimulationError
+    from hmm_core.problem.errors import InputError, SimulationError
 
     try:
         fn()
         return {"outcome": "ok", "detail": ""}
     except InputError as exc:
-        from hmm_core.errors import _one_line
+        from hmm_core.problem.errors import _one_line
 
         bad = (_check_message(str(exc), [_one_line(f) for f in files]) if files else
                "message of several lines" if "\n" in str(exc) else None)
@@ -612,7 +612,7 @@ def _hydro_case(rng, work: Path, deep: bool):
     sc = dict(STILL, waves={"height": 0.5, "period": float(rng.choice([0.5, 4.0, 60.0])),
                            "excitation": "bem"})
     scen.write_text(to_toml(sc))
-    from hmm_core import cummins
+    from hmm_core.hydrodynamics import cummins
     cummins._DATABASES.clear()
     return what, (lambda: System.from_files(model, scen)), [model, scen, db]
 
@@ -622,7 +622,7 @@ def _cache_case(rng, work: Path, deep: bool):
     pickle (poisoned), or the right file: never loaded unless it is the right one."""
     import pickle
 
-    from hmm_core import cummins
+    from hmm_core.hydrodynamics import cummins
 
     db = cummins.database(DATABASE)
     key = (db.source, float(cummins.FIT_TOLERANCE), 30.0, 0.02, 3)
@@ -658,8 +658,8 @@ def _polygon_case(rng, work: Path, deep: bool):
     """A base hull of about 10**4 vertices (an ellipse, jittered: maybe not simple)."""
     import tomllib
 
-    from hmm_core.geometry import MAX_HULL_VERTICES
-    from hmm_core.model import load_model
+    from hmm_core.problem.geometry import MAX_HULL_VERTICES
+    from hmm_core.problem.model import load_model
 
     data = tomllib.loads(PAPER_MODEL.read_text())
     n = int(rng.choice([MAX_HULL_VERTICES - 1, MAX_HULL_VERTICES, MAX_HULL_VERTICES + 1]))

@@ -12,7 +12,7 @@ F(ω) (Froude–Krylov plus diffraction) in sway, heave and roll, and the
 infinite-frequency added mass A∞ (a radiation solve at ω = ∞). The result is
 Capytaine's own dataset (what ``BEMSolver.fill_dataset`` gives, complex values
 split by ``separate_complex_values`` as ``export_dataset`` does), written as
-NetCDF3 (xarray's scipy engine) so that :mod:`hmm_core.hydro` reads it with
+NetCDF3 (xarray's scipy engine) so that :mod:`hmm_core.hydrodynamics.database` reads it with
 SciPy alone. Results are cached on disk under a hash of the geometry, the
 mesh, the frequency grid and the solver settings: a rerun with the same inputs
 costs nothing.
@@ -51,11 +51,11 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 import numpy as np  # noqa: E402
 
-from hmm_core.errors import InputError  # noqa: E402
-from hmm_core.hydro import CHECKSUM_ATTR, data_checksum  # noqa: E402
-from hmm_core.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
-from hmm_core.hydrostatics import solve_equilibrium, static_states  # noqa: E402
-from hmm_core.model import Model, load_model  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
+from hmm_core.hydrodynamics.database import CHECKSUM_ATTR, data_checksum  # noqa: E402
+from hmm_core.problem.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
+from hmm_core.loads.hydrostatics import solve_equilibrium, static_states  # noqa: E402
+from hmm_core.problem.model import Model, load_model  # noqa: E402
 
 #: bump when the mesher or the dataset layout changes (part of the cache key)
 MESHER_VERSION = 2
@@ -600,7 +600,7 @@ def write_dataset(ds, path) -> None:
     out = separate_complex_values(ds)
     out["radiating_dof"] = out["radiating_dof"].astype("str")
     out["influenced_dof"] = out["influenced_dof"].astype("str")
-    # the checksum of the variables as the file stores them, which hmm_core.hydro.load_hydro
+    # the checksum of the variables as the file stores them, which hmm_core.hydrodynamics.database.load_hydro
     # checks on every load (a byte flipped in the data is found there)
     out.attrs[CHECKSUM_ATTR] = data_checksum({k: out[k].values for k in out.variables})
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -680,7 +680,7 @@ def stiffness_comparison(model: Model, db) -> list[dict]:
     mass, system COM). Diagonal entries relative to themselves, couplings
     relative to ``sqrt(C_ii C_jj)``.
     """
-    from hmm_core.hydro import hydrostatic_stiffness
+    from hmm_core.hydrodynamics.database import hydrostatic_stiffness
 
     ours = hydrostatic_stiffness(model, db.reference)
     cpt_c = 0.5 * (db.C + db.C.T)
@@ -760,7 +760,7 @@ def radiation_fit(db, *, t_max: float = 30.0, dt: float = 0.02, tail_power: int 
     ``max_ω |A_KK − A_BEM| / max_ω |A_BEM|`` (couplings by ``sqrt`` of the
     diagonal maxima), ``A_KK = A∞ − (1/ω) ∫ K sin ωt dt``.
     """
-    from hmm_core import radiation
+    from hmm_core.hydrodynamics import radiation
 
     Bs = 0.5 * (db.B + np.transpose(db.B, (0, 2, 1)))
     t = radiation.time_grid(t_max, dt)
@@ -938,7 +938,7 @@ def frequency_domain_report(model: Model, db, out_dir, coarse=None) -> str:
     """Write the checks' tables (Markdown, CSV) and figures into ``out_dir``; return the Markdown."""
     import pandas as pd
 
-    from hmm_core.hydro import (hydrostatic_stiffness, model_damping_matrix, natural_periods,
+    from hmm_core.hydrodynamics.database import (hydrostatic_stiffness, model_damping_matrix, natural_periods,
                                 rao, rigid_body_mass_matrix)
     from validation.files import write_csv_atomic, write_text_atomic
 
@@ -1219,7 +1219,7 @@ def a_inf_asymmetry(A_inf, names=("sway", "heave", "roll")) -> str:
 
     The largest ``|A_ij − A_ji|`` relative to ``sqrt(A_ii A_jj)`` (potential flow makes A∞
     symmetric; the BEM only to its discretisation). The time domain
-    (``hmm_core/cummins.py``) uses the symmetric part ``(A∞ + A∞ᵀ) / 2``: the mean of the
+    (``hmm_core/hydrodynamics/cummins.py``) uses the symmetric part ``(A∞ + A∞ᵀ) / 2``: the mean of the
     two entries, none of the difference (docs/hydro.md).
     """
     A = np.asarray(A_inf, dtype=float)
@@ -1238,11 +1238,11 @@ def a_inf_asymmetry(A_inf, names=("sway", "heave", "roll")) -> str:
             f"{A[i, j]:.1f} and {A[j, i]:.1f} differ by {100 * rel:.2g} % of "
             f"sqrt(A_{names[i]} A_{names[j]}) = {math.sqrt(abs(A[i, i] * A[j, j])):.1f}; the time "
             f"domain keeps the symmetric part, their mean {0.5 * (A[i, j] + A[j, i]):.1f}, "
-            "and none of the difference (hmm_core/cummins.py)")
+            "and none of the difference (hmm_core/hydrodynamics/cummins.py)")
 
 
 def _compute(args, path, model, hull, settings, coarse_settings) -> int:
-    from hmm_core.hydro import load_hydro
+    from hmm_core.hydrodynamics.database import load_hydro
 
     if hull.other_wet:
         print(f"note: hulls of {', '.join(hull.other_wet)} are wet in the stowed state; the BEM "

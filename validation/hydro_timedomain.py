@@ -10,12 +10,12 @@ Usage::
 
 MODEL is a model with a ``[hydrodynamics]`` table (``models/paper_4body_bem.toml``). Two
 checks of the stowed system (no spreading: the joints stay at 0), wind off, engine ``hmm``
-on the common RK4 (``hmm_core.integrate.simulate``), the model's own hull damping on:
+on the common RK4 (``hmm_core.reference.integrate.simulate``), the model's own hull damping on:
 
 * **RAO**: regular beam waves of height H (``waves.excitation = "bem"``) at each period;
   the steady-state amplitudes of sway, heave and roll of the database's reference point P
   by a least-squares sinusoid at ω over the last periods of the run, against the linear
-  RAO ``X(ω) H/2`` (:func:`hmm_core.hydro.rao` with the model's linear damping). Each run
+  RAO ``X(ω) H/2`` (:func:`hmm_core.hydrodynamics.database.rao` with the model's linear damping). Each run
   starts from the steady state of the time-domain model's own linearisation (base state
   and radiation states, :func:`steady_initial_state`), so that only a few periods are
   needed; one run (period ``--from-rest``, 10 s) starts from rest and lasts long enough
@@ -24,7 +24,7 @@ on the common RK4 (``hmm_core.integrate.simulate``), the model's own hull dampin
 * **Free decay** in heave and in roll (no waves, an offset of the equilibrium, at rest):
   the damped period from the zero crossings, the damping ratio ζ from the logarithmic
   decrement of the peaks, and the undamped estimate ``T_d sqrt(1 − ζ²)``, against the
-  frequency-domain natural periods (:func:`hmm_core.hydro.natural_periods`, A(ω) at the
+  frequency-domain natural periods (:func:`hmm_core.hydrodynamics.database.natural_periods`, A(ω) at the
   mode's own frequency).
 
 With ``--report DIR`` the Markdown section (tables) replaces the time-domain section of
@@ -46,7 +46,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 import numpy as np  # noqa: E402
 
-from hmm_core.errors import InputError  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
 
 #: the wave periods of the RAO check (s): 3 to 12 s, with 6.5 s next to the roll resonance
 DEFAULT_PERIODS = (3.0, 4.0, 5.0, 6.0, 6.5, 8.0, 10.0, 12.0)
@@ -98,7 +98,7 @@ def scenario_data(period=None, height=DEFAULT_HEIGHT, t_end=60.0, dt=DEFAULT_DT,
 def make_system(model, data: dict):
     """The :class:`hmm_core.System` of ``model`` (a Model or a path) and scenario ``data``."""
     from hmm_core import System, load_model
-    from hmm_core.scenario import load_scenario_data
+    from hmm_core.problem.scenario import load_scenario_data
 
     if not hasattr(model, "bodies"):
         model = load_model(model)
@@ -128,9 +128,9 @@ class LinearModel:
         return np.asarray(self.db.reference, dtype=float)
 
     def rao(self, omega) -> np.ndarray:
-        """The reference: ``hmm_core.hydro.rao`` with the model's damping (n, 3) per metre of
+        """The reference: ``hmm_core.hydrodynamics.database.rao`` with the model's damping (n, 3) per metre of
         wave amplitude (A(ω), B(ω) of the database as stored)."""
-        from hmm_core.hydro import rao
+        from hmm_core.hydrodynamics.database import rao
 
         return rao(self.db, self.M, self.C, omega, extra_damping=self.Bv)
 
@@ -185,7 +185,7 @@ class LinearModel:
 
 def linear_model(system) -> LinearModel:
     """:class:`LinearModel` of a system with hydrodynamics (about the database's point)."""
-    from hmm_core.hydro import hydrostatic_stiffness, model_damping_matrix, rigid_body_mass_matrix
+    from hmm_core.hydrodynamics.database import hydrostatic_stiffness, model_damping_matrix, rigid_body_mass_matrix
 
     h = system.hydro
     P = h.db.reference
@@ -373,7 +373,7 @@ def rao_case(model, period: float, height: float = DEFAULT_HEIGHT, dt: float = D
 def _run(system, y0, progress):
     """Engine ``hmm`` on the common RK4 from ``y0``: ``(result, wall s, motion of P)``."""
     import engines
-    from hmm_core.integrate import simulate
+    from hmm_core.reference.integrate import simulate
 
     t0 = time.perf_counter()
     res = simulate(system, engines.get_engine("hmm", system), initial_state=y0,
@@ -542,7 +542,7 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
     runs)}`` (:func:`rao_rows`, :func:`decay_rows`).
     """
     from hmm_core import load_model
-    from hmm_core.hydro import natural_periods
+    from hmm_core.hydrodynamics.database import natural_periods
 
     if not hasattr(model, "bodies"):
         model = load_model(model)
@@ -665,7 +665,7 @@ def rao_rows(lin: LinearModel, runs, tight_tolerance: float = 0.003) -> list[dic
     A and B (``sym``), the radiation fit (``fit``; and ``fit_tight`` with a fit of
     ``tight_tolerance``, frequency domain only), and the integration (``td_vs_lin``).
     Amplitudes in m (sway, heave of P) and degrees (roll), for the runs' wave height."""
-    from hmm_core.cummins import radiation_model
+    from hmm_core.hydrodynamics.cummins import radiation_model
 
     if not runs:
         return []

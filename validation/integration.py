@@ -39,7 +39,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 import engines  # noqa: E402
 from hmm_core import SimulationError, System  # noqa: E402
 from hmm_core import simulate as rk4_simulate  # noqa: E402
-from hmm_core.errors import InputError  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
 from validation import DEFAULT_SET, PAPER_MODEL, resolve_scenario, scenario_names  # noqa: E402
 from validation.agreement import compare_frames  # noqa: E402
 

@@ -277,7 +277,7 @@ def _conclusions_all(F, rows):
         e = _exponent(WIND_T, [end[(T, b)] for T in WIND_T])
         _claim(rows, f"mean wind Beaufort {b}: end sway grows like T^2 (exponent 2 ± 0.5)", "held",
                f"exponent {e:.2f}", abs(e - 2.0) <= 0.5)
-    from hmm_core.scenario import BEAUFORT
+    from hmm_core.problem.scenario import BEAUFORT
     for T in WIND_T:
         e = _exponent([BEAUFORT[b] for b in (2, 4, 6)], [end[(T, b)] for b in (2, 4, 6)])
         _claim(rows, f"mean wind T={T}s: end sway grows like v^2 (exponent 2 ± 0.5)", "held",

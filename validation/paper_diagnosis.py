@@ -119,7 +119,7 @@ NOT_IMPLEMENTED = {
 # --------------------------------------------------------------------------- running
 
 def scenario_data(name: str) -> dict:
-    from hmm_core.shipped import resolve_scenario
+    from hmm_core.problem.shipped import resolve_scenario
 
     with open(resolve_scenario(name), "rb") as fh:
         data = tomllib.load(fh)
@@ -128,8 +128,8 @@ def scenario_data(name: str) -> dict:
 
 
 def paper_model():
-    from hmm_core.model import load_model
-    from hmm_core.shipped import resolve_model
+    from hmm_core.problem.model import load_model
+    from hmm_core.problem.shipped import resolve_model
 
     return load_model(resolve_model("paper_4body"))
 
@@ -137,7 +137,7 @@ def paper_model():
 def vary(m, rho_air=None, bodies=None, tag="variant"):
     """``m`` with some environment and body fields replaced (``bodies``: {index: {field:
     value}}); validated as any model."""
-    from hmm_core.model import Model
+    from hmm_core.problem.model import Model
 
     env = m.environment if rho_air is None else dataclasses.replace(m.environment,
                                                                     rho_air=rho_air)
@@ -152,7 +152,7 @@ def run_many(jobs, executor=None) -> list[dict]:
     """``jobs``: ``[(model, [(scenario name, data)])]``; returns per job ``{name: frame}``
     (a run that stopped gives its rows so far; one that failed is left out)."""
     from engines.runner import Case, run_cases
-    from hmm_core.scenario import load_scenario_data
+    from hmm_core.problem.scenario import load_scenario_data
 
     cases, where = [], []
     for j, (m, scen) in enumerate(jobs):
@@ -386,7 +386,7 @@ SPREAD_Q = {"deck2": np.pi, "link3": -np.pi / 2, "deck4": -np.pi / 2}
 
 def estimates(m, frames) -> dict:
     """Independent numpy estimates the diagnoses quote (the paper's model ``m``)."""
-    from hmm_core.hydrostatics import solve_equilibrium
+    from hmm_core.loads.hydrostatics import solve_equilibrium
 
     eq = solve_equilibrium(m)
     env = m.environment
@@ -427,8 +427,8 @@ def estimates(m, frames) -> dict:
 
 
 def pressure(v: float, rho_air: float) -> float:
-    """The wind pressure of the loads (Pa; ``hmm_core.loads.WIND_PRESSURE``)."""
-    from hmm_core.loads import WIND_PRESSURE
+    """The wind pressure of the loads (Pa; ``hmm_core.loads.common.WIND_PRESSURE``)."""
+    from hmm_core.loads.common import WIND_PRESSURE
 
     return WIND_PRESSURE * rho_air * v * abs(v)
 
@@ -461,7 +461,7 @@ def _band_range(values):
 
 def _table3(ex, row):
     F = ex.frames
-    from hmm_core.scenario import BEAUFORT
+    from hmm_core.problem.scenario import BEAUFORT
 
     cells = [(T, b) for T in paper.WIND_T for b in (2, 4, 6)]
     ours = {c: float(F[f"wind-T{c[0]}-bf{c[1]}"]["sway"].iloc[-1]) for c in cells}
@@ -539,7 +539,7 @@ def _wind_heave(ex, row):
     dh_ours = row["ours"] - windless
     dh_paper = row["paper"] - 0.15                # "about 0.15 m under no wind loads"
     Fv = e["rho_water"] * e["g"] * e["length"] * e["breadth"] * dh_paper
-    from hmm_core.scenario import BEAUFORT
+    from hmm_core.problem.scenario import BEAUFORT
 
     Fh = pressure(BEAUFORT[6], e["rho_air"]) * e["length"] * e["h_spread"]
     text = (f"Unexplained. Our wind adds {dh_ours * 100:.1f} cm to the windless heave peak "

@@ -100,9 +100,9 @@ def peak_table(frame, only=None) -> dict:
     return out
 
 
-#: a stopped run's reason in words, by the quantity that stopped it (hmm_core.integrate.check_state)
+#: a stopped run's reason in words, by the quantity that stopped it (hmm_core.reference.integrate.check_state)
 def stop_reason(quantity: str) -> str:
-    from hmm_core.integrate import RUNAWAY
+    from hmm_core.reference.integrate import RUNAWAY
 
     if quantity == "roll":
         return f"roll beyond ±{math.degrees(RUNAWAY['roll']):g}°"

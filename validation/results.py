@@ -19,7 +19,7 @@ Everything is checked before use: the folder must be a compare.py output
 manifest, every table and ``agreement.json`` must have the size and SHA-256
 the manifest records; every table must have the report's columns and the peaks
 ``agreement.json`` gives for it. A missing or damaged file is a one-line
-:class:`~hmm_core.errors.InputError` naming the file and what was expected.
+:class:`~hmm_core.problem.errors.InputError` naming the file and what was expected.
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 
 AGREEMENT_NAME = "agreement.json"
 #: the tool that writes the folders :func:`load_results` reads (its manifest's ``tool``)
@@ -337,7 +337,7 @@ def load_results(folder) -> Results:
     table it describes (``DIR/<scenario>/<engine>.csv``); when the folder has
     a ``manifest.json``, every table and ``agreement.json`` must be the bytes
     the manifest records (size and SHA-256). Anything else is a one-line
-    :class:`~hmm_core.errors.InputError` naming the file.
+    :class:`~hmm_core.problem.errors.InputError` naming the file.
     """
     folder = Path(folder)
     if not folder.is_dir():

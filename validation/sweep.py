@@ -19,7 +19,7 @@ The spec (TOML, see docs/sweep.md)::
 Every combination of the grid's values (the Cartesian product, the first key
 varying slowest) is a case: the base scenario's TOML data with the dotted keys
 set, checked by the same validation as scenario files
-(:func:`hmm_core.scenario.load_scenario_data`). Each case is one Dask task
+(:func:`hmm_core.problem.scenario.load_scenario_data`). Each case is one Dask task
 that simulates it and returns per-quantity statistics. The rows land in
 ``out/results.parquet`` (and ``out/results.csv``), written atomically every
 few seconds while the sweep runs; ``out/summary.md`` holds the summary
@@ -56,11 +56,11 @@ import numpy as np  # noqa: E402
 import engines  # noqa: E402
 from engines.runner import Case as RunCase  # noqa: E402
 from engines.runner import Dask, Serial, run_cases, run_one  # noqa: E402
-from hmm_core.errors import InputError, SimulationError  # noqa: E402
-from hmm_core.model import Model, load_model  # noqa: E402
-from hmm_core.scenario import Scenario, load_scenario_data  # noqa: E402
-from hmm_core.tomlio import Table, read_toml  # noqa: E402
-from hmm_core.shipped import (FileError, check_file, closest, model_names,  # noqa: E402
+from hmm_core.problem.errors import InputError, SimulationError  # noqa: E402
+from hmm_core.problem.model import Model, load_model  # noqa: E402
+from hmm_core.problem.scenario import Scenario, load_scenario_data  # noqa: E402
+from hmm_core.problem.tomlio import Table, read_toml  # noqa: E402
+from hmm_core.problem.shipped import (FileError, check_file, closest, model_names,  # noqa: E402
                               resolve_model, resolve_scenario, scenario_names)
 from validation import ROOT, OptionError, resolve_sweep  # noqa: E402
 from validation.files import (check_out_option, OutputFolder, safe_name, write_atomic,  # noqa: E402

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
-from hmm_core.errors import InputError
+from hmm_core.problem.errors import InputError
 
 #: the engines compared when none are given: the in-house solver and Pinocchio
 DEFAULT_PAIR = ("hmm", "pinocchio")
@@ -65,8 +65,8 @@ def _system(model, scenario):
     """A :class:`hmm_core.System` from a System, or a model and a scenario: each a path, a
     shipped name or an object already loaded."""
     from hmm_core import System
-    from hmm_core.model import Model, load_model
-    from hmm_core.scenario import Scenario, load_scenario
+    from hmm_core.problem.model import Model, load_model
+    from hmm_core.problem.scenario import Scenario, load_scenario
     from validation import resolve_model, resolve_scenario
 
     if isinstance(model, System):
@@ -103,11 +103,11 @@ def assert_engines_agree(model, scenario=None, engines=DEFAULT_PAIR, tiers: dict
     ----------
     model : path, str, Model or System
         A model file, the name of a shipped model (``"paper_4body"``), a loaded
-        :class:`hmm_core.model.Model`, or a :class:`hmm_core.System` (then
+        :class:`hmm_core.problem.model.Model`, or a :class:`hmm_core.System` (then
         ``scenario`` stays None).
     scenario : path, str or Scenario
         A scenario file, the name of a shipped scenario (``"static-seq-15"``)
-        or a loaded :class:`hmm_core.scenario.Scenario`.
+        or a loaded :class:`hmm_core.problem.scenario.Scenario`.
     engines : iterable of str, or a comma-separated str
         Two engines or more (``engines.ENGINES``); every pair is compared.
     tiers : dict, optional
@@ -131,13 +131,13 @@ def assert_engines_agree(model, scenario=None, engines=DEFAULT_PAIR, tiers: dict
         where another did not. The message is the report's line, e.g.
         ``short: FAIL: 1 of 14 comparisons out of tolerance (worst M3 hmm vs
         pinocchio: 2.1e-12 of range, tolerance 1e-12)``.
-    hmm_core.errors.InputError
+    hmm_core.problem.errors.InputError
         One line, for bad arguments (an unknown engine, tier or quantity) or
         input files; also an engine that cannot carry an option of the model
         or scenario (``NotApplicable``).
     """
     import engines as registry
-    from hmm_core.errors import SimulationError
+    from hmm_core.problem.errors import SimulationError
     from validation.agreement import QUANTITIES
     from validation.report import ScenarioRuns, analyse_scenario, spreading_interval
 

@@ -110,12 +110,12 @@ except ImportError:
 except Exception as exc:  # e.g. OSError of a shared library, RuntimeError at import
     raise ImportError(f"pydrake failed to import: {type(exc).__name__}: {exc}") from exc
 
-from hmm_core import checks
-from hmm_core.cummins import added_mass_of, refuse_hydrodynamics
-from hmm_core.errors import InputError, SimulationError
-from hmm_core.integrate import Result, check_state, stopped
-from hmm_core.linalg import solve_spd3
-from hmm_core.loads import BodyStates
+from hmm_core.problem import checks
+from hmm_core.hydrodynamics.cummins import added_mass_of, refuse_hydrodynamics
+from hmm_core.problem.errors import InputError, SimulationError
+from hmm_core.reference.integrate import Result, check_state, stopped
+from hmm_core.compiled.linalg import solve_spd3
+from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
                             chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
@@ -154,7 +154,7 @@ def _spatial_inertia(b) -> SpatialInertia:
 
 
 def build_plant(model, rotor_inertia: float | None = None, builder=None) -> Plant:
-    """The ``MultibodyPlant`` of ``model`` (hmm_core.model.Model); see the module docstring.
+    """The ``MultibodyPlant`` of ``model`` (hmm_core.problem.model.Model); see the module docstring.
 
     rotor_inertia : kg·m², or None. When given, every revolute joint gets a ``JointActuator``
         with this rotor inertia and gear ratio 1, i.e. a reflected inertia ``ρ`` added to the
@@ -375,7 +375,7 @@ class DrakeEngine:
             out[:] = np.nan
 
     def rate_into(self, t, y, dy):
-        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        """The common RK4's right side, unchecked (``hmm_core.reference.integrate``): ``dy`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t`` (NaN for a
         non-finite state)."""
         if _configure(t, y, self._trows):
@@ -819,7 +819,7 @@ class DrakeNativeEngine(DrakeEngine):
         """The scenario with Drake's ``Simulator``; the same :class:`hmm_core.Result` as the others.
 
         Rows at the output times (``AdvanceTo`` each of them); the stop rules of the common
-        RK4 (``hmm_core.integrate.check_state`` at every row, a non-finite stage stops the run).
+        RK4 (``hmm_core.reference.integrate.check_state`` at every row, a non-finite stage stops the run).
 
         Raises
         ------

@@ -3,7 +3,7 @@
 * ``hmm`` — :class:`HMMEngine`: the method specialised to the plane (3×3
   instead of 4×4 matrices, the dropped rows and columns being identically
   zero) and compiled with numba, schedule, loads and hydrodynamics included: the batch
-  kernel (:mod:`hmm_core.batchkernel`) on one case. A call, a step, a run and a batch of
+  kernel (:mod:`hmm_core.compiled.batchkernel`) on one case. A call, a step, a run and a batch of
   many cases are the same compiled functions (one case is a batch of one).
 * ``hmm-reference`` — :class:`HMMReferenceEngine`: :class:`hmm_core.HMMSolver`,
   the plain 4×4 numpy implementation with the plain numpy schedule and loads,
@@ -11,7 +11,7 @@
   tested against.
 
 Engine ``hmm``'s per-call ``accelerations`` is one compiled call on a table
-(:data:`HmSlot`); ``simulate`` is :func:`hmm_core.batch.simulate_batch` of one case.
+(:data:`HmSlot`); ``simulate`` is :func:`hmm_core.compiled.batch.simulate_batch` of one case.
 """
 from __future__ import annotations
 
@@ -19,15 +19,15 @@ import math
 
 import numpy as np
 
-from hmm_core import batchkernel as bk
-from hmm_core import checks
-from hmm_core.batch import pack_batch, pack_hydro, simulate_batch
-from hmm_core.integrate import full_state, rk4_step, state_rate
-from hmm_core.integrate import simulate as _rk4_simulate
-from hmm_core.layout import C_PROFILE, C_SIZE
-from hmm_core.loads import BodyStates, Loads
-from hmm_core.schedule import Schedule
-from hmm_core.solver import HMMSolver
+from hmm_core.compiled import batchkernel as bk
+from hmm_core.problem import checks
+from hmm_core.compiled.batch import pack_batch, pack_hydro, simulate_batch
+from hmm_core.reference.integrate import full_state, rk4_step, state_rate
+from hmm_core.reference.integrate import simulate as _rk4_simulate
+from hmm_core.compiled.layout import C_PROFILE, C_SIZE
+from hmm_core.loads.common import BodyStates, Loads
+from hmm_core.loads.schedule import Schedule
+from hmm_core.reference.solver import HMMSolver
 from numba import njit
 
 from engines.common import Table, checked_state, f1, f2, i1, slots
@@ -43,10 +43,10 @@ class HMMEngine:
     """Engine ``hmm``: the compiled plane homogeneous-matrix solver for one System.
 
     ``accelerations`` answers exactly what ``HMMSolver.accelerations``
-    answers; ``simulate`` is ``hmm_core.integrate.simulate`` compiled (same
+    answers; ``simulate`` is ``hmm_core.reference.integrate.simulate`` compiled (same
     steps, same rows, same stop rules and messages).
 
-    When ``system.loads`` is the built-in :class:`~hmm_core.loads.Loads`, the
+    When ``system.loads`` is the built-in :class:`~hmm_core.loads.common.Loads`, the
     loads are computed inside the compiled call (``fused``). Any other loads
     object (a user's or a test's, with its own ``evaluate``) is honoured: the
     kinematics and Eq. 23 stay compiled, the loads are called in Python
@@ -57,7 +57,7 @@ class HMMEngine:
 
     def __init__(self, system):
         if not isinstance(system.scenario.schedule, Schedule):
-            raise TypeError("engine hmm needs a hmm_core.schedule.Schedule "
+            raise TypeError("engine hmm needs a hmm_core.loads.schedule.Schedule "
                             f"(got {type(system.scenario.schedule).__name__})")
         self.system = system
         self.model = system.model
@@ -119,11 +119,11 @@ class HMMEngine:
 
         ``aux``: the loads' auxiliary states (``Loads.aux_size``: the base hull's radiation
         memory with the ``[hydrodynamics]`` option; None: at rest). One compiled call,
-        ``hmm_core.batchkernel.solve_case``. The fast path takes the state as given when
+        ``hmm_core.compiled.batchkernel.solve_case``. The fast path takes the state as given when
         ``t`` is a float and the state a writable float64 array (its length and ``t``'s
         finiteness checked there, in compiled code); anything else, and the radiation
         states, are checked here first (:func:`engines.common.checked_state`,
-        :func:`hmm_core.checks.time`: the same conversions and the same one-line errors)."""
+        :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors)."""
         out = np.empty(self._nout)
         if aux is None and self._lean and type(t) is float:
             try:
@@ -170,15 +170,15 @@ class HMMEngine:
         return out
 
     def body_states(self, t: float, base_state) -> BodyStates:
-        """The :class:`~hmm_core.loads.BodyStates` this engine hands to the loads at ``t``."""
+        """The :class:`~hmm_core.loads.common.BodyStates` this engine hands to the loads at ``t``."""
         return self._states(checks.time(t), checks.base_state(base_state))
 
     def simulate(self, progress=None, initial_state=None):
-        """Run the scenario; returns a :class:`hmm_core.integrate.Result`.
+        """Run the scenario; returns a :class:`hmm_core.reference.integrate.Result`.
 
-        One case of the batch kernel (:func:`hmm_core.batch.simulate_batch`, with or without
+        One case of the batch kernel (:func:`hmm_core.compiled.batch.simulate_batch`, with or without
         the hydrodynamics): the steps, rows and stop rules of the common RK4. Raises
-        :class:`hmm_core.errors.SimulationError` (rows so far in ``partial``) on a runaway
+        :class:`hmm_core.problem.errors.SimulationError` (rows so far in ``partial``) on a runaway
         or non-finite state, like the common RK4.
         """
         if not (self.fused or self.fused_hydro):
@@ -203,14 +203,14 @@ class HMMReferenceEngine:
         self.accelerations = self.solver.accelerations
 
     def body_states(self, t: float, base_state):
-        """The :class:`~hmm_core.loads.BodyStates` this solver hands to the loads at ``t``."""
+        """The :class:`~hmm_core.loads.common.BodyStates` this solver hands to the loads at ``t``."""
         return self.solver.kinematics(t, base_state)[3]
 
 
 @njit(cache=True, error_model="numpy")
 def _solve(t, y, tab, out):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
-    ``hmm_core.batchkernel.solve_case`` (``y`` the full state ``[base, radiation states]``;
+    ``hmm_core.compiled.batchkernel.solve_case`` (``y`` the full state ``[base, radiation states]``;
     without the hydrodynamics there are none). False, and nothing computed, unless ``y`` has
     the full state's length and ``t`` is finite (the public call's check, made here). One
     signature only (compiling is disabled after the first call, see

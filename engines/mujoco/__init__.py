@@ -41,13 +41,13 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from hmm_core import checks
-from hmm_core.cummins import added_mass_of, refuse_hydrodynamics
-from hmm_core.errors import SimulationError
-from hmm_core.linalg import solve_spd3
-from hmm_core.integrate import Result, check_state, stopped
-from hmm_core.layout import B_CX, B_CY, B_HX, B_HY
-from hmm_core.loads import BodyStates
+from hmm_core.problem import checks
+from hmm_core.hydrodynamics.cummins import added_mass_of, refuse_hydrodynamics
+from hmm_core.problem.errors import SimulationError
+from hmm_core.compiled.linalg import solve_spd3
+from hmm_core.reference.integrate import Result, check_state, stopped
+from hmm_core.compiled.layout import B_CX, B_CY, B_HX, B_HY
+from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
                             case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
@@ -206,7 +206,7 @@ class MuJoCoEngine:
         try:
             m = self.mj_model = _compile(self.xml)
         except ValueError as exc:      # MuJoCo's compiler error: several lines of XML context
-            from hmm_core.errors import InputError
+            from hmm_core.problem.errors import InputError
 
             raise InputError(model.source, None, "a model MuJoCo can compile", message="MuJoCo "
                              "cannot compile the model generated from this file: "
@@ -524,7 +524,7 @@ class MuJoCoEngine:
         _hybrid(y, rows, out, rate)
 
     def rate_into(self, t, y, dy):
-        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        """The common RK4's right side, unchecked (``hmm_core.reference.integrate``): ``dy`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
         self._evaluate(t, y, dy, 1)
 
@@ -708,7 +708,7 @@ class MuJoCoNativeEngine(MuJoCoEngine):
         Raises
         ------
         SimulationError
-            Non-finite or runaway base state (``hmm_core.integrate.RUNAWAY``), or a
+            Non-finite or runaway base state (``hmm_core.reference.integrate.RUNAWAY``), or a
             MuJoCo bad-state warning; ``partial`` holds the rows so far.
         Any exception of the loads is re-raised as it is.
         """

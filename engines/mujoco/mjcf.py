@@ -113,7 +113,7 @@ def _massless(body) -> bool:
 
 
 def layout(model) -> Layout:
-    """Map ``model`` (hmm_core.model.Model) onto MuJoCo bodies (see the module docstring)."""
+    """Map ``model`` (hmm_core.problem.model.Model) onto MuJoCo bodies (see the module docstring)."""
     bodies = model.bodies
     n = model.n
     for b in bodies:
@@ -275,7 +275,7 @@ def _hull_mesh(hull, length: float) -> tuple[str, str]:
 
 
 def mjcf_from_model(model, timestep: float = DEFAULT_TIMESTEP) -> str:
-    """The MJCF text of ``model`` (hmm_core.model.Model); deterministic for a given model."""
+    """The MJCF text of ``model`` (hmm_core.problem.model.Model); deterministic for a given model."""
     lay = layout(model)
     bodies = model.bodies
     src = Path(model.source).name
@@ -336,8 +336,8 @@ def mjcf_from_model(model, timestep: float = DEFAULT_TIMESTEP) -> str:
 
 
 def main(argv=None) -> int:
-    from hmm_core.errors import InputError
-    from hmm_core.model import load_model
+    from hmm_core.problem.errors import InputError
+    from hmm_core.problem.model import load_model
 
     ap = argparse.ArgumentParser(prog="python -m engines.mujoco.mjcf",
                                  description="Write the MJCF of a model TOML file.")

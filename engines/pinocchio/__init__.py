@@ -1,6 +1,6 @@
 """Engine ``pinocchio``: the same problem solved with Pinocchio's RNEA and CRBA.
 
-The model (``hmm_core.model.Model``) becomes a ``pinocchio.Model``:
+The model (``hmm_core.problem.model.Model``) becomes a ``pinocchio.Model``:
 
 ========================  ============================================================
 base (body 1)             joint 1 = composite ``PX · PY · RZ`` on the universe,
@@ -15,7 +15,7 @@ body ``k`` (index ≥ 1)    a revolute ``RZ`` joint placed at ``hinge`` in the p
                           and the torques out
 inertia                   ``Inertia(mass, [cx, cy, 0], diag(I/2, I/2, I))`` about the
                           COM; the out-of-plane split does not enter planar motion
-                          (the same split as ``hmm_core.homogeneous.pseudo_inertia``).
+                          (the same split as ``hmm_core.reference.homogeneous.pseudo_inertia``).
                           Massless bodies get a zero inertia (fine for RNEA/CRBA;
                           ABA needs every joint to carry some articulated inertia)
 gravity                   ``model.gravity = 0``: gravity is one of the common loads
@@ -60,10 +60,10 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from hmm_core import checks
-from hmm_core.cummins import added_mass_of
-from hmm_core.linalg import solve_spd3
-from hmm_core.loads import BodyStates
+from hmm_core.problem import checks
+from hmm_core.hydrodynamics.cummins import added_mass_of
+from hmm_core.compiled.linalg import solve_spd3
+from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
                             chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
@@ -113,7 +113,7 @@ class Solution(NamedTuple):
 
 
 def build_model(model) -> pin.Model:
-    """A ``pinocchio.Model`` of a ``hmm_core.model.Model`` (see the module docstring).
+    """A ``pinocchio.Model`` of a ``hmm_core.problem.model.Model`` (see the module docstring).
 
     The joints are added in the model's depth-first order
     (``model.depth_first``), so that every subtree's velocity indices are
@@ -369,7 +369,7 @@ class PinocchioEngine:
         _hybrid(y, rows, out, rate)
 
     def rate_into(self, t, y, dy):
-        """The common RK4's right side, unchecked (``hmm_core.integrate``): ``dy`` ←
+        """The common RK4's right side, unchecked (``hmm_core.reference.integrate``): ``dy`` ←
         ``[ẋ, ẏ, θ̇, base_acc, aux rates]`` of the full state ``y`` at ``t``."""
         self._evaluate(t, y, dy, 1)
 

@@ -33,8 +33,8 @@ from scipy import linalg, special
 #: entries whose kernel peak is below this fraction of sqrt(peak_ii peak_jj) are not fitted
 NEGLIGIBLE = 0.01
 #: default error bound of the fit: max |K_fit − K| ≤ FIT_TOLERANCE × max |K| per entry (the
-#: model files' default, ``hmm_core.hydrospec``: 0.3 %, which the frequency-domain check needs)
-from .hydrospec import FIT_TOLERANCE  # noqa: E402
+#: model files' default, ``hmm_core.hydrodynamics.spec``: 0.3 %, which the frequency-domain check needs)
+from hmm_core.hydrodynamics.spec import FIT_TOLERANCE  # noqa: E402
 
 
 # --------------------------------------------------------------------------- K(t)

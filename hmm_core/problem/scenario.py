@@ -4,7 +4,7 @@ A scenario is read from a TOML file by :func:`load_scenario` (or from parsed
 data by :func:`load_scenario_data`) or built in code as ``Scenario(...)``;
 either way :func:`check_scenario` holds every check of its values, and
 :func:`check_run_size` refuses runs too large to finish (:class:`RunLimits`).
-Every bad input is an :class:`~hmm_core.errors.InputError` naming the file
+Every bad input is an :class:`~hmm_core.problem.errors.InputError` naming the file
 and the key.
 """
 from __future__ import annotations
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SCENARIO_IN_CODE, InputError
-from .model import Model
-from .schedule import FORMS, PROFILES, Schedule, Stage, named_stages
-from .tomlio import Table, read_toml, suggest
+from hmm_core.problem.errors import SCENARIO_IN_CODE, InputError
+from hmm_core.problem.model import Model
+from hmm_core.loads.schedule import FORMS, PROFILES, Schedule, Stage, named_stages
+from hmm_core.problem.tomlio import Table, read_toml, suggest
 
 #: Beaufort number -> upper bound of its speed range (m/s), docs/model.md §5.5.
 BEAUFORT = {0: 0.0, 1: 1.5, 2: 3.3, 3: 5.4, 4: 7.9, 5: 10.7, 6: 13.8, 7: 17.1,
@@ -272,7 +272,7 @@ def check_scenario(sc: Scenario, model: Model) -> None:
 
     sch = sc.schedule
     if not isinstance(sch, Schedule):
-        raise InputError(path, "spreading", "a hmm_core.schedule.Schedule", type(sch).__name__)
+        raise InputError(path, "spreading", "a hmm_core.loads.schedule.Schedule", type(sch).__name__)
     if sch.n != model.n:
         raise InputError(path, "spreading", f"a schedule of the model's {model.n} bodies",
                          sch.n)
@@ -369,8 +369,8 @@ class RunLimits:
 
     max_steps: int | None = 10_000_000
     max_memory: float | None = 2.0 ** 30
-    how_to_lift: str = ("System(..., limits=hmm_core.scenario.RunLimits(max_steps=..., "
-                        "max_memory=...)) or hmm_core.scenario.set_default_limits(...)")
+    how_to_lift: str = ("System(..., limits=hmm_core.problem.scenario.RunLimits(max_steps=..., "
+                        "max_memory=...)) or hmm_core.problem.scenario.set_default_limits(...)")
 
 
 _default_limits = RunLimits()
@@ -400,7 +400,7 @@ def run_size(sc: Scenario, model: Model) -> tuple[float, float, float]:
     lists, the result table, the CSV buffer) plus 600 bytes of per-row
     overhead, and the fluctuating wind's samples (with burn-in) three times.
     """
-    from .wind import BURN_IN
+    from hmm_core.loads.wind import BURN_IN
 
     steps = sc.t_end / sc.dt
     rows = float(np.floor(sc.t_end / sc.output_dt + 1e-9)) + 1.0   # may be inf: no int here

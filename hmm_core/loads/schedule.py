@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import batchkernel
-from .layout import C_PROFILE, C_SIZE, PROFILE_CODE
+from hmm_core.compiled import batchkernel
+from hmm_core.compiled.layout import C_PROFILE, C_SIZE, PROFILE_CODE
 
 PROFILES = ("quintic", "cycloidal")
 FORMS = ("sequential", "synchronous", "custom")
@@ -53,9 +53,9 @@ class Schedule:
         st = np.zeros((len(self.stages), 4))
         for k, s in enumerate(self.stages):
             st[k] = s.joint, s.start, s.end - s.start, s.delta
-        # writable (never written): one array type for every compiled path (hmm_core.model)
+        # writable (never written): one array type for every compiled path (hmm_core.problem.model)
         #: ``stages (S, 4)``: joint index, start (s), duration (s), delta (rad), as the
-        #: compiled kernels take them (hmm_core.layout); ``profile_code`` 0 quintic, 1 cycloidal
+        #: compiled kernels take them (hmm_core.compiled.layout); ``profile_code`` 0 quintic, 1 cycloidal
         self.packed = st
         self._lanes = None          # the compiled schedule's packed stages, made on first use
         self.profile_code = PROFILE_CODE[profile]
@@ -68,7 +68,7 @@ class Schedule:
     def __call__(self, t: float):
         """Return ``(q, qd, qdd)``, each shape ``(n,)`` in rad, rad/s, rad/s².
 
-        The compiled schedule of every engine (``hmm_core.batchkernel.schedule_of``); it
+        The compiled schedule of every engine (``hmm_core.compiled.batchkernel.schedule_of``); it
         computes exactly what :meth:`reference` computes (tested to round-off).
         """
         if self._lanes is None:

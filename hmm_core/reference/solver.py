@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import checks
-from . import homogeneous as hm
-from .loads import BodyStates, Loads
+from hmm_core.problem import checks
+from hmm_core.reference import homogeneous as hm
+from hmm_core.loads.common import BodyStates, Loads
 
 
 @dataclass
@@ -55,9 +55,9 @@ class HMMSolver:
 
     Parameters
     ----------
-    model : hmm_core.model.Model
+    model : hmm_core.problem.model.Model
     schedule : callable ``t -> (q, qd, qdd)``, each (n,)
-    loads : hmm_core.loads.Loads
+    loads : hmm_core.loads.common.Loads
     reference : bool
         True (default): use the plain numpy schedule and loads
         (``Schedule.reference``, ``Loads.evaluate_reference``) so that this

@@ -12,7 +12,7 @@ Computed at the stowed floating equilibrium (q = 0):
   heave ``M`` = total mass, ``C`` = ∂(buoyancy − weight)/∂heave; roll ``M`` = the
   system's moment of inertia about its centre of mass, ``C`` = the roll stiffness about
   it (both stiffnesses by central differences of the exact hydrostatics,
-  :func:`hmm_core.hydro.hydrostatic_stiffness`). A stiffness ≤ 0 is noted as such.
+  :func:`hmm_core.hydrodynamics.database.hydrostatic_stiffness`). A stiffness ≤ 0 is noted as such.
 """
 from __future__ import annotations
 
@@ -33,8 +33,8 @@ _HINT = "units slipped (masses in tonnes instead of kg, lengths in mm instead of
 def natural_periods(model, equilibrium=None) -> dict:
     """``{"heave": T, "roll": T}`` (s) of the stowed system, undamped, without added mass
     (``nan`` where the stiffness is not positive). See the module docstring."""
-    from .hydro import hydrostatic_stiffness, rigid_body_mass_matrix
-    from .hydrostatics import solve_equilibrium, static_states
+    from hmm_core.hydrodynamics.database import hydrostatic_stiffness, rigid_body_mass_matrix
+    from hmm_core.loads.hydrostatics import solve_equilibrium, static_states
 
     eq = solve_equilibrium(model) if equilibrium is None else equilibrium
     pose = (0.0, eq.y, eq.theta)
@@ -53,7 +53,7 @@ def natural_periods(model, equilibrium=None) -> dict:
 def plausibility_notes(model, equilibrium=None) -> list[str]:
     """One line per implausible property of ``model`` at its stowed equilibrium (empty when
     nothing looks wrong). Each line names the model file and the quantity."""
-    from .hydrostatics import solve_equilibrium
+    from hmm_core.loads.hydrostatics import solve_equilibrium
 
     eq = solve_equilibrium(model) if equilibrium is None else equilibrium
     name = getattr(model, "source", "model")

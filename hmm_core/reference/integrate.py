@@ -6,8 +6,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .checks import base_state
-from .errors import SimulationError
+from hmm_core.problem.checks import base_state
+from hmm_core.problem.errors import SimulationError
 
 #: Limits beyond which a run is stopped as runaway (base motion from the initial state).
 RUNAWAY = {"roll": math.radians(90.0), "heave": 100.0, "sway": 1.0e4}
@@ -281,7 +281,7 @@ def stopped(t: float, quantity: str, description: str, partial) -> SimulationErr
 
 
 def compiled_rows(system, name, T, Y, COM, TQ, Q, V, r) -> Result:
-    """The :class:`Result` of ``r`` rows of a compiled run (``hmm_core.batchkernel``)."""
+    """The :class:`Result` of ``r`` rows of a compiled run (``hmm_core.compiled.batchkernel``)."""
     return Result.from_arrays(system.model.names, T[:r], Y[:r], COM[:r], TQ[:r], Q[:r], V[:r],
                               engine=name, scenario=system.scenario.name)
 
@@ -289,7 +289,7 @@ def compiled_rows(system, name, T, Y, COM, TQ, Q, V, r) -> Result:
 def compiled_stop(status, r, step, k, dt, y, y0, acc, res) -> SimulationError:
     """The SimulationError of a compiled run that stopped with ``status`` (its rows ``res``),
     worded by :func:`check_state` as every engine's."""
-    from .layout import ST_BAD_ROW
+    from hmm_core.compiled.layout import ST_BAD_ROW
 
     if status == ST_BAD_ROW:
         bad = check_state(y, y0, acc[:3], acc[3:])

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from .errors import InputError
-from .geometry import area_centroid, clip_below, transform, waterline_segments
-from .loads import BodyStates, Loads, LoadSwitches
-from .model import Model
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.geometry import area_centroid, clip_below, transform, waterline_segments
+from hmm_core.loads.common import BodyStates, Loads, LoadSwitches
+from hmm_core.problem.model import Model
 
 
 def body_poses(model: Model, base_pose, q=None):

@@ -10,10 +10,10 @@ With a ``[hydrodynamics]`` table in the model (docs/inputs.md), the base hull
   the base block of its own mass matrix in the hybrid solve
   (:meth:`BaseHydro.added_mass_base` for base-origin coordinates, which
   Pinocchio, MuJoCo and Drake use; :meth:`BaseHydro.plane_terms` for the
-  unknowns of the in-house Eq. 23, which ``hmm_core.batchkernel`` also
+  unknowns of the in-house Eq. 23, which ``hmm_core.compiled.batchkernel`` also
   implements compiled);
 * the **radiation memory** ``−∫ K(t − s) u(s) ds`` with ``u = [ẋ_P, ẏ_P, θ̇]``,
-  through the stable state-space fit of K(t) (``hmm_core.radiation``):
+  through the stable state-space fit of K(t) (``hmm_core.hydrodynamics.radiation``):
   states ``z`` with ``ż = A_r z + B_r u``, force ``−C_r z``. The states are an
   **auxiliary state vector owned by the loads**: the integrator carries them
   beside the base state (``Loads.aux_size``, ``Loads.aux_rate``) and every
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from hmm_core.problem.errors import InputError
 
-from .hydrospec import FIT_TOLERANCE, HydroSpec  # noqa: F401 (re-exported)
+from hmm_core.hydrodynamics.spec import FIT_TOLERANCE, HydroSpec  # noqa: F401 (re-exported)
 
 
 class PeriodOutsideGrid(InputError):
@@ -50,8 +50,8 @@ _FITS: dict = {}
 
 
 def database(path):
-    """The :class:`hmm_core.hydro.HydroDatabase` of a file (read once per process)."""
-    from .hydro import load_hydro
+    """The :class:`hmm_core.hydrodynamics.database.HydroDatabase` of a file (read once per process)."""
+    from hmm_core.hydrodynamics.database import load_hydro
 
     p = Path(path).resolve()
     key = (str(p), p.stat().st_mtime_ns if p.exists() else 0)
@@ -64,8 +64,8 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
                     dt: float = 0.02, tail_power: int = 3):
     """The radiation state space of a database: K(t) from its symmetrised B(ω) (an ω⁻³
     tail beyond the grid), sampled every ``dt`` to ``t_max`` s, fitted entry by entry within
-    ``tolerance`` (:func:`hmm_core.radiation.fit_state_space`). Made once per process."""
-    from . import radiation
+    ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`). Made once per process."""
+    from hmm_core.hydrodynamics import radiation
 
     key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power))
     if key not in _FITS:
@@ -104,7 +104,7 @@ def _fit_key(db, key) -> str | None:
     the fitting code and the cache format, hashed (None when the database cannot be read)."""
     import hashlib
 
-    from . import radiation
+    from hmm_core.hydrodynamics import radiation
 
     try:
         h = hashlib.sha256(FIT_CACHE_FORMAT.encode())
@@ -153,7 +153,7 @@ def _checksum(arrays: dict) -> str:
 
 
 def _fit_from_arrays(z: dict):
-    from .radiation import EntryFit, RadiationStateSpace
+    from hmm_core.hydrodynamics.radiation import EntryFit, RadiationStateSpace
 
     ijo, pe = z["entry_ijo"], z["entry_peak_error"]
     entries = [EntryFit(int(i), int(j), int(o), float(pk), float(er), z[f"entry{n}_A"],
@@ -235,7 +235,7 @@ def check_hull(db, model, equilibrium) -> None:
     section (its extent to 1 mm, its area to 1 %) are compared with the model's. The message
     names the database, the quantity, both values and the command that computes a matching
     database."""
-    from .geometry import area_centroid, clip_below, transform
+    from hmm_core.problem.geometry import area_centroid, clip_below, transform
 
     base = model.bodies[0]
     if base.hull is None:
@@ -330,7 +330,7 @@ class BaseHydro:
             self.plane[3:] = self.A_inf.ravel()
 
     def packed(self, waves_on: bool = True) -> np.ndarray:
-        """The compiled form (``hmm_core.kernels.hydro_wrench``): ``[P_x, P_y (body 1's frame),
+        """The compiled form (``hmm_core.compiled.kernels.hydro_wrench``): ``[P_x, P_y (body 1's frame),
         Re F (3), Im F (3), ω, waves on]`` (F the wave excitation amplitude; zeros without)."""
         hp = np.zeros(10)
         hp[0:2] = self.P_body
@@ -417,10 +417,10 @@ def added_mass_of(loads):
 
 
 def refuse_hydrodynamics(system, engine: str, why: str) -> None:
-    """Raise the one-line :class:`hmm_core.errors.NotApplicable` of an engine that cannot
+    """Raise the one-line :class:`hmm_core.problem.errors.NotApplicable` of an engine that cannot
     carry the ``[hydrodynamics]`` option exactly (``why``: what it lacks), if the system has
     it."""
-    from .errors import NotApplicable
+    from hmm_core.problem.errors import NotApplicable
 
     if getattr(system.loads, "hydro", None) is not None:
         raise NotApplicable(system.model.source, "hydrodynamics", "a model without "

@@ -1,5 +1,5 @@
 """The ``[hydrodynamics]`` table of a model file, as data (a leaf: imports nothing of the
-package, so that ``hmm_core.model`` can hold it; ``hmm_core.cummins`` uses it)."""
+package, so that ``hmm_core.problem.model`` can hold it; ``hmm_core.hydrodynamics.cummins`` uses it)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

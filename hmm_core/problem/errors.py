@@ -81,7 +81,7 @@ class SimulationError(RuntimeError):
     """A simulation that had to stop (non-finite or runaway state).
 
     ``partial`` holds the result rows computed before the stop (a
-    :class:`hmm_core.integrate.Result`), ``time`` the time of the failure and
+    :class:`hmm_core.reference.integrate.Result`), ``time`` the time of the failure and
     ``quantity`` the name of the offending quantity.
     """
 

@@ -3,7 +3,7 @@
 ``resolve_model("paper_4body")`` and ``resolve_scenario("static-seq-15")``
 give the shipped files; a path (anything with a ``.toml`` suffix or a folder
 separator, or an existing file) is used as it is. Every problem is a one-line
-:class:`~hmm_core.errors.InputError`: a misspelt name gets the closest shipped
+:class:`~hmm_core.problem.errors.InputError`: a misspelt name gets the closest shipped
 names, a folder or a device given as a file is called what it is.
 
 Where the files are. From a source checkout (``python validation/compare.py``,
@@ -20,10 +20,10 @@ import difflib
 import os
 from pathlib import Path
 
-from .errors import InputError
-from .tomlio import check_file as tomlio_check_file
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.tomlio import check_file as tomlio_check_file
 
-_PKG = Path(__file__).resolve().parent          # hmm_core/
+_PKG = Path(__file__).resolve().parent.parent   # hmm_core/
 _TOP = _PKG.parent                              # the repository, or site-packages
 
 
@@ -59,7 +59,7 @@ def scenario_names() -> list[str]:
 
 def check_file(path, what: str, key: str) -> Path:
     """``path`` if it is an existing, readable regular file, else a one-line InputError saying
-    what it is instead (:func:`hmm_core.tomlio.check_file`; ``what`` names the kind of file,
+    what it is instead (:func:`hmm_core.problem.tomlio.check_file`; ``what`` names the kind of file,
     ``key`` the option it came from)."""
     try:
         return tomlio_check_file(path, f"a {what}")

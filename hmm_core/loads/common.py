@@ -13,12 +13,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import batchkernel
-from . import layout as L
-from .checks import float_array
+from hmm_core.compiled import batchkernel
+from hmm_core.compiled import layout as L
+from hmm_core.problem.checks import float_array
 
-from .geometry import area_centroid, clip_below, transform
-from .model import Model
+from hmm_core.problem.geometry import area_centroid, clip_below, transform
+from hmm_core.problem.model import Model
 
 #: the wind pressure P = WIND_PRESSURE · rho_air · v|v| (Pa): ½ c_P with c_P = 1.25 (Eq. 28)
 WIND_PRESSURE = 0.625
@@ -65,7 +65,7 @@ class Loads:
     wave_period : float
         ``τ_b`` (s).
     switches : LoadSwitches
-    hydro : hmm_core.cummins.BaseHydro or None
+    hydro : hmm_core.hydrodynamics.cummins.BaseHydro or None
         The base hull's time-domain hydrodynamics: its radiation memory and BEM wave
         excitation are loads on body 1 (:meth:`evaluate` with ``aux``, the radiation
         states); its added mass is the engines' (``added_mass_base``, ``plane_terms``).
@@ -97,7 +97,7 @@ class Loads:
     @property
     def packed(self):
         """``(par (C_SIZE,), wind values (L,))``: the loads as the compiled kernels take them
-        (hmm_core.layout; ``par[C_PROFILE]`` is 0, a case sets it from its schedule)."""
+        (hmm_core.compiled.layout; ``par[C_PROFILE]`` is 0, a case sets it from its schedule)."""
         if self._packed is None:
             self._packed = _pack(self)
         return self._packed
@@ -148,7 +148,7 @@ class Loads:
     def evaluate(self, t: float, s: BodyStates, aux=None):
         """World forces at the COMs ``(n, 2)`` N and torques about the COMs ``(n,)`` N·m.
 
-        The compiled loads of every engine (``hmm_core.batchkernel.loads_of``); they
+        The compiled loads of every engine (``hmm_core.compiled.batchkernel.loads_of``); they
         compute exactly what :meth:`evaluate_reference` computes (tested to round-off).
         """
         body, topo, hull = self.model.packed

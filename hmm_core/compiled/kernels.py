@@ -2,12 +2,12 @@
 
 * :func:`wind_at` (and :func:`wind_speed` on a packed case): the total wind speed;
 * :func:`hydro_wrench`, :func:`radiation_rate`: the base hull's radiation memory, BEM wave
-  excitation and radiation-state rates (``hmm_core.cummins.BaseHydro``).
+  excitation and radiation-state rates (``hmm_core.hydrodynamics.cummins.BaseHydro``).
 
 The schedule, the common loads, Eq. 23 and the RK4 are the batch kernel's
-(:mod:`hmm_core.batchkernel`), which every engine calls for the schedule and the loads
+(:mod:`hmm_core.compiled.batchkernel`), which every engine calls for the schedule and the loads
 (``Schedule.__call__``, ``Loads.evaluate`` and the adapters' tables). They import nothing of
-the package but :mod:`hmm_core.layout`. Compiled once per machine (numba's on-disk cache).
+the package but :mod:`hmm_core.compiled.layout`. Compiled once per machine (numba's on-disk cache).
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from .layout import C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N
+from hmm_core.compiled.layout import C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N
 
 
 @njit(cache=True, error_model="numpy")
@@ -45,7 +45,7 @@ def wind_at(t, on, mean, count, dt, values):
 
 
 # ------------------------------------------------------- the base hull's hydrodynamics
-#: the packed hydrodynamics of a case (``hmm_core.cummins.BaseHydro.packed``):
+#: the packed hydrodynamics of a case (``hmm_core.hydrodynamics.cummins.BaseHydro.packed``):
 #: ``[P_x, P_y (body 1's frame), Re F (3), Im F (3), ω, waves on (0/1)]``
 HY_SIZE = 10
 
@@ -57,7 +57,7 @@ def hydro_wrench(t, Z, zo, zs, CR, hp, ox, oy, c0, s0, cx, cy):
     and a torque about it: ``(f_x, f_y, τ)`` (world). ``z_j = Z[zo + j·zs]`` (a case's full
     state ``[base, z]`` with ``zo = 6, zs = 1``, or a lane of the batch kernel); body 1's
     frame origin ``(ox, oy)`` and rotation ``(c0, s0)``; ``hp`` (:data:`HY_SIZE`). The one
-    compiled form of ``hmm_core.cummins.BaseHydro.wrench``, used by every engine."""
+    compiled form of ``hmm_core.hydrodynamics.cummins.BaseHydro.wrench``, used by every engine."""
     m = CR.shape[1]
     f0, f1, f2 = 0.0, 0.0, 0.0
     for j in range(m):
@@ -80,7 +80,7 @@ def hydro_wrench(t, Z, zo, zs, CR, hp, ox, oy, c0, s0, cx, cy):
 def radiation_rate(Z, zo, zs, AR, BR, hp, c0, s0, xd, yd, w, OUT, oo, os):
     """``ż = A_r z + B_r u`` into ``OUT[oo + i·os]``, ``u = [ẋ_P, ẏ_P, θ̇]`` of P (world) from
     the base velocity ``(ẋ, ẏ, θ̇)`` and rotation ``(c0, s0)``; ``z`` as in
-    :func:`hydro_wrench`: ``hmm_core.cummins.BaseHydro.aux_rate``, every engine's."""
+    :func:`hydro_wrench`: ``hmm_core.hydrodynamics.cummins.BaseHydro.aux_rate``, every engine's."""
     m = AR.shape[0]
     rx = c0 * hp[0] - s0 * hp[1]
     ry = s0 * hp[0] + c0 * hp[1]

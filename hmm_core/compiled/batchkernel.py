@@ -59,11 +59,11 @@ from collections import namedtuple
 import numpy as np
 from numba import get_num_threads, njit
 
-from .layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
+from hmm_core.compiled.layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
-from .kernels import hydro_wrench, radiation_rate, wind_at
-from .linalg import cholesky_solve3
+from hmm_core.compiled.kernels import hydro_wrench, radiation_rate, wind_at
+from hmm_core.compiled.linalg import cholesky_solve3
 
 U = np.uint64
 
@@ -76,7 +76,7 @@ ModelArrays = namedtuple("ModelArrays", ["body", "topo", "hull"])
 #: the cases' time series: ``MJ (n,)`` int, stage slots used per joint; ``VAL (B, L)`` each
 #: case's fluctuating-wind samples
 CaseArrays = namedtuple("CaseArrays", ["MJ", "VAL"])
-#: the base hull's hydrodynamics (``hmm_core.batch.pack_hydro``): ``AM (12,)`` added mass,
+#: the base hull's hydrodynamics (``hmm_core.compiled.batch.pack_hydro``): ``AM (12,)`` added mass,
 #: ``AR (m, m)``, ``BR (m, 3)``, ``CR (3, m)`` the radiation state space (m = 0: none),
 #: ``HP (B, 10)`` each case's ``BaseHydro.packed``
 HydroArrays = namedtuple("HydroArrays", ["AM", "AR", "BR", "CR", "HP"])
@@ -93,7 +93,7 @@ RunState = namedtuple("RunState", ["Y", "Y0", "rows", "status", "nxt", "stop_ste
 Rows = namedtuple("Rows", ["T", "YY", "COM", "TQ", "Q", "V"])
 #: the time stepping: ``k`` RK4 steps of ``dt`` per output row, runaway ``limits`` (3,)
 Steps = namedtuple("Steps", ["k", "dt", "limits"])
-#: body states in world axes (``hmm_core.loads.BodyStates``): ``origin (n, 2)``, ``angle
+#: body states in world axes (``hmm_core.loads.common.BodyStates``): ``origin (n, 2)``, ``angle
 #: (n,)``, ``com (n, 2)``, ``com_vel (n, 2)``, ``omega (n,)``
 BodyArrays = namedtuple("BodyArrays", ["origin", "angle", "com", "com_vel", "omega"])
 #: where one solve reads and writes in the lane block: the base state's fields, the
@@ -551,7 +551,7 @@ def _loads(s0, nact, md, ln):
 @njit(cache=True, error_model="numpy")
 def _hydro(t, zf, nact, ln, hy):
     """The base hull's radiation memory and BEM wave excitation added to body 1's load in
-    every lane (:func:`hmm_core.kernels.hydro_wrench`, the radiation states at field
+    every lane (:func:`hmm_core.compiled.kernels.hydro_wrench`, the radiation states at field
     ``zf`` of ``ZS``)."""
     BW, ZS, CR, HP, cases = ln.BW, ln.ZS, hy.CR, hy.HP, ln.cases
     for c in range(nact):
@@ -566,7 +566,7 @@ def _hydro(t, zf, nact, ln, hy):
 @njit(cache=True, error_model="numpy")
 def _radiation_rates(ysf, zf, kzf, nact, ln, hy):
     """``ż = A_r z + B_r u`` of every lane into the fields at ``kzf``
-    (:func:`hmm_core.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
+    (:func:`hmm_core.compiled.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
     LN, BW, ZS, AR, BR, HP, cases = ln.LN, ln.BW, ln.ZS, hy.AR, hy.BR, hy.HP, ln.cases
     for c in range(nact):
         radiation_rate(ZS, np.int64(zf + c), _LI, AR, BR, HP[cases[c]], BW[_PC + c],
@@ -670,12 +670,12 @@ def _solve(ysf, nact, mt, LN, BW):
 
 @njit(cache=True, error_model="numpy")
 def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
-    """Eq. 23 with the base hull's added mass ``−A∞ a_P`` (``hmm_core.cummins.BaseHydro``):
+    """Eq. 23 with the base hull's added mass ``−A∞ a_P`` (``hmm_core.hydrodynamics.cummins.BaseHydro``):
     with ``a_P = a* + G u``, ``G = [[−p_y, 1, 0], [p_x, 0, 1], [1, 0, 0]]`` (p the world
     position of P) and ``a* = H*_0_1 [p; 1]``, the system ``B u = l`` becomes
     ``(B − Gᵀ A∞ G) u = l + Gᵀ A∞ a*``; ``Gᵀ A∞ G − B`` is the mass matrix with the added
     mass (symmetric positive definite), solved by Cholesky
-    (:func:`hmm_core.linalg.cholesky_solve3`). Then the base acceleration as in
+    (:func:`hmm_core.compiled.linalg.cholesky_solve3`). Then the base acceleration as in
     :func:`_solve`."""
     for c in range(nact):
         cs, sn = BW[_PC + c], BW[_PS + c]
@@ -830,7 +830,7 @@ def _advance(nact, h, ln, m):
 # ---------------------------------------------------------------------- a chunk
 @njit(cache=True, error_model="numpy")
 def _row_bad(c, n, ln, limits):
-    """True when ``hmm_core.integrate.check_state`` would stop lane ``c`` at this row
+    """True when ``hmm_core.reference.integrate.check_state`` would stop lane ``c`` at this row
     (the same rule)."""
     LN, BW = ln.LN, ln.BW
     for j in range(_Z, _6):
@@ -862,7 +862,7 @@ def _restart(c, ln, m):
 def _rk4_rest(ts, h, sB, sC, nact, on, md, cs, ln, hy):
     """The RK4 step from ``ts`` after its first slope (k1, already in place): the stages at
     ``ts + h/2`` (slot ``sB``) and ``ts + h`` (slot ``sC``), then the advance: the arithmetic
-    of ``hmm_core.integrate.rk4_step``. ``on``: (cycloidal profile, waves, hydrodynamic
+    of ``hmm_core.reference.integrate.rk4_step``. ``on``: (cycloidal profile, waves, hydrodynamic
     loads) in some lane."""
     cyc, waves, hyd = on
     m = hy.AR.shape[0]
@@ -931,7 +931,7 @@ def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
     """Output rows ``r0 … r1 − 1`` of the ``nl`` cases ``ln.cases`` (one chunk), in lock
     step, into ``out`` (:data:`Rows`), the states in ``st`` (:data:`RunState`).
 
-    As ``hmm_core.integrate.simulate`` case by case: at each output row the solve with the
+    As ``hmm_core.reference.integrate.simulate`` case by case: at each output row the solve with the
     joint torques, the stop checks and the row; then ``steps.k`` RK4 steps of ``steps.dt``.
     The cases are sorted by decreasing row count, so the cases still running are a prefix.
     """
@@ -1050,7 +1050,7 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, kmax, cs, hy, st,
     """Output rows ``r0 … r1 − 1`` of worker ``w``'s chunks of a batch: chunk ``j`` holds the
     cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`), worker ``w`` of
     ``workers`` runs chunks ``w, w + workers, …`` one after the other. The call releases
-    the GIL: ``hmm_core.batch`` runs the workers on threads of their own, side by side (one
+    the GIL: ``hmm_core.compiled.batch`` runs the workers on threads of their own, side by side (one
     worker: on the calling thread).
 
     The named inputs (:data:`Steps`, :data:`ModelArrays`, :data:`CaseArrays`,
@@ -1259,7 +1259,7 @@ class OneCase:
     def of(cls, body, topo, hull, kmax, schedule, par, values, hydro=None):
         """The one-case arrays of a model (``Model.packed``, ``kmax``), a schedule (None: no
         joint moves) and a packed case (``par (C_SIZE,)``, ``values (L,)``), with the
-        hydrodynamics ``hydro = (AM, AR, BR, CR, HP)`` (``hmm_core.batch.pack_hydro``;
+        hydrodynamics ``hydro = (AM, AR, BR, CR, HP)`` (``hmm_core.compiled.batch.pack_hydro``;
         None: none)."""
         n = body.shape[0]
         if schedule is None:
@@ -1278,7 +1278,7 @@ class OneCase:
 # ---------------------------------------------------------------------- packing
 def pack_stages(schedules, n: int):
     """``(STG (B, n, M, 3), MJ (n,))``: every case's stages per joint, in schedule order
-    (``schedules``: one ``hmm_core.schedule.Schedule`` per case).
+    (``schedules``: one ``hmm_core.loads.schedule.Schedule`` per case).
 
     A joint's angle is the sum of its stages in schedule order; slot ``j`` of
     joint ``i`` holds its ``j``-th stage ``(start, duration, delta)``. Unused

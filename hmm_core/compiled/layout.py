@@ -1,6 +1,6 @@
 """Data layouts of the compiled kernels: what each column of the packed arrays holds.
 
-The compiled kernels (:mod:`hmm_core.kernels`, :mod:`hmm_core.batchkernel`) take a
+The compiled kernels (:mod:`hmm_core.compiled.kernels`, :mod:`hmm_core.compiled.batchkernel`) take a
 model and a case as a few flat float arrays; this module names their columns. It imports nothing, so every module can
 use it. The arrays are made by the objects they describe:
 ``Model.packed`` (``body``, ``topo``, ``hull``), ``Schedule.packed``
@@ -55,5 +55,5 @@ C_SIZE = 13
 
 PROFILE_CODE = {"quintic": 0, "cycloidal": 1}
 
-#: status codes of a compiled run (0: running or finished; see hmm_core.batchkernel.run_rows_soa)
+#: status codes of a compiled run (0: running or finished; see hmm_core.compiled.batchkernel.run_rows_soa)
 ST_OK, ST_BAD_STEP, ST_BAD_ROW = 0, 1, 2

@@ -2,11 +2,11 @@
 
 :func:`simulate_batch` packs every case's schedule, loads and wind series
 into arrays with a leading batch axis and advances all cases output row by
-output row with the batch kernel (``hmm_core.batchkernel.run_rows_soa``): chunks of up
+output row with the batch kernel (``hmm_core.compiled.batchkernel.run_rows_soa``): chunks of up
 to ``batchkernel.LANES`` cases advance together in a structure-of-arrays layout the
 compiler vectorises, the chunks spread over the cores (one kernel call per worker, the
 workers on threads of their own). Each case takes exactly the steps of
-``hmm_core.integrate.simulate``, so a batch gives the rows of running its
+``hmm_core.reference.integrate.simulate``, so a batch gives the rows of running its
 cases one by one (to round-off, docs/solver.md); a case that stops (runaway,
 non-finite) stops alone, with the same error the single run raises, and the
 others go on.
@@ -21,13 +21,13 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import batchkernel
-from .checks import float_array
-from .errors import InputError
-from .integrate import compiled_rows, compiled_stop, runaway_limits
-from .kernels import HY_SIZE
-from .layout import C_SIZE, ST_OK
-from .loads import Loads
+from hmm_core.compiled import batchkernel
+from hmm_core.problem.checks import float_array
+from hmm_core.problem.errors import InputError
+from hmm_core.reference.integrate import compiled_rows, compiled_stop, runaway_limits
+from hmm_core.compiled.kernels import HY_SIZE
+from hmm_core.compiled.layout import C_SIZE, ST_OK
+from hmm_core.loads.common import Loads
 
 
 def _check(systems):
@@ -39,7 +39,7 @@ def _check(systems):
     for i, s in enumerate(systems):
         if type(s.loads) is not Loads:
             raise InputError("simulate_batch", f"systems[{i}].loads",
-                             "the built-in hmm_core.loads.Loads (custom loads: run one by one)",
+                             "the built-in hmm_core.loads.common.Loads (custom loads: run one by one)",
                              type(s.loads).__name__)
         if (s.loads.hydro is None) != (s0.loads.hydro is None) or (
                 s.loads.hydro is not None and s is not s0
@@ -67,7 +67,7 @@ def _same_hydro(a, b) -> bool:
 
 def pack_hydro(systems):
     """The hydrodynamics of a batch: ``(AM (12,), AR (m, m), BR (m, 3), CR (3, m),
-    HP (B, 10))`` (``hmm_core.cummins.BaseHydro``: the added mass, the radiation state
+    HP (B, 10))`` (``hmm_core.hydrodynamics.cummins.BaseHydro``: the added mass, the radiation state
     space shared by the cases, each case's excitation); zeros and m = 0 without."""
     hydro = systems[0].loads.hydro
     HP = np.zeros((len(systems), HY_SIZE))
@@ -184,8 +184,8 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
 
     Returns
     -------
-    list, one entry per case: a :class:`hmm_core.integrate.Result`, or the
-    :class:`hmm_core.errors.SimulationError` that case stopped with (its
+    list, one entry per case: a :class:`hmm_core.reference.integrate.Result`, or the
+    :class:`hmm_core.problem.errors.SimulationError` that case stopped with (its
     ``partial`` holds the rows so far), exactly as engine ``hmm``'s ``simulate``
     would return or raise.
     """

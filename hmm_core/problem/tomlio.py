@@ -1,7 +1,7 @@
 """Reading TOML files and checking their values, with one-line errors.
 
 The helpers here turn every way a value can be wrong into an
-:class:`~hmm_core.errors.InputError` that names the file, the dotted key and
+:class:`~hmm_core.problem.errors.InputError` that names the file, the dotted key and
 what was expected (docs/inputs.md lists them).
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import stat
 import tomllib
 from pathlib import Path
 
-from .errors import InputError
+from hmm_core.problem.errors import InputError
 
 _MISSING = InputError._MISSING
 

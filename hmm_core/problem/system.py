@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .hydrostatics import Equilibrium, solve_equilibrium
-from .loads import Loads, LoadSwitches
-from .model import Model, load_model
-from .errors import InputError
-from .scenario import RunLimits, Scenario, check_run_size, check_scenario, load_scenario
-from .shipped import resolve_model, resolve_scenario
-from .tomlio import suggest
-from .wind import ARFitError, WindSeries
+from hmm_core.loads.hydrostatics import Equilibrium, solve_equilibrium
+from hmm_core.loads.common import Loads, LoadSwitches
+from hmm_core.problem.model import Model, load_model
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.scenario import RunLimits, Scenario, check_run_size, check_scenario, load_scenario
+from hmm_core.problem.shipped import resolve_model, resolve_scenario
+from hmm_core.problem.tomlio import suggest
+from hmm_core.loads.wind import ARFitError, WindSeries
 
 
 class System:
@@ -34,9 +34,9 @@ class System:
         """Check ``scenario`` against ``model``, refuse a run beyond ``limits``, solve the
         stowed equilibrium, build the wind series and the loads.
 
-        ``limits`` (a :class:`~hmm_core.scenario.RunLimits`) defaults to
-        :func:`hmm_core.scenario.default_limits`. Every problem with the input
-        is a one-line :class:`~hmm_core.errors.InputError`.
+        ``limits`` (a :class:`~hmm_core.problem.scenario.RunLimits`) defaults to
+        :func:`hmm_core.problem.scenario.default_limits`. Every problem with the input
+        is a one-line :class:`~hmm_core.problem.errors.InputError`.
         """
         if not isinstance(model, Model):
             raise TypeError(f"System needs a hmm_core.Model, got {type(model).__name__}")
@@ -52,10 +52,10 @@ class System:
         waves = scenario.waves
         self.GM = self.equilibrium.GM if waves is None or waves.GM is None else waves.GM
         amp, period = 0.0, 1.0
-        #: the time-domain hydrodynamics of the base hull (hmm_core.cummins), None without
+        #: the time-domain hydrodynamics of the base hull (hmm_core.hydrodynamics.cummins), None without
         self.hydro = None
         if model.hydrodynamics is not None:
-            from .cummins import BaseHydro, PeriodOutsideGrid
+            from hmm_core.hydrodynamics.cummins import BaseHydro, PeriodOutsideGrid
 
             try:
                 self.hydro = BaseHydro(model.hydrodynamics, model, self.equilibrium, waves)
@@ -92,7 +92,7 @@ class System:
         """Load and validate both files; every problem is a one-line ``InputError``.
 
         Either may be the name of a shipped file instead of a path:
-        ``System.from_files("paper_4body", "static-seq-15")`` (:mod:`hmm_core.shipped`).
+        ``System.from_files("paper_4body", "static-seq-15")`` (:mod:`hmm_core.problem.shipped`).
         """
         model = load_model(resolve_model(model_path))
         scenario = load_scenario(resolve_scenario(scenario_path), model)
@@ -132,9 +132,9 @@ class System:
 
     def packed_case(self):
         """``(stages (S, 4), par (C_SIZE,), wind values (L,))``: the scenario and its loads as
-        the compiled kernels take them (hmm_core.layout), ``par[C_PROFILE]`` set from the
+        the compiled kernels take them (hmm_core.compiled.layout), ``par[C_PROFILE]`` set from the
         schedule. A fresh ``par`` each call; ``stages`` and ``values`` are shared, never written."""
-        from .layout import C_PROFILE
+        from hmm_core.compiled.layout import C_PROFILE
 
         par, values = self.loads.packed
         par = par.copy()

@@ -3,7 +3,7 @@
 A model is read from a TOML file by :func:`load_model` or built in code as
 ``Model(bodies, environment)``; either way :class:`Model` validates it once
 (:func:`check_model`) and offers the tree's topology. Every bad input is an
-:class:`~hmm_core.errors.InputError` naming the file and the key.
+:class:`~hmm_core.problem.errors.InputError` naming the file and the key.
 """
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MODEL_IN_CODE, InputError
-from .geometry import MAX_HULL_VERTICES, area_centroid, is_simple
-from .tomlio import Table, read_toml, suggest
+from hmm_core.problem.errors import MODEL_IN_CODE, InputError
+from hmm_core.problem.geometry import MAX_HULL_VERTICES, area_centroid, is_simple
+from hmm_core.problem.tomlio import Table, read_toml, suggest
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ class Model:
     :meth:`children`, :meth:`subtree`, :attr:`depth_first`. Body and joint
     numbering everywhere (outputs ``M2…Mn``, ``q2…qn``) is the listing order.
 
-    Raises :class:`~hmm_core.errors.InputError` (file = ``source``, key =
+    Raises :class:`~hmm_core.problem.errors.InputError` (file = ``source``, key =
     ``body[i].…``) for a model that is not a valid tree or cannot be
     simulated (see :func:`check_model`).
     """
@@ -118,7 +118,7 @@ class Model:
     bodies: tuple
     environment: Environment = Environment()
     source: str = MODEL_IN_CODE
-    #: the ``[hydrodynamics]`` table (``hmm_core.cummins.HydroSpec``), None without
+    #: the ``[hydrodynamics]`` table (``hmm_core.hydrodynamics.cummins.HydroSpec``), None without
     hydrodynamics: object = None
 
     def __post_init__(self):
@@ -203,7 +203,7 @@ class Model:
     @cached_property
     def packed(self):
         """``(body (n, B_SIZE), topo (2n + 1,), hull (K, 2))``: the model as the compiled
-        kernels take it (columns in :mod:`hmm_core.layout`); made once, never written."""
+        kernels take it (columns in :mod:`hmm_core.compiled.layout`); made once, never written."""
         return _pack(self)
 
     @property
@@ -213,8 +213,8 @@ class Model:
 
 
 def _pack(model: Model):
-    from . import layout as L
-    from .homogeneous import pseudo_inertia
+    from hmm_core.compiled import layout as L
+    from hmm_core.reference.homogeneous import pseudo_inertia
 
     n = model.n
     g = model.environment.g
@@ -276,8 +276,8 @@ def load_model(path) -> Model:
     hydro = None
     ht = root.table("hydrodynamics", keys=HYDRODYNAMICS_KEYS)
     if ht is not None:
-        from .hydrospec import FIT_TOLERANCE, HydroSpec
-        from .tomlio import check_file
+        from hmm_core.hydrodynamics.spec import FIT_TOLERANCE, HydroSpec
+        from hmm_core.problem.tomlio import check_file
 
         db = Path(ht.string("database")).expanduser()
         db = db if db.is_absolute() else path.parent / db
@@ -389,7 +389,7 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
     """
     env = model.environment
     if not isinstance(env, Environment):
-        raise InputError(path, "environment", "a hmm_core.model.Environment", type(env).__name__)
+        raise InputError(path, "environment", "a hmm_core.problem.model.Environment", type(env).__name__)
     for attr in ("g", "rho_water", "rho_air"):
         v = getattr(env, attr)
         lo, hi = MODEL_RANGES[attr]
@@ -404,7 +404,7 @@ def check_model(model: Model, path=MODEL_IN_CODE) -> None:
     for i, b in enumerate(bodies):
         key = f"body[{i}]"
         if not isinstance(b, Body):
-            raise InputError(path, key, "a hmm_core.model.Body", type(b).__name__)
+            raise InputError(path, key, "a hmm_core.problem.model.Body", type(b).__name__)
         if b.index != i:
             raise InputError(path, f"{key}.index", f"the body's position in the list ({i})",
                              b.index)

@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize
 
-from .errors import InputError
-from .hydrostatics import net_static_load, solve_equilibrium, static_states
-from .model import Model
+from hmm_core.problem.errors import InputError
+from hmm_core.loads.hydrostatics import net_static_load, solve_equilibrium, static_states
+from hmm_core.problem.model import Model
 
 #: the dofs of the database, in order
 DOFS = ("sway", "heave", "roll")
@@ -345,7 +345,7 @@ def hydrostatic_stiffness(model: Model, point, base_pose=None, step: float = 1e-
     """Linear hydrostatic stiffness of the stowed system about ``point`` (3×3).
 
     Central finite differences of our exact hydrostatics (gravity plus
-    buoyancy by polygon clipping, :func:`hmm_core.hydrostatics.net_static_load`)
+    buoyancy by polygon clipping, :func:`hmm_core.loads.hydrostatics.net_static_load`)
     for small rigid displacements ``(dx, dy, dθ)`` of the whole stowed system
     about ``point``: ``C[i, j] = −∂f_i/∂u_j`` with ``f = (F_x, F_y, moment
     about the displaced point)``. ``step`` in m and rad. Symmetrised: the
@@ -380,7 +380,7 @@ def model_damping_matrix(model: Model, point, base_pose=None) -> np.ndarray:
     ``T_k`` the map from the reference point's velocities to its COM's
     (:func:`transform_matrix`). N·s/m, N·s, N·m·s/rad.
     """
-    from .geometry import area_centroid, clip_below, transform
+    from hmm_core.problem.geometry import area_centroid, clip_below, transform
 
     s = static_states(model, _stowed_pose(model, base_pose))
     out = np.zeros((3, 3))
