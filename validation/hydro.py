@@ -1162,6 +1162,12 @@ def main(argv=None) -> int:
     p.add_argument("--convergence", default=None, metavar="PATH",
                    help="also compute the database at twice the panel size, write it to PATH "
                         "and report the mesh convergence")
+    p.add_argument("--configuration", default=None, metavar="NAME",
+                   help="every wet hull, coupled, in the configuration NAME (stowed or spread: "
+                        "the joints at the named spreading's final angles), at its floating "
+                        "equilibrium (validation/hydro_multi.py)")
+    p.add_argument("--joints", default=None, metavar="DEG,...",
+                   help="as --configuration, with these joint angles of bodies 2..n (degrees)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     try:
         args = p.parse_args(argv)
@@ -1169,6 +1175,13 @@ def main(argv=None) -> int:
         if not path.is_file():
             raise InputError(path, "<file>", "an existing model TOML file", "not found")
         model = load_model(path)
+        if args.configuration or args.joints:
+            from validation import hydro_multi
+
+            prepared = hydro_multi.prepare(args, model, path)
+            _cpt()
+            folder = _report_folder(args.report, argv)
+            return _closing(folder, lambda: hydro_multi.run(args, path, model, prepared))
         hull = stowed_hull(model)
         settings = settings_for(hull, args.mesh_size, args.omega_max, args.omega_step,
                                 args.water_depth, not args.no_lid)
