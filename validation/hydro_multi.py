@@ -255,6 +255,30 @@ def _breaks(a, b, others, tol):
     return sorted(ts)
 
 
+def _overlap(p, q, tol):
+    """A point where polygons ``p`` and ``q`` overlap (their interiors meet), or None: a
+    vertex of one strictly inside the other (further than ``tol`` from its boundary), or two
+    edges crossing at a point interior to both."""
+    for a, b in ((p, q), (q, p)):
+        for v in a:
+            if _inside(v, b) and _dist_to_boundary(v, b) > tol:
+                return v
+    for i in range(len(p)):
+        a, b = p[i], p[(i + 1) % len(p)]
+        for j in range(len(q)):
+            c, d = q[j], q[(j + 1) % len(q)]
+            ab, cd, w = b - a, d - c, c - a
+            den = ab[0] * cd[1] - ab[1] * cd[0]
+            if abs(den) <= 1e-14 * max(np.dot(ab, ab), np.dot(cd, cd)):
+                continue
+            t = (w[0] * cd[1] - w[1] * cd[0]) / den
+            u = (w[0] * ab[1] - w[1] * ab[0]) / den
+            la, lc = math.sqrt(np.dot(ab, ab)), math.sqrt(np.dot(cd, cd))
+            if tol < t * la < la - tol and tol < u * lc < lc - tol:
+                return a + t * ab
+    return None
+
+
 def _pieces(section, others, lid_depth, tol, source, name):
     """The section's edges (waterline edges left out) cut at the lid's depth and where other
     hulls touch them: ``(wet, dry)`` lists of ``(a, b)``. Raises when hulls overlap."""
@@ -334,6 +358,15 @@ def configuration(model: Model, name: str = "spread", mesh_size: float = H.DEFAU
     if not subs:
         raise InputError(model.source, "body[*].hull", "at least one hull wet in the "
                          f"configuration {name!r}")
+    world = [(b, transform(b.hull, s.origin[b.index], s.angle[b.index]))
+             for b in model.bodies if b.hull is not None]
+    for i, (bi, pi) in enumerate(world):
+        for bj, pj in world[i + 1:]:
+            v = _overlap(pi, pj, tol)
+            if v is not None:
+                raise InputError(model.source, f"body[{bi.index + 1}].hull", "hulls that do not "
+                                 f"overlap in the configuration (those of {bi.name} and "
+                                 f"{bj.name} overlap at ({v[0]:.4g}, {v[1]:.4g}) m)")
     hulls = []
     for i, (b, sec, draft) in enumerate(subs):
         others = [o for j, (_, o, _) in enumerate(subs) if j != i]
@@ -1038,19 +1071,37 @@ def damping_definiteness(db: MultiHydroDatabase) -> tuple[float, float]:
     return float(lam[k, 0] / lam.max()), float(db.omega[k])
 
 
-def convergence_blocks(coarse: MultiHydroDatabase, fine: MultiHydroDatabase) -> list[dict]:
+def convergence_blocks(coarse: MultiHydroDatabase, fine: MultiHydroDatabase,
+                       omega_max: float | None = None, norm: str = "kind") -> list[dict]:
     """Mesh convergence per 3 × 3 block (hull i, hull j): the largest over the block's entries
-    of ``max_ω |X_coarse − X_fine| / sqrt(max_ω|X_pp| max_ω|X_qq|)`` (fine mesh's maxima, p, q
-    the entry's dofs; the single-hull table's norm), for A, B and A∞ (over A's maxima), on the
-    coarse grid; per hull ``max_ω |ΔF| / max_ω |F|`` over its three dofs."""
+    of ``max_ω |X_coarse − X_fine| / sqrt(S_p S_q)`` for A, B and A∞ (over A's scales), on
+    the coarse grid up to ``omega_max``, with the worst entry (``worst_A`` …). ``norm="entry"``:
+    ``S_p = max_ω |X_pp|``, the single-hull table's norm; ``"kind"``: the largest such
+    maximum over the hulls' dofs of the same kind (sway, heave or roll), so that an entry
+    of no weight (the 5 cm decks' sway) is measured against the bay's, not its own. F per hull:
+    ``max_ω |ΔF_p| / S_p``, S_p the largest ``max_ω |F|`` of that kind (or its own)."""
+    if omega_max is not None:
+        keep = coarse.omega <= omega_max + 1e-9
+        from dataclasses import replace
+        coarse = replace(coarse, omega=coarse.omega[keep], A=coarse.A[keep], B=coarse.B[keep],
+                         F=coarse.F[keep])
     idx = [int(np.argmin(np.abs(fine.omega - w))) for w in coarse.omega]
     if np.max(np.abs(fine.omega[idx] - coarse.omega)) > 1e-9:
         raise InputError(coarse.source, "omega", "a grid contained in the fine database's grid")
     if coarse.dofs != fine.dofs:
         raise InputError(coarse.source, "dofs", f"the fine database's dofs {fine.dofs}",
                          coarse.dofs)
+    if norm not in ("kind", "entry"):
+        raise ValueError(f"norm must be 'kind' or 'entry', not {norm!r}")
+
+    def scales(d):
+        if norm == "entry":
+            return d
+        return np.array([max(d[k] for k in range(p % 3, len(d), 3)) for p in range(len(d))])
+
     rows = []
-    peaks = {n: np.max(np.abs(X[idx]), axis=0) for n, X in (("A", fine.A), ("B", fine.B))}
+    peaks = {n: scales(np.diag(np.max(np.abs(X[idx]), axis=0)))
+             for n, X in (("A", fine.A), ("B", fine.B))}
     for i in range(fine.n):
         for j in range(i, fine.n):
             row = {"block": f"{fine.hulls[i]}–{fine.hulls[j]}"}
@@ -1058,25 +1109,30 @@ def convergence_blocks(coarse: MultiHydroDatabase, fine: MultiHydroDatabase) -> 
                                       ("B", fine.B[idx], coarse.B, "B"),
                                       ("A_inf", fine.A_inf[None], coarse.A_inf[None], "A")):
                 pk = peaks[ref]
-                worst = 0.0
+                worst, where = 0.0, ""
                 for p in range(3 * i, 3 * i + 3):
                     for q in range(3 * j, 3 * j + 3):
-                        sc = math.sqrt(pk[p, p] * pk[q, q])
-                        if sc > 0:
-                            worst = max(worst, float(np.max(np.abs(Xf[:, p, q] - Xc[:, p, q]))
-                                                     / sc))
-                row[f"d{name}"] = worst
+                        sc = math.sqrt(pk[p] * pk[q])
+                        r = float(np.max(np.abs(Xf[:, p, q] - Xc[:, p, q])) / sc) if sc > 0 else 0.0
+                        if r > worst:
+                            worst, where = r, f"{fine.dofs[p]}–{fine.dofs[q]}"
+                row[f"d{name}"], row[f"worst_{name}"] = worst, where
             rows.append(row)
+    fpk = scales(np.max(np.abs(fine.F[idx]), axis=0))
     for i in range(fine.n):
-        sl = slice(3 * i, 3 * i + 3)
-        worst = 0.0
+        worst, where = 0.0, ""
         for p in range(3 * i, 3 * i + 3):
-            pk = np.max(np.abs(fine.F[idx, p]))
-            if pk > 0:
-                worst = max(worst, float(np.max(np.abs(fine.F[idx, p] - coarse.F[:, p])) / pk))
-        rows.append({"block": f"F {fine.hulls[i]}", "dF": worst})
-        del sl
+            if fpk[p] > 0:
+                r = float(np.max(np.abs(fine.F[idx, p] - coarse.F[:, p])) / fpk[p])
+                if r > worst:
+                    worst, where = r, fine.dofs[p]
+        rows.append({"block": f"F {fine.hulls[i]}", "dF": worst, "worst_F": where})
     return rows
+
+
+#: frequency bands of the convergence table (rad/s): the paper's waves (periods of 3 s and
+#: longer), then the fine part of the grid; the coarse grid's top is added
+CONVERGENCE_BANDS = (2.1, 3.5)
 
 
 def _fmt_table(rows, columns, formats):
@@ -1191,12 +1247,29 @@ def report(model, cfg: Configuration, db: MultiHydroDatabase, coarse=None, out_d
     out = None if out_dir is None else Path(out_dir)
     title = f"{Path(model.source).stem}, {tag}"
     if coarse is not None:
-        conv = convergence_blocks(coarse, db)
         md.append(f"\n## Mesh convergence: {coarse.mesh_size:g} m against {db.mesh_size:g} m\n\n")
-        md.append(_fmt_table(conv, ["block", "dA", "dB", "dA_inf", "dF"],
-                             ["{}", "{:.4f}", "{:.4f}", "{:.4f}", "{:.4f}"]))
-        md.append("\nPer block the largest entry's `max_ω |Δ| / sqrt(max|X_pp| max|X_qq|)`; F "
-                  "per hull `max_ω |ΔF| / max_ω |F|`.\n")
+        bands = [w for w in CONVERGENCE_BANDS if w < coarse.omega[-1]] + [float(coarse.omega[-1])]
+        tables = [convergence_blocks(coarse, db, w) for w in bands]
+        cols = ["block"] + [f"{q} ω≤{w:g}" for w in bands for q in ("dA", "dB", "dF")] + ["dA_inf"]
+        rows = []
+        for k, base in enumerate(tables[0]):
+            row = {"block": base["block"], "dA_inf": base.get("dA_inf", np.nan)}
+            for w, t in zip(bands, tables):
+                for q in ("dA", "dB", "dF"):
+                    if q in t[k]:
+                        row[f"{q} ω≤{w:g}"] = t[k][q]
+            rows.append(row)
+        md.append(_fmt_table(rows, cols, ["{}"] + ["{:.4f}"] * (len(cols) - 1)))
+        md.append("\nPer block the largest entry's `max_ω |Δ_pq| / sqrt(S_p S_q)`, S_p the largest "
+                  "`max_ω |X_pp|` over the hulls' dofs of p's kind (sway, heave, roll); F per hull "
+                  "`max_ω |ΔF_p| / S_p` likewise; bands in rad/s "
+                  f"({CONVERGENCE_BANDS[0]:g}: waves of 3 s and longer). With each entry's own "
+                  f"scale (the single-hull norm), ω ≤ {bands[0]:g} rad/s: ")
+        own = convergence_blocks(coarse, db, bands[0], norm="entry")
+        worst = {q: max((r for r in own if f"d{q}" in r), key=lambda r: r[f"d{q}"])
+                 for q in ("A", "B", "F")}
+        md.append("; ".join(f"{q} worst {worst[q][f'd{q}']:.1%} ({worst[q][f'worst_{q}']})"
+                            for q in ("A", "B", "F")) + ".\n")
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         plot_coefficients(db, out / f"hydro_{tag}_coefficients.png", coarse, title)
