@@ -277,9 +277,14 @@ def test_haskind_relation_of_the_spread_bay(model):
     # heave, roll, the others held) is fixed by its exciting force from all headings,
     #   B_ij = k / (8 pi rho g c_g) Re  int_0^2pi X_i(beta) conj(X_j(beta)) dbeta,
     # c_g = g / (2 w) (Newman, Marine Hydrodynamics, 1977, §6.18; Newman 1962, J. Ship Res. 6).
-    # Coarse spread bay (0.4 m), w = 1.5 rad/s, 24 headings (trapezoid rule, periodic).
-    # Bound: 3 % of each diagonal entry, couplings 3 % of sqrt(B_ii B_jj): B and X come from
-    # different integrals of the discretised potentials, equal only as the mesh converges
+    # Coarse spread bay (0.4 m), w = 1.5 rad/s, 24 headings (trapezoid rule, periodic: 48
+    # change nothing). B and X are different integrals of the discretised potentials, equal
+    # only as the mesh converges: measured Bh/B on the diagonal 0.89-1.06 at 0.4 m and
+    # 0.955-1.03 at 0.2 m (heave 0.98-1.04, then 0.99-1.01). Bounds: every diagonal ratio
+    # within 15 % (a wrong factor of the relation or of the excitation's amplitude, a sign of
+    # the coupling, would be 50 % or more), the heave-heave entries (all hull pairs) within 5 %
+    # of the largest heave damping, the other entries within 10 % of sqrt(S_p S_q), S the
+    # largest diagonal entry of the dof's kind (sway, heave, roll).
     size, w, n = 0.4, 1.5, 24
     cfg = HM.configuration(model, "spread", size)
     body = HM.capytaine_body(cfg, size)
@@ -293,6 +298,10 @@ def test_haskind_relation_of_the_spread_bay(model):
     X = ds["excitation_force"].sel(omega=w).transpose("wave_direction", "influenced_dof").values
     k, cg = w**2 / cfg.g, cfg.g / (2 * w)
     Bh = k / (8 * np.pi * cfg.rho * cfg.g * cg) * (2 * np.pi / n) * np.real(X.T @ X.conj())
-    d = np.sqrt(np.abs(np.diag(B)))
-    rel = np.abs(Bh - B) / np.outer(d, d)
-    assert np.max(rel) < 0.03, np.round(rel, 4)
+    ratio = np.diag(Bh) / np.diag(B)
+    assert np.all(np.abs(ratio - 1.0) < 0.15), np.round(ratio, 3)
+    S = np.array([max(np.diag(B)[j] for j in range(p % 3, 9, 3)) for p in range(9)])
+    rel = np.abs(Bh - B) / np.sqrt(np.outer(S, S))
+    heave = [1, 4, 7]
+    assert np.max(rel[np.ix_(heave, heave)]) < 0.05, np.round(rel, 3)
+    assert np.max(rel) < 0.10, np.round(rel, 3)
