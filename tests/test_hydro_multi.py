@@ -305,3 +305,39 @@ def test_haskind_relation_of_the_spread_bay(model):
     heave = [1, 4, 7]
     assert np.max(rel[np.ix_(heave, heave)]) < 0.05, np.round(rel, 3)
     assert np.max(rel) < 0.10, np.round(rel, 3)
+
+
+def _spread_argv(tmp_path, *extra):
+    return [str(PAPER), "--configuration", "spread", "--mesh-size", "0.2", "--omega-max", "5",
+            "--omega-step", "0.1", "--cache", str(tmp_path / "cache"), "--out",
+            str(tmp_path / "spread.nc"), "--quiet", *extra]
+
+
+def _no_solve(*a, **k):
+    raise AssertionError("the shipped database should have answered")
+
+
+def test_cli_takes_the_shipped_spread_database(tmp_path, monkeypatch, capsys):
+    # a fresh cache: the database shipped beside the model has the current key: no solve
+    monkeypatch.setattr(HM, "compute_dataset", _no_solve)
+    assert H.main(_spread_argv(tmp_path)) == 0
+    assert "cached: " in capsys.readouterr().out
+    a, b = HM.load_multi(tmp_path / "spread.nc"), HM.load_multi(SPREAD_DB)
+    assert np.array_equal(a.A, b.A) and np.array_equal(a.F, b.F) and a.dofs == b.dofs
+
+
+@pytest.mark.slow
+def test_cli_report_of_the_shipped_spread_databases(tmp_path, monkeypatch, capsys):
+    # with the coarse twin given to --convergence (a copy), --report writes the section and
+    # its figures (about 5 s of plotting), still without a solve
+    import shutil
+
+    monkeypatch.setattr(HM, "compute_dataset", _no_solve)
+    coarse = tmp_path / "coarse.nc"
+    shutil.copy(SPREAD_COARSE, coarse)
+    argv = _spread_argv(tmp_path, "--convergence", str(coarse), "--report", str(tmp_path / "rep"))
+    assert H.main(argv) == 0
+    assert capsys.readouterr().out.count("cached: ") == 2
+    rep = (tmp_path / "rep" / "report-spread.md").read_text()
+    assert "## Mesh convergence: 0.4 m against 0.2 m" in rep
+    assert (tmp_path / "rep" / "hydro_spread_coefficients.png").stat().st_size > 10000

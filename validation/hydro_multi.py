@@ -514,8 +514,11 @@ def capytaine_body(cfg: Configuration, size: float, *, symmetry: bool = True,
             if symmetry:
                 lid = cpt.ReflectionSymmetricMesh(lid, plane="yOz", name=f"{h.label}_lid")
         rc = (0.0, float(h.reference[0]), float(h.reference[1]))
-        body = cpt.FloatingBody(mesh=mesh, lid_mesh=lid, dofs=cpt.rigid_body_dofs(rotation_center=rc),
-                                center_of_mass=rc, name=h.label)
+        with np.errstate(divide="ignore"):   # Capytaine's irregular-frequency estimate of a
+            # hull without a lid divides by its zero lid span; ours is first_irregular_frequency
+            body = cpt.FloatingBody(mesh=mesh, lid_mesh=lid,
+                                    dofs=cpt.rigid_body_dofs(rotation_center=rc),
+                                    center_of_mass=rc, name=h.label)
         bodies.append(body.with_only_dofs(list(H.DOFS)))
     return cpt.Multibody(bodies, name="hulls")
 
@@ -856,9 +859,21 @@ class MultiHydroDatabase:
 def load_multi(path) -> MultiHydroDatabase:
     """Read a multi-hull database (NetCDF3) with SciPy; its data checksum is checked. Every
     problem is one :class:`InputError` naming the file and the variable."""
+    path = Path(path)
+    try:
+        return _load_multi(path)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - bytes scipy's reader cannot make sense of
+        text = " ".join(str(exc).split())[:120]
+        raise InputError(path, None, "a multi-hull database", message="cannot be read as a "
+                         f"multi-hull database ({type(exc).__name__}: {text}); expected a NetCDF3 "
+                         "file written by validation/hydro.py --configuration") from None
+
+
+def _load_multi(path: Path) -> MultiHydroDatabase:
     from hmm_core.hydro import _text
 
-    path = Path(path)
     if not path.is_file():
         raise InputError(path, "<file>", "an existing multi-hull database (.nc)", "not found")
     from scipy.io import netcdf_file
