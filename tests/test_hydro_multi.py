@@ -169,9 +169,11 @@ def test_damaged_database_is_one_line(tmp_path):
     ([str(PAPER), "--configuration", "spread", "--joints", "0,0,0"], "either"),
     ([str(PAPER), "--configuration", "spread", "--mesh-size", "0.2", "--omega-max", "9"],
      "--omega-max"),
+    ([str(PAPER)], "--configuration"),
+    (["nope.toml", "--configuration", "spread"], "not found"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, key, capsys):
-    assert H.main(argv) == 2
+    assert HM.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and key in err and err.startswith("error: "), err
 
@@ -320,7 +322,7 @@ def _no_solve(*a, **k):
 def test_cli_takes_the_shipped_spread_database(tmp_path, monkeypatch, capsys):
     # a fresh cache: the database shipped beside the model has the current key: no solve
     monkeypatch.setattr(HM, "compute_dataset", _no_solve)
-    assert H.main(_spread_argv(tmp_path)) == 0
+    assert HM.main(_spread_argv(tmp_path)) == 0
     assert "cached: " in capsys.readouterr().out
     a, b = HM.load_multi(tmp_path / "spread.nc"), HM.load_multi(SPREAD_DB)
     assert np.array_equal(a.A, b.A) and np.array_equal(a.F, b.F) and a.dofs == b.dofs
@@ -336,7 +338,7 @@ def test_cli_report_of_the_shipped_spread_databases(tmp_path, monkeypatch, capsy
     coarse = tmp_path / "coarse.nc"
     shutil.copy(SPREAD_COARSE, coarse)
     argv = _spread_argv(tmp_path, "--convergence", str(coarse), "--report", str(tmp_path / "rep"))
-    assert H.main(argv) == 0
+    assert HM.main(argv) == 0
     assert capsys.readouterr().out.count("cached: ") == 2
     rep = (tmp_path / "rep" / "report-spread.md").read_text()
     assert "## Mesh convergence: 0.4 m against 0.2 m" in rep

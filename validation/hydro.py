@@ -1139,8 +1139,9 @@ def settings_for(hull: StowedHull, mesh_size: float, omega_max=None,
                     water_depth=water_depth, lid=lid)
 
 
-def main(argv=None) -> int:
-    p = _Parser(prog="validation/hydro.py", description=__doc__.split("\n\n")[0])
+def parser(prog: str = "validation/hydro.py", description: str | None = None) -> argparse.ArgumentParser:
+    """The command line's options (shared with validation/hydro_multi.py, which adds its own)."""
+    p = _Parser(prog=prog, description=description or __doc__.split("\n\n")[0])
     p.add_argument("model", help="model TOML file")
     p.add_argument("--mesh-size", type=_positive("--mesh-size"), default=DEFAULT_MESH,
                    help=f"panel size, m (default {DEFAULT_MESH})")
@@ -1162,26 +1163,18 @@ def main(argv=None) -> int:
     p.add_argument("--convergence", default=None, metavar="PATH",
                    help="also compute the database at twice the panel size, write it to PATH "
                         "and report the mesh convergence")
-    p.add_argument("--configuration", default=None, metavar="NAME",
-                   help="every wet hull, coupled, in the configuration NAME (stowed or spread: "
-                        "the joints at the named spreading's final angles), at its floating "
-                        "equilibrium (validation/hydro_multi.py)")
-    p.add_argument("--joints", default=None, metavar="DEG,...",
-                   help="as --configuration, with these joint angles of bodies 2..n (degrees)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> int:
+    p = parser()
     try:
         args = p.parse_args(argv)
         path = Path(args.model)
         if not path.is_file():
             raise InputError(path, "<file>", "an existing model TOML file", "not found")
         model = load_model(path)
-        if args.configuration or args.joints:
-            from validation import hydro_multi
-
-            prepared = hydro_multi.prepare(args, model, path)
-            _cpt()
-            folder = _report_folder(args.report, argv)
-            return _closing(folder, lambda: hydro_multi.run(args, path, model, prepared))
         hull = stowed_hull(model)
         settings = settings_for(hull, args.mesh_size, args.omega_max, args.omega_step,
                                 args.water_depth, not args.no_lid)
