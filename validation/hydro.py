@@ -1139,8 +1139,9 @@ def settings_for(hull: StowedHull, mesh_size: float, omega_max=None,
                     water_depth=water_depth, lid=lid)
 
 
-def main(argv=None) -> int:
-    p = _Parser(prog="validation/hydro.py", description=__doc__.split("\n\n")[0])
+def parser(prog: str = "validation/hydro.py", description: str | None = None) -> argparse.ArgumentParser:
+    """The command line's options (shared with validation/hydro_multi.py, which adds its own)."""
+    p = _Parser(prog=prog, description=description or __doc__.split("\n\n")[0])
     p.add_argument("model", help="model TOML file")
     p.add_argument("--mesh-size", type=_positive("--mesh-size"), default=DEFAULT_MESH,
                    help=f"panel size, m (default {DEFAULT_MESH})")
@@ -1163,6 +1164,11 @@ def main(argv=None) -> int:
                    help="also compute the database at twice the panel size, write it to PATH "
                         "and report the mesh convergence")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> int:
+    p = parser()
     try:
         args = p.parse_args(argv)
         path = Path(args.model)
