@@ -12,7 +12,7 @@ import pytest
 
 cpt = pytest.importorskip("capytaine")
 
-from hmm_core.model import load_model  # noqa: E402
+from hmm_core.problem.model import load_model  # noqa: E402
 from validation import hydro as H  # noqa: E402
 from validation import hydro_multi as HM  # noqa: E402
 
@@ -191,7 +191,7 @@ def _matrices(ds, w):
 def test_one_hull_is_the_single_hull_database(model):
     # (a) the stowed paper model through the multi-hull code, the single-hull database's mesh
     # settings (0.3 m, its coarse reference file): the same coefficients to round-off
-    from hmm_core.hydro import load_hydro
+    from hmm_core.hydrodynamics.database import load_hydro
 
     ref = load_hydro(COARSE_1)
     k = int(np.argmin(np.abs(ref.omega - 1.5)))

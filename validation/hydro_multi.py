@@ -50,17 +50,17 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 import numpy as np  # noqa: E402
 from scipy import optimize  # noqa: E402
 
-from hmm_core.errors import InputError  # noqa: E402
-from hmm_core.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
-from hmm_core.hydro import CHECKSUM_ATTR, data_checksum, transform_matrix  # noqa: E402
-from hmm_core.hydrostatics import net_static_load, solve_equilibrium, static_states  # noqa: E402
-from hmm_core.model import Model  # noqa: E402
+from hmm_core.problem.errors import InputError  # noqa: E402
+from hmm_core.problem.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
+from hmm_core.hydrodynamics.database import CHECKSUM_ATTR, data_checksum, transform_matrix  # noqa: E402
+from hmm_core.loads.hydrostatics import net_static_load, solve_equilibrium, static_states  # noqa: E402
+from hmm_core.problem.model import Model  # noqa: E402
 from validation import hydro as H  # noqa: E402
 
 #: bump when this module's mesh or dataset layout changes (part of the cache key)
 MULTI_VERSION = 1
 #: the named configurations: joint angles (degrees) by body number (1-based, the base is 1);
-#: ``spread`` is where the paper's named spreading forms end (hmm_core.schedule)
+#: ``spread`` is where the paper's named spreading forms end (hmm_core.loads.schedule)
 CONFIGURATIONS = {"stowed": {}, "spread": {2: 180.0, 3: -90.0, 4: -90.0}}
 #: two hull boundaries closer than this touch (m): the piece between them is dry
 TOUCH_TOL = 1e-6
@@ -167,7 +167,7 @@ def joint_angles(model: Model, name: str, joints=None) -> np.ndarray:
 def equilibrium_at(model: Model, q) -> tuple[float, float, tuple]:
     """``(y, θ, (force, moment))`` of the system held rigid at joint angles ``q``, floating
     at rest (x = 0), by our own exact hydrostatics (``net_static_load``); with every joint at
-    0 it is ``hmm_core.hydrostatics.solve_equilibrium``. One-line :class:`InputError` when
+    0 it is ``hmm_core.loads.hydrostatics.solve_equilibrium``. One-line :class:`InputError` when
     none is found near upright."""
     q = np.asarray(q, dtype=float)
     if not np.any(q):
@@ -181,7 +181,7 @@ def equilibrium_at(model: Model, q) -> tuple[float, float, tuple]:
         f, m, _ = net_static_load(model, (0.0, u[0], u[1]), q)
         return np.array([f / weight, m / (weight * span)])
 
-    from hmm_core.hydrostatics import body_poses
+    from hmm_core.loads.hydrostatics import body_poses
     origin, angle = body_poses(model, (0.0, 0.0, 0.0), q)
     pts = np.vstack([transform(b.hull, origin[b.index], angle[b.index])
                      for b in model.bodies if b.hull is not None])
@@ -567,8 +567,8 @@ def buoyancy_stiffness(hull: WetHull, rho: float, g: float, hs: dict) -> np.ndar
 
 def our_stiffness(model: Model, cfg: Configuration, point, step: float = 1e-6) -> np.ndarray:
     """Our hydrostatic stiffness of the system held rigid in ``cfg`` about ``point`` (3 × 3):
-    central differences of ``hmm_core.hydrostatics.net_static_load`` (gravity and exact
-    clipped buoyancy) at the configuration's joint angles, as ``hmm_core.hydro.
+    central differences of ``hmm_core.loads.hydrostatics.net_static_load`` (gravity and exact
+    clipped buoyancy) at the configuration's joint angles, as ``hmm_core.hydrodynamics.database.
     hydrostatic_stiffness`` does for the stowed system."""
     P = np.asarray(point, dtype=float)
     o0 = np.array([0.0, cfg.y])
@@ -873,7 +873,7 @@ def load_multi(path) -> MultiHydroDatabase:
 
 
 def _load_multi(path: Path) -> MultiHydroDatabase:
-    from hmm_core.hydro import _text
+    from hmm_core.hydrodynamics.database import _text
 
     if not path.is_file():
         raise InputError(path, "<file>", "an existing multi-hull database (.nc)", "not found")
@@ -888,7 +888,7 @@ def _load_multi(path: Path) -> MultiHydroDatabase:
                      (a.item() if hasattr(a, "item") else a)) for k, a in nc._attributes.items()}
         if "dofs" not in attrs:
             raise InputError(path, "dofs", "a multi-hull database (the attribute 'dofs'; a "
-                             "single-hull database is read by hmm_core.hydro.load_hydro)")
+                             "single-hull database is read by hmm_core.hydrodynamics.database.load_hydro)")
         stored = attrs.get(CHECKSUM_ATTR)
         if stored is None or stored != data_checksum({k: var.data for k, var in v.items()}):
             raise InputError(path, CHECKSUM_ATTR, "the checksum of the file's data", message=(
@@ -1015,7 +1015,7 @@ def main(argv=None) -> int:
         path = Path(args.model)
         if not path.is_file():
             raise InputError(path, "<file>", "an existing model TOML file", "not found")
-        from hmm_core.model import load_model
+        from hmm_core.problem.model import load_model
 
         model = load_model(path)
         prepared = prepare(args, model, path)
