@@ -471,6 +471,20 @@ def _rss_mb() -> float:
         return float("nan")
 
 
+def solve_frequency(cpt, solver, body, dofs, w: float, env: dict) -> list:
+    """Capytaine's radiation problems of every dof in ``dofs`` and (finite ``w``) the beam-sea
+    diffraction problem at ``w``, solved; a failed problem raises ``RuntimeError``."""
+    pbs = [cpt.RadiationProblem(body=body, radiating_dof=d, omega=w, **env) for d in dofs]
+    if np.isfinite(w):
+        pbs.append(cpt.DiffractionProblem(body=body, wave_direction=WAVE_DIRECTION, omega=w,
+                                          **env))
+    res = solver.solve_all(pbs, progress_bar=False, keep_details=False)
+    for r in res:
+        if not hasattr(r, "forces") or getattr(r, "exception", None) is not None:
+            raise RuntimeError(f"Capytaine failed at omega = {w}: {getattr(r, 'exception', r)}")
+    return res
+
+
 def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = True,
                     model_name: str = ""):
     """Solve the radiation (Sway, Heave, Roll) and beam-sea diffraction problems.
@@ -494,15 +508,7 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
                    tenths=False)
     for w in omegas:
         t0 = time.perf_counter()
-        pbs = [cpt.RadiationProblem(body=body, radiating_dof=dof, omega=w, **env) for dof in DOFS]
-        if np.isfinite(w):
-            pbs.append(cpt.DiffractionProblem(body=body, wave_direction=WAVE_DIRECTION, omega=w,
-                                              **env))
-        res = solver.solve_all(pbs, progress_bar=False, keep_details=False)
-        for r in res:
-            if not hasattr(r, "forces") or getattr(r, "exception", None) is not None:
-                raise RuntimeError(f"Capytaine failed at omega = {w}: {getattr(r, 'exception', r)}")
-        results.extend(res)
+        results.extend(solve_frequency(cpt, solver, body, DOFS, w, env))
         seconds.append(time.perf_counter() - t0)
         rss.append(_rss_mb())
         bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
@@ -1107,11 +1113,11 @@ class _Parser(argparse.ArgumentParser):
 MAX_PANELS = 20000
 
 
-def settings_for(hull: StowedHull, mesh_size: float, omega_max=None,
-                 omega_step: float = DEFAULT_OMEGA_STEP, water_depth: float = float("inf"),
-                 lid: bool = True, source: str = "<command line>") -> Settings:
-    """Checked settings: the grid capped by the mesh (wavelength ≥ 8 panel radii)."""
-    limit = omega_limit(hull, mesh_size, hull.g)
+def checked_grid(limit: float, mesh_size: float, omega_max, omega_step: float,
+                 source: str) -> float:
+    """The grid's top frequency: ``omega_max`` checked against the mesh's ``limit`` (the
+    shortest wavelength spans :data:`PANELS_PER_WAVELENGTH` panel radii) and two grid steps,
+    or (None) the highest the mesh resolves. One-line :class:`InputError` otherwise."""
     if omega_max is None:
         grid = frequency_grid(omega_step, min(DEFAULT_OMEGA_MAX, limit))
         omega_max = grid[-1] if grid else omega_step
@@ -1122,19 +1128,37 @@ def settings_for(hull: StowedHull, mesh_size: float, omega_max=None,
     if omega_max < 2 * omega_step:
         raise InputError(source, "--omega-max", f"at least two grid steps ({2 * omega_step:g} "
                          "rad/s)", omega_max)
-    irr = first_irregular_frequency(hull, lid, mesh_size)
+    return omega_max
+
+
+def check_irregular(irr: float, omega_max: float, lid: bool, source: str) -> None:
+    """Refuse a grid within :data:`IRREGULAR_MARGIN` of the first irregular frequency."""
     if irr < IRREGULAR_MARGIN * omega_max:
         raise InputError(source, "--omega-max",
                          f"at most {irr / IRREGULAR_MARGIN:.3f} rad/s: the first irregular frequency "
                          f"is about {irr:.3f} rad/s" + ("" if lid else " (try with the lid)"),
                          omega_max)
+
+
+def check_panels(n_faces: int, mesh_size: float, source: str) -> None:
+    """Refuse a mesh of more than :data:`MAX_PANELS` panels (dense BEM matrices)."""
+    if n_faces > MAX_PANELS:
+        raise InputError(source, "--mesh-size", f"a panel size giving at most {MAX_PANELS} panels "
+                         f"(dense BEM matrices; this one gives {n_faces})", mesh_size)
+
+
+def settings_for(hull: StowedHull, mesh_size: float, omega_max=None,
+                 omega_step: float = DEFAULT_OMEGA_STEP, water_depth: float = float("inf"),
+                 lid: bool = True, source: str = "<command line>") -> Settings:
+    """Checked settings: the grid capped by the mesh (wavelength ≥ 8 panel radii)."""
+    omega_max = checked_grid(omega_limit(hull, mesh_size, hull.g), mesh_size, omega_max,
+                             omega_step, source)
+    check_irregular(first_irregular_frequency(hull, lid, mesh_size), omega_max, lid, source)
     n_faces = 2 * (len(prism_faces(hull.section, hull.length, mesh_size, half=True,
                                    lid_depth=lid_depth(hull, mesh_size) if lid else None))
                    + (len(lid_faces(hull.section, hull.length, mesh_size, lid_depth(hull, mesh_size),
                                     half=True)) if lid else 0))
-    if n_faces > MAX_PANELS:
-        raise InputError(source, "--mesh-size", f"a panel size giving at most {MAX_PANELS} panels "
-                         f"(dense BEM matrices; this one gives {n_faces})", mesh_size)
+    check_panels(n_faces, mesh_size, source)
     return Settings(mesh_size=mesh_size, omegas=frequency_grid(omega_step, omega_max),
                     water_depth=water_depth, lid=lid)
 

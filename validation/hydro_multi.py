@@ -689,15 +689,7 @@ def compute_dataset(cfg: Configuration, settings: MultiSettings, *, progress: bo
     dofs = list(body.dofs)
     for w in omegas:
         t0 = time.perf_counter()
-        pbs = [cpt.RadiationProblem(body=body, radiating_dof=d, omega=w, **env) for d in dofs]
-        if np.isfinite(w):
-            pbs.append(cpt.DiffractionProblem(body=body, wave_direction=H.WAVE_DIRECTION,
-                                              omega=w, **env))
-        res = solver.solve_all(pbs, progress_bar=False, keep_details=False)
-        for r in res:
-            if not hasattr(r, "forces") or getattr(r, "exception", None) is not None:
-                raise RuntimeError(f"Capytaine failed at omega = {w}: {getattr(r, 'exception', r)}")
-        results.extend(res)
+        results.extend(H.solve_frequency(cpt, solver, body, dofs, w, env))
         seconds.append(time.perf_counter() - t0)
         rss.append(H._rss_mb())
         bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
@@ -961,27 +953,11 @@ def settings_for(cfg: Configuration, mesh_size: float, omega_max=None,
     """Checked settings, as ``validation.hydro.settings_for``: the grid capped by the mesh
     (wavelength ≥ 8 panel radii), below the first irregular frequency of every group of
     touching hulls over 1.25, at most ``validation.hydro.MAX_PANELS`` panels."""
-    limit = omega_limit(cfg, mesh_size, ratio)
-    if omega_max is None:
-        grid = H.frequency_grid(omega_step, min(H.DEFAULT_OMEGA_MAX, limit))
-        omega_max = grid[-1] if grid else omega_step
-    elif omega_max > limit * (1 + 1e-9):
-        raise InputError(source, "--omega-max",
-                         f"at most {limit:.3f} rad/s for mesh size {mesh_size:g} m (the shortest "
-                         f"wavelength must span {H.PANELS_PER_WAVELENGTH:g} panel radii)", omega_max)
-    if omega_max < 2 * omega_step:
-        raise InputError(source, "--omega-max", f"at least two grid steps ({2 * omega_step:g} "
-                         "rad/s)", omega_max)
-    irr = first_irregular_frequency(cfg)
-    if irr < H.IRREGULAR_MARGIN * omega_max:
-        raise InputError(source, "--omega-max",
-                         f"at most {irr / H.IRREGULAR_MARGIN:.3f} rad/s: the first irregular "
-                         f"frequency is about {irr:.3f} rad/s" + ("" if lid else " (try with "
-                                                                  "the lid)"), omega_max)
-    n_faces = sum(a + b for a, b in panel_counts(cfg, mesh_size, ratio=ratio))
-    if n_faces > H.MAX_PANELS:
-        raise InputError(source, "--mesh-size", f"a panel size giving at most {H.MAX_PANELS} "
-                         f"panels (dense BEM matrices; this one gives {n_faces})", mesh_size)
+    omega_max = H.checked_grid(omega_limit(cfg, mesh_size, ratio), mesh_size, omega_max,
+                               omega_step, source)
+    H.check_irregular(first_irregular_frequency(cfg), omega_max, lid, source)
+    H.check_panels(sum(a + b for a, b in panel_counts(cfg, mesh_size, ratio=ratio)), mesh_size,
+                   source)
     return MultiSettings(mesh_size=mesh_size, omegas=H.frequency_grid(omega_step, omega_max),
                          water_depth=water_depth, lid=lid, ratio=ratio)
 

@@ -574,6 +574,18 @@ def _radiation_rates(ysf, zf, kzf, nact, ln, hy):
                        LN[ysf + _5 * _L + c], ZS, np.int64(kzf + c), _LI)
 
 
+@njit(inline="always", error_model="numpy")
+def _skew_hj_minus_phi(A, B, C, D, S, Mx, My, m, fx, fy, tq, gx, gy):
+    """The components ``(c_z, f_x, f_y)`` of ``skew(H J_k(0)) − Φ_k``, Eq. 23's summand: ``H``
+    as ``(A, B, C, D)``, ``J_k(0)`` by its trace ``S``, first moments ``(M_x, M_y)`` and mass
+    ``m`` (docs/solver.md, appendix), ``Φ_k`` the loads (force ``(f_x, f_y)`` at the COM
+    ``(g_x, g_y)``, torque ``tq`` about it) as a wrench about the world origin (Eq. 9).
+    With ``H*`` it sums to Eq. 23's left side, with ``H`` to the joint torques."""
+    tau0 = tq + gx * fy - gy * fx
+    return (B * S + D * Mx - C * My - tau0, A * Mx - B * My + C * m - fx,
+            B * Mx + A * My + D * m - fy)
+
+
 @njit(cache=True, error_model="numpy")
 def _dynamics(ysf, nact, md, ln, AM):
     """Eq. 23: the base acceleration into ``LN[_ACC]`` (closed form, :func:`_solve`; with the
@@ -617,11 +629,13 @@ def _dynamics(ysf, nact, md, ln, AM):
             Dh = BW[bk + _HD + c]
             fx = BW[bk + _FX + c]
             fy = BW[bk + _FY + c]
-            # action Φ_k about the world origin (Eq. 9); left side of Eq. 23
-            tau0 = BW[bk + _TQ + c] + BW[bk + _GX + c] * fy - BW[bk + _GY + c] * fx
-            LN[_L0 + c] += Bh * S + Dh * Mx - C * My - tau0
-            LN[_L1 + c] += A * Mx - Bh * My + C * m - fx
-            LN[_L2 + c] += Bh * Mx + A * My + Dh * m - fy
+            # left side of Eq. 23
+            d0, d1, d2 = _skew_hj_minus_phi(A, Bh, C, Dh, S, Mx, My, m, fx, fy,
+                                            BW[bk + _TQ + c], BW[bk + _GX + c],
+                                            BW[bk + _GY + c])
+            LN[_L0 + c] += d0
+            LN[_L1 + c] += d1
+            LN[_L2 + c] += d2
     if AM[0] != 0.0:
         _solve_added_mass(ysf, nact, mt, LN, BW, AM)
     else:
@@ -734,10 +748,9 @@ def _torques(nact, md, ln, BWc):
             My = BW[bk + _JY + c]
             fx = BW[bk + _FX + c]
             fy = BW[bk + _FY + c]
-            tau0 = BW[bk + _TQ + c] + BW[bk + _GX + c] * fy - BW[bk + _GY + c] * fx
-            BW[bk + _D0 + c] = Bh * S + Dh * Mx - C * My - tau0
-            BW[bk + _D1 + c] = A * Mx - Bh * My + C * m - fx
-            BW[bk + _D2 + c] = Bh * Mx + A * My + Dh * m - fy
+            BW[bk + _D0 + c], BW[bk + _D1 + c], BW[bk + _D2 + c] = _skew_hj_minus_phi(
+                A, Bh, C, Dh, S, Mx, My, m, fx, fy, BW[bk + _TQ + c], BW[bk + _GX + c],
+                BW[bk + _GY + c])
     for kk in range(_1, n):
         k = n - kk
         bk = k * U(_FB) * _L
