@@ -852,16 +852,10 @@ class MultiHydroDatabase:
 def load_multi(path) -> MultiHydroDatabase:
     """Read a multi-hull database (NetCDF3) with SciPy; its data checksum is checked. Every
     problem is one :class:`InputError` naming the file and the variable."""
-    path = Path(path)
-    try:
-        return _load_multi(path)
-    except InputError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - bytes scipy's reader cannot make sense of
-        text = " ".join(str(exc).split())[:120]
-        raise InputError(path, None, "a multi-hull database", message="cannot be read as a "
-                         f"multi-hull database ({type(exc).__name__}: {text}); expected a NetCDF3 "
-                         "file written by validation/hydro.py --configuration") from None
+    from hmm_core.hydrodynamics.database import read_guarded
+
+    return read_guarded(Path(path), _load_multi, "multi-hull database",
+                        "validation/hydro_multi.py")
 
 
 def _load_multi(path: Path) -> MultiHydroDatabase:

@@ -183,17 +183,22 @@ def load_hydro(path) -> HydroDatabase:
     (truncated, bytes flipped) is blamed on the file, never on the inputs that
     use it; coefficients beyond :data:`MAX_COEFFICIENT` are taken as damage.
     """
-    path = Path(path)
+    return read_guarded(Path(path), _load_hydro, "hydrodynamic database", "validation/hydro.py")
+
+
+def read_guarded(path: Path, reader, what: str, written_by: str):
+    """``reader(path)``, any failure that is not already an :class:`InputError` turned into
+    one line blaming the file (bytes that scipy's reader cannot make sense of: a damaged or
+    foreign file): the reading of every database file."""
     try:
-        return _load_hydro(path)
+        return reader(path)
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - bytes that scipy's reader cannot make sense of
         text = " ".join(str(exc).split())[:120]
-        raise InputError(path, None, "a hydrodynamic database", message="cannot be read as a "
-                         f"hydrodynamic database ({type(exc).__name__}: {text}); expected a "
-                         "NetCDF3 file written by validation/hydro.py (a damaged or foreign "
-                         "file?)") from None
+        raise InputError(path, None, f"a {what}", message=f"cannot be read as a {what} "
+                         f"({type(exc).__name__}: {text}); expected a NetCDF3 file written by "
+                         f"{written_by} (a damaged or foreign file?)") from None
 
 
 def _load_hydro(path: Path) -> HydroDatabase:
