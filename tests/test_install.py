@@ -162,7 +162,8 @@ def test_wheel_install_runs_from_any_folder(tmp_path):
              work, env)
     assert r.returncode == 0 and r.stdout.strip() == "static-seq-15", r.stderr
 
-    # one short comparison with the console script, shipped names only; the first run compiles
+    # one short comparison with the console script, shipped names only; the first run
+    # (nothing compiled yet in this environment) compiles first and says so
     cmd = [venv / "bin" / "fmb-compare", "--model", "paper_4body", "--scenario", "wind-T15-bf6",
            "--engines", "hmm,pinocchio", "--out", "out"]
     r = _run(cmd, work, env)
@@ -176,6 +177,15 @@ def test_wheel_install_runs_from_any_folder(tmp_path):
     assert sorted(p.name for p in work.iterdir()) == ["out"]
     r = _run(cmd, work, env)                               # cached now: no compile note
     assert r.returncode == 0 and "compiling" not in r.stderr, r.stderr
+
+    # the install's last step (README): fmb-compile finds the engine paths compiled and
+    # compiles the batch tier, once; a second call has nothing to do
+    r = _run([venv / "bin" / "fmb-compile"], work, env)
+    assert r.returncode == 0 and r.stdout.startswith("compiled in "), r.stdout + r.stderr
+    assert "compiling the numba kernels once (batch paths, 1 group," in r.stderr, r.stderr
+    r = _run([venv / "bin" / "fmb-compile"], work, env)
+    assert r.returncode == 0 and r.stdout.strip() == "kernels already compiled for this code", \
+        r.stdout + r.stderr
 
     # the other tools from the installed copy: module form, shipped sweep spec, benchmark help
     r = _run([py, "-m", "validation.compare", "--list-scenarios"], work, env)

@@ -209,11 +209,12 @@ def _release(child) -> None:
         pass                        # it has ended already: communicate() reports how
 
 
-def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
+def ensure(tiers=("engines",), force: bool = False, say=None,
+           lead: str = "first run on this machine (or of this code)") -> float | None:
     """Compile every path of ``tiers`` once unless their markers say it is done; returns the
     seconds it took (None when nothing had to be done). The groups of the tiers run side by
     side, at most two at a time (one in this process). ``say``: a callable for the one line
-    said up front (default: stderr)."""
+    said up front (default: stderr), which begins with ``lead`` (why it compiles)."""
     todo = [t for t in tiers if force or not compiled(t)]
     if not todo:
         return None
@@ -221,8 +222,9 @@ def ensure(tiers=("engines",), force: bool = False, say=None) -> float | None:
         purge_stale()              # a new version of the code: no cached kernel survives
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
     groups = [g for t in todo for g in TIERS[t]]
-    say("first run on this machine (or of this code): compiling the numba kernels once ("
-        + ", ".join(todo) + f" paths, {len(groups)} groups, 2 at a time); later runs skip it")
+    say(f"{lead}: compiling the numba kernels once (" + ", ".join(todo)
+        + f" paths, {len(groups)} group{'s' if len(groups) > 1 else ''}, at most 2 at a time, "
+        "about a minute on 2 cores); later runs skip it")
     t0 = time.perf_counter()
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -289,7 +291,7 @@ def main(argv=None) -> int:
         print(f"error: --tiers: unknown tier {bad[0]!r} (expected engines, batch)",
               file=sys.stderr)
         return 2
-    wall = ensure(tiers, force=a.force)
+    wall = ensure(tiers, force=a.force, lead="installing")
     print("kernels already compiled for this code" if wall is None
           else f"compiled in {wall:.1f} s")
     return 0
