@@ -277,10 +277,13 @@ def chain_angle(wrapped, path, k, coords):
 
 
 @njit(cache=True, error_model="numpy")
-def frame_state_into(k, ox, oy, c, s, cbx, cby, vx, vy, w, origin, com, com_vel, omega):
-    """Body ``k``'s world state from its frame: origin ``(ox, oy)``, rotation ``(c, s)``,
-    the COM ``(cbx, cby)`` in body axes, the origin's velocity ``(vx, vy)`` (world axes) and
-    ``ω``: ``com = o + R c_b``, ``v_c = v_o + ω ẑ × (R c_b)``."""
+def frame_state_into(k, frame, cb, vel, origin, com, com_vel, omega):
+    """Body ``k``'s world state from its ``frame = (ox, oy, c, s)``: origin and rotation,
+    the COM ``cb = (cbx, cby)`` in body axes, ``vel = (vx, vy, ω)``: the origin's velocity
+    (world axes) and ``ω``: ``com = o + R c_b``, ``v_c = v_o + ω ẑ × (R c_b)``."""
+    ox, oy, c, s = frame
+    cbx, cby = cb
+    vx, vy, w = vel
     rx = c * cbx - s * cby                              # COM − origin, world axes
     ry = s * cbx + c * cby
     origin[k, 0], origin[k, 1] = ox, oy
@@ -337,9 +340,9 @@ def case_loads(t, y, tab):
     hp = f1(tab, _CS.HP)
     cr = f2(tab, _CS.CR)
     if cr.shape[1] > 0 or hp[9] != 0.0:
-        fx, fy, tq = hydro_wrench(t, y, np.int64(6), np.int64(1), cr, hp, origin[0, 0],
-                                  origin[0, 1], math.cos(angle[0]), math.sin(angle[0]),
-                                  com[0, 0], com[0, 1])
+        fx, fy, tq = hydro_wrench(t, (y, np.int64(6), np.int64(1)), cr, hp,
+                                  (origin[0, 0], origin[0, 1], math.cos(angle[0]),
+                                   math.sin(angle[0])), (com[0, 0], com[0, 1]))
         force[0, 0] += fx
         force[0, 1] += fy
         torque[0] += tq
@@ -380,16 +383,19 @@ def case_aux_rate(y, tab, out):
     """The radiation states' rates ``ż = A_r z + B_r u`` of the full state ``y`` into
     ``out[6:]`` (nothing without radiation states)."""
     if y.shape[0] > 6:
-        radiation_rate(y, np.int64(6), np.int64(1), f2(tab, _CS.AR), f2(tab, _CS.BR),
-                       f1(tab, _CS.HP), math.cos(y[2]), math.sin(y[2]), y[3], y[4], y[5], out,
-                       np.int64(6), np.int64(1))
+        radiation_rate((y, np.int64(6), np.int64(1)), f2(tab, _CS.AR), f2(tab, _CS.BR),
+                       f1(tab, _CS.HP), (math.cos(y[2]), math.sin(y[2])), (y[3], y[4], y[5]),
+                       (out, np.int64(6), np.int64(1)))
 
 
 @njit(cache=True, error_model="numpy")
-def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
+def base_solve(Mbb, b, tab, qb, vb, out):
     """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
-    ``m_ij`` of the base block ``M_bb`` and the right side ``b`` (as
-    ``hmm_core.compiled.linalg.cholesky_solve3``), the added mass at ``(q_b, v_b)``."""
+    ``Mbb = (m00, m01, m02, m11, m12, m22)`` of the base block and the right side ``b = (b0,
+    b1, b2)`` (as ``hmm_core.compiled.linalg.cholesky_solve3``), the added mass at ``(q_b,
+    v_b)``."""
+    m00, m01, m02, m11, m12, m22 = Mbb
+    b0, b1, b2 = b
     if case_added_mass(qb, vb, tab):
         M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
         m00 += M[0, 0]
@@ -401,7 +407,7 @@ def base_solve(m00, m01, m02, m11, m12, m22, b0, b1, b2, tab, qb, vb, out):
         b0 += r[0]
         b1 += r[1]
         b2 += r[2]
-    out[0], out[1], out[2] = cholesky_solve3(m00, m01, m02, m11, m12, m22, b0, b1, b2)
+    out[0], out[1], out[2] = cholesky_solve3((m00, m01, m02, m11, m12, m22), (b0, b1, b2))
 
 
 def checked_state(buffer, base_state, aux):

@@ -115,6 +115,7 @@ from hmm_core.hydrodynamics.cummins import added_mass_of, refuse_hydrodynamics
 from hmm_core.problem.errors import InputError, SimulationError
 from hmm_core.reference.integrate import Result, check_state, stopped
 from hmm_core.compiled.linalg import solve_spd3
+from hmm_core.compiled.batchkernel import BodyArrays
 from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
@@ -419,8 +420,9 @@ class DrakeEngine:
         V = self._vels.Eval(ctx)
         T = np.array([P[i].GetAsMatrix34() for i in self._body_list])     # (n, 3, 4) X_WB
         S = np.array([V[i].get_coeffs() for i in self._body_list])        # (n, 6) [ω; v_Bo]
-        _world_states(T, S, self._path, u, self._com, self._origin, self._angle, self._comw,
-                      self._com_vel, self._omega)
+        _world_states(T, S, self._path, u, self._com,
+                      BodyArrays(self._origin, self._angle, self._comw, self._com_vel,
+                                 self._omega))
         return self._buf_states
 
     def _set_forces(self, states: BodyStates, force, torque):
@@ -884,19 +886,20 @@ def _assemble(base_state, q, qd, qdd, q_src, v_src, x, u, vdot):
 
 
 @njit(cache=True, error_model="numpy")
-def _world_states(T, S, path, u, com_body, origin, angle, com, com_vel, omega):
+def _world_states(T, S, path, u, com_body, st):
     """World body states from the poses ``T`` (n, 3, 4) and spatial velocities ``S`` (n, 6),
-    into ``origin``, ``angle``, ``com``, ``com_vel``, ``omega``.
+    into ``st`` (``BodyArrays``: origin, angle, COM, COM velocity, ω).
 
     The rotation fixes each angle modulo 2π; the model coordinates (``path @ u``, the
     sum of the angles along the chain) fix its revolution count.
     """
+    origin, angle, com, com_vel, omega = st.origin, st.angle, st.com, st.com_vel, st.omega
     n = T.shape[0]
     for k in range(n):
         c, s = T[k, 0, 0], T[k, 1, 0]
         angle[k] = chain_angle(math.atan2(s, c), path, k, u)
-        frame_state_into(k, T[k, 0, 3], T[k, 1, 3], c, s, com_body[k, 0], com_body[k, 1],
-                         S[k, 3], S[k, 4], S[k, 2], origin, com, com_vel, omega)
+        frame_state_into(k, (T[k, 0, 3], T[k, 1, 3], c, s), (com_body[k, 0], com_body[k, 1]),
+                         (S[k, 3], S[k, 4], S[k, 2]), origin, com, com_vel, omega)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1107,8 +1110,8 @@ def _hybrid(y, tab, M, r0, out, rate):
     vidx = i1(tab, _S.VIDX)
     v0, v1, v2 = vidx[0], vidx[1], vidx[2]
     ab = np.empty(3)
-    base_solve(M[v0, v0], M[v0, v1], M[v0, v2], M[v1, v1], M[v1, v2], M[v2, v2], -r0[v0],
-               -r0[v1], -r0[v2], tab, y[0:3], y[3:6], ab)
+    base_solve((M[v0, v0], M[v0, v1], M[v0, v2], M[v1, v1], M[v1, v2], M[v2, v2]),
+               (-r0[v0], -r0[v1], -r0[v2]), tab, y[0:3], y[3:6], ab)
     a0, a1, a2 = ab[0], ab[1], ab[2]
     if rate == 1:
         for i in range(3):

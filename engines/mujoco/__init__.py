@@ -45,6 +45,7 @@ from hmm_core.problem import checks
 from hmm_core.hydrodynamics.cummins import added_mass_of, refuse_hydrodynamics
 from hmm_core.problem.errors import SimulationError
 from hmm_core.compiled.linalg import solve_spd3
+from hmm_core.compiled.batchkernel import BodyArrays
 from hmm_core.reference.integrate import Result, check_state, stopped
 from hmm_core.compiled.layout import B_CX, B_CY, B_HX, B_HY
 from hmm_core.loads.common import BodyStates
@@ -381,7 +382,7 @@ class MuJoCoEngine:
         The loop over the MuJoCo bodies is compiled (:func:`_body_states`).
         """
         origin, angle, com, com_vel, omega = _body_states(
-            d.xmat, d.xpos, d.xipos, d.cvel, d.subtree_com[self._root], d.qpos, self._mi,
+            (d.xmat, d.xpos, d.xipos, d.cvel), d.subtree_com[self._root], d.qpos, self._mi,
             self._chain_qpos_arr, self.model.n)
         if self._aux:
             self._aux_states(d, q, qd, origin, angle, com, com_vel, omega)
@@ -808,28 +809,25 @@ class MuJoCoNativeEngine(MuJoCoEngine):
 
 
 @njit(cache=True, error_model="numpy")
-def _body_states(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, n):
+def _body_states(mjd, root_com, qpos, mi, chain_qpos, n):
     """World states of the model bodies that are MuJoCo bodies (row ``r`` = MuJoCo body ``r+1``),
     as new arrays (:func:`_mj_states_into`); rows of bodies that are not MuJoCo bodies
     (massless) are left for ``_aux_states``."""
-    origin = np.zeros((n, 2))
-    angle = np.zeros(n)
-    com = np.zeros((n, 2))
-    com_vel = np.zeros((n, 2))
-    omega = np.zeros(n)
-    _mj_states_into(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, origin, angle,
-                    com, com_vel, omega)
-    return origin, angle, com, com_vel, omega
+    st = BodyArrays(np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2)),
+                    np.zeros(n))
+    _mj_states_into(mjd, root_com, qpos, mi, chain_qpos, st)
+    return st
 
 
 @njit(cache=True, error_model="numpy")
-def _mj_states_into(xmat, xpos, xipos, cvel, root_com, qpos, mi, chain_qpos, origin, angle,
-                    com, com_vel, omega):
-    """The world states of the MuJoCo bodies from ``xmat``, ``xpos``, ``xipos``, ``cvel``
-    (``mi[r]``: the model body of MuJoCo body ``r + 1``; ``chain_qpos[r]``: the qpos entries,
-    −1 padded, whose sum is that body's angle): angles from ``xmat`` unwrapped to the branch
-    of ``θ + Σ q``; COM velocity = velocity of the body point at ``root_com`` (cvel's
-    reference point, the root's subtree COM) + ω ẑ × (c − r)."""
+def _mj_states_into(mjd, root_com, qpos, mi, chain_qpos, st):
+    """The world states of the MuJoCo bodies into ``st`` (``BodyArrays``) from ``mjd = (xmat,
+    xpos, xipos, cvel)`` (``mi[r]``: the model body of MuJoCo body ``r + 1``;
+    ``chain_qpos[r]``: the qpos entries, −1 padded, whose sum is that body's angle): angles
+    from ``xmat`` unwrapped to the branch of ``θ + Σ q``; COM velocity = velocity of the body
+    point at ``root_com`` (cvel's reference point, the root's subtree COM) + ω ẑ × (c − r)."""
+    xmat, xpos, xipos, cvel = mjd
+    origin, angle, com, com_vel, omega = st.origin, st.angle, st.com, st.com_vel, st.omega
     rx, ry = root_com[0], root_com[1]
     for r in range(mi.shape[0]):
         k = mi[r]
@@ -873,9 +871,9 @@ def _states_loads_xfrc(t, y, tab):
     S = MjSlot
     origin, angle, com = f2(tab, S.ORIGIN), f1(tab, S.ANGLE), f2(tab, S.COM)
     com_vel, omega = f2(tab, S.COM_VEL), f1(tab, S.OMEGA)
-    _mj_states_into(f2(tab, S.XMAT), f2(tab, S.XPOS), f2(tab, S.XIPOS), f2(tab, S.CVEL),
+    _mj_states_into((f2(tab, S.XMAT), f2(tab, S.XPOS), f2(tab, S.XIPOS), f2(tab, S.CVEL)),
                     f2(tab, S.SUBCOM)[i1(tab, S.ROOT)[0]], f1(tab, S.QPOS), i1(tab, S.MI),
-                    f2i(tab, S.CHAIN), origin, angle, com, com_vel, omega)
+                    f2i(tab, S.CHAIN), BodyArrays(origin, angle, com, com_vel, omega))
     auxb = f2i(tab, S.AUXB)
     if auxb.shape[0]:
         _aux_states(tab, auxb, origin, angle, com, com_vel, omega)
@@ -1002,7 +1000,7 @@ def _solve_acc(tab):
         for j in range(3, nv):
             r += M[i, j] * acc[j]
         b[i] = s[i] - r
-    base_solve(M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2], b[0], b[1], b[2], tab,
+    base_solve((M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2]), (b[0], b[1], b[2]), tab,
                qpos[0:3], qvel[0:3], acc[0:3])
 
 

@@ -428,9 +428,9 @@ def _loads_to_fext(t, y, tab):
         V = vel[joints[k]]
         c, s = T[0], T[1]                                   # R(0, 0), R(1, 0)
         angle[k] = chain_angle(math.atan2(s, c), path, k, q)
-        frame_state_into(k, T[9], T[10], c, s, comb[k, 0], comb[k, 1],
-                         c * V[0] - s * V[1], s * V[0] + c * V[1],   # v_o, world axes
-                         V[5], origin, com, com_vel, omega)
+        frame_state_into(k, (T[9], T[10], c, s), (comb[k, 0], comb[k, 1]),
+                         (c * V[0] - s * V[1], s * V[0] + c * V[1],   # v_o, world axes
+                          V[5]), origin, com, com_vel, omega)
     case_loads(t, y, tab)
     force, torque = f2(tab, S.FORCE), f1(tab, S.TORQUE)
     for k in range(n):
@@ -454,8 +454,8 @@ def _hybrid(y, tab, out, rate):
     S = PinSlot
     Mt, r0, vidx = f2(tab, S.M), f1(tab, S.TAU), i1(tab, S.VIDX)
     o = 3 * rate                  # M(i, j) = Mt[j, i] (column-major storage), i ≤ j
-    base_solve(Mt[0, 0], Mt[1, 0], Mt[2, 0], Mt[1, 1], Mt[2, 1], Mt[2, 2], -r0[0], -r0[1],
-               -r0[2], tab, y[0:3], y[3:6], out[o:o + 3])
+    base_solve((Mt[0, 0], Mt[1, 0], Mt[2, 0], Mt[1, 1], Mt[2, 1], Mt[2, 2]),
+               (-r0[0], -r0[1], -r0[2]), tab, y[0:3], y[3:6], out[o:o + 3])
     if rate:
         for i in range(3):
             out[i] = y[3 + i]
@@ -483,9 +483,9 @@ def _world_states(T, V, path, q, com_body):
     for k in range(n):
         c, s = T[k, 0, 0], T[k, 1, 0]
         angle[k] = chain_angle(math.atan2(s, c), path, k, q)
-        frame_state_into(k, T[k, 0, 3], T[k, 1, 3], c, s, com_body[k, 0], com_body[k, 1],
-                         c * V[k, 0] - s * V[k, 1], s * V[k, 0] + c * V[k, 1],  # v_o, world
-                         V[k, 5], origin, com, com_vel, omega)
+        frame_state_into(k, (T[k, 0, 3], T[k, 1, 3], c, s), (com_body[k, 0], com_body[k, 1]),
+                         (c * V[k, 0] - s * V[k, 1], s * V[k, 0] + c * V[k, 1],  # v_o, world
+                          V[k, 5]), origin, com, com_vel, omega)
     return origin, angle, com, com_vel, omega
 
 

@@ -201,7 +201,7 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     pool = ThreadPoolExecutor(workers - 1) if workers > 1 else None
 
     bk = batchkernel
-    steps = bk.Steps(b.k, b.dt, b.limits)
+    tabs = bk.CaseTables(b.PAR, STG)
     md = bk.ModelArrays(b.body, b.topo, b.hull)
     cs = bk.CaseArrays(MJ, b.VAL)
     hy = bk.HydroArrays(b.AM, b.AR, b.BR, b.CR, b.HP)
@@ -209,8 +209,8 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     out = bk.Rows(b.T, b.YY, b.COM, b.TQ, b.Q, b.V)
 
     def work(w, r0, r1):
-        bk.run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, b.kmax, cs, hy, st, out,
-                        b.PAR, STG)
+        bk.run_rows_soa(bk.Chunks(w, workers, order, bounds, b.kmax),
+                        bk.Steps(b.k, b.dt, b.limits, r0, r1), md, cs, hy, st, out, tabs)
 
     def advance(r0, r1):
         others = [] if pool is None else [pool.submit(work, w, r0, r1)

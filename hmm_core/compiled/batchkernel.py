@@ -91,8 +91,20 @@ RunState = namedtuple("RunState", ["Y", "Y0", "rows", "status", "nxt", "stop_ste
 #: 2)`` base COM, ``TQ (B, R, n − 1)`` joint torques, ``Q (B, R, n)`` joint angles, ``V (B,
 #: R)`` wind speed
 Rows = namedtuple("Rows", ["T", "YY", "COM", "TQ", "Q", "V"])
-#: the time stepping: ``k`` RK4 steps of ``dt`` per output row, runaway ``limits`` (3,)
-Steps = namedtuple("Steps", ["k", "dt", "limits"])
+#: the time stepping of one call of :func:`run_rows_soa`: ``k`` RK4 steps of ``dt`` per
+#: output row, runaway ``limits`` (3,), the output rows ``r0 … r1 − 1`` to compute
+Steps = namedtuple("Steps", ["k", "dt", "limits", "r0", "r1"])
+#: how a batch is cut: worker ``w`` of ``workers`` runs the chunks ``w, w + workers, …``,
+#: chunk ``j`` the cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`);
+#: ``kmax`` the most vertices of a hull (it sizes the lane arrays)
+Chunks = namedtuple("Chunks", ["w", "workers", "order", "bounds", "kmax"])
+#: each case's inputs: ``PAR (B, C_SIZE)`` switches and constants, ``STG (B, n, M, 3)`` each
+#: joint's stages ``(start, duration, delta)`` in schedule order, padded with ``(0, 1, 0)``
+CaseTables = namedtuple("CaseTables", ["PAR", "STG"])
+#: one RK4 step from ``t`` of ``h``: the schedule slots of ``t + h/2`` and ``t + h``
+StepAt = namedtuple("StepAt", ["t", "h", "sB", "sC"])
+#: some lane has: the cycloidal profile, waves, hydrodynamic loads (run-time booleans)
+Switches = namedtuple("Switches", ["cyc", "waves", "hyd"])
 #: body states in world axes (``hmm_core.loads.common.BodyStates``): ``origin (n, 2)``, ``angle
 #: (n,)``, ``com (n, 2)``, ``com_vel (n, 2)``, ``omega (n,)``
 BodyArrays = namedtuple("BodyArrays", ["origin", "angle", "com", "com_vel", "omega"])
@@ -555,9 +567,9 @@ def _hydro(t, zf, nact, ln, hy):
     ``zf`` of ``ZS``)."""
     BW, ZS, CR, HP, cases = ln.BW, ln.ZS, hy.CR, hy.HP, ln.cases
     for c in range(nact):
-        fx, fy, tq = hydro_wrench(t, ZS, np.int64(zf + c), _LI, CR, HP[cases[c]],
-                                  BW[_OX + c], BW[_OY + c], BW[_PC + c], BW[_PS + c],
-                                  BW[_GX + c], BW[_GY + c])
+        fx, fy, tq = hydro_wrench(t, (ZS, np.int64(zf + c), _LI), CR, HP[cases[c]],
+                                  (BW[_OX + c], BW[_OY + c], BW[_PC + c], BW[_PS + c]),
+                                  (BW[_GX + c], BW[_GY + c]))
         BW[_FX + c] += fx
         BW[_FY + c] += fy
         BW[_TQ + c] += tq
@@ -569,18 +581,23 @@ def _radiation_rates(ysf, zf, kzf, nact, ln, hy):
     (:func:`hmm_core.compiled.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
     LN, BW, ZS, AR, BR, HP, cases = ln.LN, ln.BW, ln.ZS, hy.AR, hy.BR, hy.HP, ln.cases
     for c in range(nact):
-        radiation_rate(ZS, np.int64(zf + c), _LI, AR, BR, HP[cases[c]], BW[_PC + c],
-                       BW[_PS + c], LN[ysf + _3 * _L + c], LN[ysf + U(4) * _L + c],
-                       LN[ysf + _5 * _L + c], ZS, np.int64(kzf + c), _LI)
+        radiation_rate((ZS, np.int64(zf + c), _LI), AR, BR, HP[cases[c]],
+                       (BW[_PC + c], BW[_PS + c]),
+                       (LN[ysf + _3 * _L + c], LN[ysf + U(4) * _L + c], LN[ysf + _5 * _L + c]),
+                       (ZS, np.int64(kzf + c), _LI))
 
 
 @njit(inline="always", error_model="numpy")
-def _skew_hj_minus_phi(A, B, C, D, S, Mx, My, m, fx, fy, tq, gx, gy):
+def _skew_hj_minus_phi(H, J, F, g):
     """The components ``(c_z, f_x, f_y)`` of ``skew(H J_k(0)) − Φ_k``, Eq. 23's summand: ``H``
-    as ``(A, B, C, D)``, ``J_k(0)`` by its trace ``S``, first moments ``(M_x, M_y)`` and mass
-    ``m`` (docs/solver.md, appendix), ``Φ_k`` the loads (force ``(f_x, f_y)`` at the COM
-    ``(g_x, g_y)``, torque ``tq`` about it) as a wrench about the world origin (Eq. 9).
+    as ``(A, B, C, D)``, ``J_k(0)`` as ``(S, M_x, M_y, m)``: its trace, first moments and mass
+    (docs/solver.md, appendix), ``Φ_k`` the loads ``F = (f_x, f_y, tq)`` (force at the COM
+    ``g = (g_x, g_y)``, torque about it) as a wrench about the world origin (Eq. 9).
     With ``H*`` it sums to Eq. 23's left side, with ``H`` to the joint torques."""
+    A, B, C, D = H
+    S, Mx, My, m = J
+    fx, fy, tq = F
+    gx, gy = g
     tau0 = tq + gx * fy - gy * fx
     return (B * S + D * Mx - C * My - tau0, A * Mx - B * My + C * m - fx,
             B * Mx + A * My + D * m - fy)
@@ -630,9 +647,9 @@ def _dynamics(ysf, nact, md, ln, AM):
             fx = BW[bk + _FX + c]
             fy = BW[bk + _FY + c]
             # left side of Eq. 23
-            d0, d1, d2 = _skew_hj_minus_phi(A, Bh, C, Dh, S, Mx, My, m, fx, fy,
-                                            BW[bk + _TQ + c], BW[bk + _GX + c],
-                                            BW[bk + _GY + c])
+            d0, d1, d2 = _skew_hj_minus_phi((A, Bh, C, Dh), (S, Mx, My, m),
+                                            (fx, fy, BW[bk + _TQ + c]),
+                                            (BW[bk + _GX + c], BW[bk + _GY + c]))
             LN[_L0 + c] += d0
             LN[_L1 + c] += d1
             LN[_L2 + c] += d2
@@ -713,10 +730,10 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
         k11 = mt + g10
         k12 = g11
         k22 = mt + g21
-        al, ax, ay = cholesky_solve3(k00, k01, k02, k11, k12, k22,
-                                     -(LN[_L0 + c] + g00 * a0 + g01 * a1),
-                                     -(LN[_L1 + c] + g10 * a0 + g11 * a1),
-                                     -(LN[_L2 + c] + g20 * a0 + g21 * a1))
+        al, ax, ay = cholesky_solve3((k00, k01, k02, k11, k12, k22),
+                                     (-(LN[_L0 + c] + g00 * a0 + g01 * a1),
+                                      -(LN[_L1 + c] + g10 * a0 + g11 * a1),
+                                      -(LN[_L2 + c] + g20 * a0 + g21 * a1)))
         LN[_AL + c] = al
         LN[_AX + c] = ax
         LN[_AY + c] = ay
@@ -749,8 +766,8 @@ def _torques(nact, md, ln, BWc):
             fx = BW[bk + _FX + c]
             fy = BW[bk + _FY + c]
             BW[bk + _D0 + c], BW[bk + _D1 + c], BW[bk + _D2 + c] = _skew_hj_minus_phi(
-                A, Bh, C, Dh, S, Mx, My, m, fx, fy, BW[bk + _TQ + c], BW[bk + _GX + c],
-                BW[bk + _GY + c])
+                (A, Bh, C, Dh), (S, Mx, My, m), (fx, fy, BW[bk + _TQ + c]),
+                (BW[bk + _GX + c], BW[bk + _GY + c]))
     for kk in range(_1, n):
         k = n - kk
         bk = k * U(_FB) * _L
@@ -872,12 +889,12 @@ def _restart(c, ln, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4_rest(ts, h, sB, sC, nact, on, md, cs, ln, hy):
-    """The RK4 step from ``ts`` after its first slope (k1, already in place): the stages at
-    ``ts + h/2`` (slot ``sB``) and ``ts + h`` (slot ``sC``), then the advance: the arithmetic
-    of ``hmm_core.reference.integrate.rk4_step``. ``on``: (cycloidal profile, waves, hydrodynamic
-    loads) in some lane."""
-    cyc, waves, hyd = on
+def _rk4_rest(at, nact, on, md, cs, ln, hy):
+    """The RK4 step ``at`` (:data:`StepAt`) after its first slope (k1, already in place):
+    the stages at ``t + h/2`` (slot ``sB``) and ``t + h`` (slot ``sC``), then the advance: the
+    arithmetic of ``hmm_core.reference.integrate.rk4_step``. ``on``: :data:`Switches`."""
+    ts, h, sB, sC = at.t, at.h, at.sB, at.sC
+    cyc, waves, hyd = on.cyc, on.waves, on.hyd
     m = hy.AR.shape[0]
     _times(ts + 0.5 * h, sB, nact, cyc, waves, cs, ln)
     _stage(nact, 0.5 * h, _Z, ln, m)
@@ -940,9 +957,10 @@ def _store_lane(c, b, Y, ln, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
-    """Output rows ``r0 … r1 − 1`` of the ``nl`` cases ``ln.cases`` (one chunk), in lock
-    step, into ``out`` (:data:`Rows`), the states in ``st`` (:data:`RunState`).
+def _run_chunk(steps, md, cs, hy, st, out, ln, tabs):
+    """Output rows ``steps.r0 … steps.r1 − 1`` of the cases ``ln.cases`` (one chunk), in lock
+    step, into ``out`` (:data:`Rows`), the states in ``st`` (:data:`RunState`), the cases'
+    inputs in ``tabs`` (:data:`CaseTables`).
 
     As ``hmm_core.reference.integrate.simulate`` case by case: at each output row the solve with the
     joint torques, the stop checks and the row; then ``steps.k`` RK4 steps of ``steps.dt``.
@@ -950,7 +968,9 @@ def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
     """
     body, cases, LN, BW, TS = md.body, ln.cases, ln.LN, ln.BW, ln.TS
     Y, Y0, rows, status, nxt, stop_step, ACC = st
-    k, dt, limits = steps
+    k, dt, limits, r0, r1 = steps.k, steps.dt, steps.limits, steps.r0, steps.r1
+    PAR, STG = tabs.PAR, tabs.STG
+    nl = cases.shape[0]
     n = U(body.shape[0])
     m = hy.AR.shape[0]
     ns = _slot_size(n)
@@ -961,12 +981,13 @@ def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
         _load_lane(c, b, live[c], Y, Y0, PAR, STG, ln, m)
     nact = U(nl)
     waves = nl < 0                # False, typed bool (a literal False would type the callees'
-    #                               argument Literal[bool] first: a second compiled copy)
+    cyc = nl < 0                  # argument Literal[bool] first: a second compiled copy)
     hyd = m > 0
     for c in range(nact):
         waves |= LN[_WAV + c] != 0.0
+        cyc |= LN[_PROF + c] != 0.0
         hyd |= hy.HP[cases[c], 9] != 0.0
-    on = (cyc, waves, hyd)
+    on = Switches(cyc, waves, hyd)
     sA, sB, sC = _Z, ns, _2 * ns                      # slots of t, t + h/2, t + h
     tA = np.nan
     h = dt
@@ -1026,7 +1047,7 @@ def _run_chunk(nl, r0, r1, cyc, steps, md, cs, hy, st, out, ln, PAR, STG):
                     tA = ts
                 _deriv(ts, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), sA), nact, hyd, md, ln,
                        hy)
-            _rk4_rest(ts, h, sB, sC, nact, on, md, cs, ln, hy)
+            _rk4_rest(StepAt(ts, h, sB, sC), nact, on, md, cs, ln, hy)
             sA, sC = sC, sA                            # slot C holds t + h ...
             tA = ts + h                                # ... the next step's t if equal
             bad = 0.0
@@ -1058,31 +1079,23 @@ def _lanes(n, M, m, kmax, cases):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, kmax, cs, hy, st, out, PAR,
-                 STG):
-    """Output rows ``r0 … r1 − 1`` of worker ``w``'s chunks of a batch: chunk ``j`` holds the
-    cases ``order[bounds[j]:bounds[j + 1]]`` (at most :data:`LANES`), worker ``w`` of
-    ``workers`` runs chunks ``w, w + workers, …`` one after the other. The call releases
-    the GIL: ``hmm_core.compiled.batch`` runs the workers on threads of their own, side by side (one
-    worker: on the calling thread).
+def run_rows_soa(ch, steps, md, cs, hy, st, out, tabs):
+    """Output rows ``steps.r0 … steps.r1 − 1`` of worker ``ch.w``'s chunks of a batch
+    (:data:`Chunks`: which cases each chunk holds, which chunks this worker runs, one after
+    the other). The call releases the GIL: ``hmm_core.compiled.batch`` runs the workers on
+    threads of their own, side by side (one worker: on the calling thread).
 
     The named inputs (:data:`Steps`, :data:`ModelArrays`, :data:`CaseArrays`,
-    :data:`HydroArrays`, :data:`RunState`, :data:`Rows`) hold one case per index of their
-    leading batch axis; ``PAR (B, C_SIZE)`` each case's switches and constants, ``STG (B, n,
-    M, 3)`` each joint's stages ``(start, duration, delta)`` in schedule order, padded with
-    ``(0, 1, 0)``; ``kmax`` the most vertices of a hull.
+    :data:`HydroArrays`, :data:`RunState`, :data:`Rows`, :data:`CaseTables`) hold one case
+    per index of their leading batch axis.
     """
     n = md.body.shape[0]
-    nch = bounds.shape[0] - 1
-    cyc = workers < 0             # False, typed bool (see _run_chunk's ``waves``)
-    for b in range(PAR.shape[0]):
-        if PAR[b, C_PROFILE] != 0.0:
-            cyc = True
-    ln = _lanes(n, STG.shape[2], hy.AR.shape[0], kmax, order)
-    for j in range(w, nch, workers):
-        lo, hi = bounds[j], bounds[j + 1]
-        lj = Lanes(ln.LN, ln.BW, ln.TS, ln.VT, ln.SP, ln.ZS, order[lo:hi])
-        _run_chunk(hi - lo, r0, r1, cyc, steps, md, cs, hy, st, out, lj, PAR, STG)
+    nch = ch.bounds.shape[0] - 1
+    ln = _lanes(n, tabs.STG.shape[2], hy.AR.shape[0], ch.kmax, ch.order)
+    for j in range(ch.w, nch, ch.workers):
+        lo, hi = ch.bounds[j], ch.bounds[j + 1]
+        lj = Lanes(ln.LN, ln.BW, ln.TS, ln.VT, ln.SP, ln.ZS, ch.order[lo:hi])
+        _run_chunk(steps, md, cs, hy, st, out, lj, tabs)
 
 
 # ---------------------------------------------------------------------- one case
@@ -1091,8 +1104,8 @@ def run_rows_soa(w, workers, order, bounds, r0, r1, steps, md, kmax, cs, hy, st,
 
 @njit(cache=True, error_model="numpy")
 def _flags(LN, hy):
-    """Lane 0's switches as run-time booleans: (cycloidal profile, waves, hydrodynamic loads)."""
-    return (LN[_PROF] != 0.0, LN[_WAV] != 0.0, hy.AR.shape[0] > 0 or hy.HP[0, 9] != 0.0)
+    """Lane 0's :data:`Switches` (run-time booleans)."""
+    return Switches(LN[_PROF] != 0.0, LN[_WAV] != 0.0, hy.AR.shape[0] > 0 or hy.HP[0, 9] != 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1136,10 +1149,10 @@ def step_case(t, y, h, md, cs, ln, hy, out):
     m = hy.AR.shape[0]
     on = _flags(ln.LN, hy)
     _put_state(y, ln, m)
-    _times(t, _Z, _1, on[0], on[1], cs, ln)
-    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, on[2], md, ln, hy)
+    _times(t, _Z, _1, on.cyc, on.waves, cs, ln)
+    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, on.hyd, md, ln, hy)
     ns = _slot_size(U(n))
-    _rk4_rest(t, h, ns, _2 * ns, _1, on, md, cs, ln, hy)
+    _rk4_rest(StepAt(t, h, ns, _2 * ns), _1, on, md, cs, ln, hy)
     for j in range(6):
         out[j] = ln.LN[_Y + U(j) * _L]
     for j in range(m):

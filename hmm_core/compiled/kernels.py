@@ -51,13 +51,17 @@ HY_SIZE = 10
 
 
 @njit(cache=True, error_model="numpy")
-def hydro_wrench(t, Z, zo, zs, CR, hp, ox, oy, c0, s0, cx, cy):
+def hydro_wrench(t, z, CR, hp, frame, com):
     """The base hull's radiation memory ``−C_r z`` and BEM wave excitation
-    ``Re(F e^{−iωt})`` at its reference point P, as a force on body 1 at its COM ``(cx, cy)``
-    and a torque about it: ``(f_x, f_y, τ)`` (world). ``z_j = Z[zo + j·zs]`` (a case's full
-    state ``[base, z]`` with ``zo = 6, zs = 1``, or a lane of the batch kernel); body 1's
-    frame origin ``(ox, oy)`` and rotation ``(c0, s0)``; ``hp`` (:data:`HY_SIZE`). The one
-    compiled form of ``hmm_core.hydrodynamics.cummins.BaseHydro.wrench``, used by every engine."""
+    ``Re(F e^{−iωt})`` at its reference point P, as a force on body 1 at its COM ``com =
+    (cx, cy)`` and a torque about it: ``(f_x, f_y, τ)`` (world). ``z = (Z, zo, zs)``: ``z_j =
+    Z[zo + j·zs]`` (a case's full state ``[base, z]`` with ``zo = 6, zs = 1``, or a lane of
+    the batch kernel); body 1's ``frame = (ox, oy, c0, s0)``, origin and rotation; ``hp``
+    (:data:`HY_SIZE`). The one compiled form of
+    ``hmm_core.hydrodynamics.cummins.BaseHydro.wrench``, used by every engine."""
+    Z, zo, zs = z
+    ox, oy, c0, s0 = frame
+    cx, cy = com
     m = CR.shape[1]
     f0, f1, f2 = 0.0, 0.0, 0.0
     for j in range(m):
@@ -77,10 +81,15 @@ def hydro_wrench(t, Z, zo, zs, CR, hp, ox, oy, c0, s0, cx, cy):
 
 
 @njit(cache=True, error_model="numpy")
-def radiation_rate(Z, zo, zs, AR, BR, hp, c0, s0, xd, yd, w, OUT, oo, os):
-    """``ż = A_r z + B_r u`` into ``OUT[oo + i·os]``, ``u = [ẋ_P, ẏ_P, θ̇]`` of P (world) from
-    the base velocity ``(ẋ, ẏ, θ̇)`` and rotation ``(c0, s0)``; ``z`` as in
-    :func:`hydro_wrench`: ``hmm_core.hydrodynamics.cummins.BaseHydro.aux_rate``, every engine's."""
+def radiation_rate(z, AR, BR, hp, rot, vel, out):
+    """``ż = A_r z + B_r u`` into ``out = (OUT, oo, os)``: ``OUT[oo + i·os]``, ``u = [ẋ_P,
+    ẏ_P, θ̇]`` of P (world) from the base velocity ``vel = (ẋ, ẏ, θ̇)`` and rotation ``rot =
+    (c0, s0)``; ``z`` as in :func:`hydro_wrench`:
+    ``hmm_core.hydrodynamics.cummins.BaseHydro.aux_rate``, every engine's."""
+    Z, zo, zs = z
+    c0, s0 = rot
+    xd, yd, w = vel
+    OUT, oo, os = out
     m = AR.shape[0]
     rx = c0 * hp[0] - s0 * hp[1]
     ry = s0 * hp[0] + c0 * hp[1]

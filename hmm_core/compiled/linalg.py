@@ -13,11 +13,14 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy")
-def cholesky_solve3(m00, m01, m02, m11, m12, m22, b0, b1, b2):
+def cholesky_solve3(M, b):
     """``x`` of ``M x = b`` for a symmetric positive definite 3×3 ``M`` given by its upper
-    triangle ``m_ij`` (Cholesky, no pivoting, no branches): the base block of the mass
-    matrix in the Pinocchio, MuJoCo and Drake engines, and Eq. 23 with the added mass in
-    engine ``hmm``. Returns ``(x0, x1, x2)``."""
+    triangle ``M = (m00, m01, m02, m11, m12, m22)``, ``b = (b0, b1, b2)`` (Cholesky, no
+    pivoting, no branches): the base block of the mass matrix in the Pinocchio, MuJoCo and
+    Drake engines, and Eq. 23 with the added mass in engine ``hmm``. Returns ``(x0, x1,
+    x2)``."""
+    m00, m01, m02, m11, m12, m22 = M
+    b0, b1, b2 = b
     l00 = math.sqrt(m00)
     l10 = m01 / l00
     l20 = m02 / l00
@@ -37,6 +40,6 @@ def solve_spd3(A, b):
     """``A x = b`` for a symmetric positive definite 3×3 ``A`` (:func:`cholesky_solve3`; only
     the upper triangle is read), as a new array: the Python paths of the adapters."""
     x = np.empty(3)
-    x[0], x[1], x[2] = cholesky_solve3(A[0, 0], A[0, 1], A[0, 2], A[1, 1], A[1, 2], A[2, 2],
-                                       b[0], b[1], b[2])
+    x[0], x[1], x[2] = cholesky_solve3((A[0, 0], A[0, 1], A[0, 2], A[1, 1], A[1, 2], A[2, 2]),
+                                       (b[0], b[1], b[2]))
     return x
