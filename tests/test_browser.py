@@ -23,7 +23,7 @@ import pytest
 
 import engines
 from hmm_core import System
-from validation.report import ReportContext, ScenarioRuns, spreading_interval, write_report
+from validation.reporting.report import ReportContext, ScenarioRuns, spreading_interval, write_report
 
 from conftest import DATA, PAPER
 from figure_check import figure_problems
@@ -262,7 +262,7 @@ def test_the_browser_check_catches_what_it_is_for(report, tmp_path):
 def seven(tmp_path_factory):
     """A report of a short scenario (t_end = 0.5 s) on every engine that imports here (all
     seven where every backend is installed), its figures drawn in this process."""
-    from validation import report as report_module
+    from validation.reporting import report as report_module
 
     chromium_path()
     out = tmp_path_factory.mktemp("seven")
@@ -288,7 +288,7 @@ def test_seven_engines_figures_fit_and_read_at_page_width(seven, tmp_path):
     """Every engine of the legend inside its figure, no label in a neighbouring panel; in
     the browser the figures are shown at the page's text column (1140 CSS px at a 1280 px
     window) from PNGs of at least 1.2 pixels per CSS px, their aspect kept."""
-    from validation import report as report_module
+    from validation.reporting import report as report_module
 
     out, names, data, canvases = seven
     assert len(names) >= 2, names

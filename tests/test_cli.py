@@ -93,7 +93,7 @@ def test_unknown_engine_and_scenario_are_one_line_errors(capsys):
 
 
 def test_compare_frames_measures_known_difference():
-    from validation.agreement import compare_frames, tier
+    from validation.reporting.agreement import compare_frames, tier
     t = np.linspace(0, 1, 11)
     a = pd.DataFrame({"t": t, "sway": t * 2.0, "heave": np.zeros(11), "roll": np.sin(t), "M2": t})
     b = a.copy()
@@ -120,7 +120,7 @@ def test_atomic_writes_get_ordinary_permissions(tmp_path):
     """Result files are readable by others as open() would make them (not mkstemp's 0600)."""
     import os
 
-    from validation.files import write_text_atomic
+    from validation.output.files import write_text_atomic
 
     mask = os.umask(0o022)
     os.umask(mask)
@@ -140,7 +140,7 @@ import sys  # noqa: E402
 from hmm_core.problem.errors import InputError  # noqa: E402
 from hmm_core.problem import shipped  # noqa: E402
 from validation import DEFAULT_ENGINES, DEFAULT_SET  # noqa: E402
-from validation import files  # noqa: E402
+from validation.output import files  # noqa: E402
 
 from conftest import ROOT, SCEN  # noqa: E402
 

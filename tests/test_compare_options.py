@@ -9,9 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from validation import compare, paper
-from validation.agreement import TOLERANCE
-from validation.report import ReportContext, ScenarioRuns, analyse, blocks, fmt_t, to_markdown
+from validation import compare
+from validation.paper import reproduction as paper
+from validation.reporting.agreement import TOLERANCE
+from validation.reporting.report import ReportContext, ScenarioRuns, analyse, blocks, fmt_t, to_markdown
 
 #: 0.3 s of a sequential spreading with waves: every quantity moves (no range is 0, so no
 #: difference is "within tolerance" by being 0 / 0)

@@ -26,7 +26,7 @@ from hmm_core import System
 from hmm_core.problem.errors import InputError
 from hmm_core.problem.model import MIN_MASS, Body, Environment, Model
 from hmm_core.problem.scenario import load_scenario_data
-from validation.agreement import TOLERANCE, compare_frames, tier
+from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import DATA
 

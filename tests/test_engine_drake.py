@@ -9,7 +9,7 @@ Tolerances, each stated where it is asserted:
 * trajectories of ``drake`` under the common RK4 are the exact tier (1e-8 of range);
 * ``drake-native`` integrates the same equations with error control (Runge–Kutta 5(4),
   target accuracy 1e-13): the difference from the RK4 engines is RK4's truncation
-  error, the integration tier of ``validation.agreement``; where the loads are smooth,
+  error, the integration tier of ``validation.reporting.agreement``; where the loads are smooth,
   halving RK4's dt divides it by 2⁴ = 16 (band 12–20 asserted).
 """
 from __future__ import annotations
@@ -31,7 +31,7 @@ from hmm_core.problem.geometry import transform
 pytest.importorskip("pydrake", reason="engine drake needs the drake wheel (pip install -e .)")
 
 from engines.drake import DrakeEngine, DrakeNativeEngine, build_plant  # noqa: E402
-from validation.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
+from validation.reporting.agreement import TOLERANCE, compare_frames, tier  # noqa: E402
 from validation.integration import truncation_error  # noqa: E402
 
 from own_loads import OwnLoads as _Loads  # noqa: E402

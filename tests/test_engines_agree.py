@@ -9,7 +9,7 @@ from hmm_core import System
 from hmm_core.loads.hydrostatics import solve_equilibrium, static_states
 
 from conftest import DATA, PAPER
-from validation.agreement import TOLERANCE, compare_frames, tier
+from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 ENGINES = ["hmm", "hmm-reference", "pinocchio", "mujoco", "mujoco-native"]
 PAIRS = list(itertools.combinations(ENGINES, 2))

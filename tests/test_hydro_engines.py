@@ -33,7 +33,7 @@ from hmm_core.hydrodynamics.database import rigid_body_mass_matrix
 from hmm_core.reference.integrate import full_state, rk4_step, state_rate
 from hmm_core.problem.model import load_model
 from hmm_core.problem.scenario import load_scenario_data
-from validation.agreement import TOLERANCE, compare_frames, tier
+from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import PAPER, ROOT, examples
 from strategies import build_system, cases, states
@@ -266,7 +266,7 @@ def test_a_batch_of_bem_cases_equals_their_single_runs(bem_model):
 
 
 def test_report_marks_a_refusing_engine_na_not_failed(bem_model):
-    from validation.report import ScenarioRuns, analyse
+    from validation.reporting.report import ScenarioRuns, analyse
 
     system = System(bem_model, scenario(bem_model, t_end=0.6))
     r = ScenarioRuns("hydro", 0.1)

@@ -136,11 +136,11 @@ def test_import_validation_stays_light():
     import subprocess
     import sys
 
-    code = ("import sys, validation; heavy = ('pandas', 'validation.report', 'validation.results',"
+    code = ("import sys, validation; heavy = ('pandas', 'validation.reporting.report', 'validation.output.results',"
             " 'validation.testing'); print([m for m in heavy if m in sys.modules]); "
             "validation.load_results, validation.testing.assert_engines_agree; "
             "print(sorted(m for m in heavy if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={"PYTHONPATH": str(ROOT), "PATH": ""}, check=True).stdout.split("\n")
     assert out[0] == "[]"
-    assert out[1] == "['validation.results', 'validation.testing']"
+    assert out[1] == "['validation.output.results', 'validation.testing']"

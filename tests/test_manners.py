@@ -6,7 +6,7 @@ import io
 import os
 
 from validation import compare
-from validation.progress import Progress
+from validation.output.progress import Progress
 
 from conftest import ROOT
 

@@ -1,4 +1,4 @@
-"""One run owns its output folder (validation/files.py, OutputFolder).
+"""One run owns its output folder (validation/output/files.py, OutputFolder).
 
 * a lock while a run runs: a second run into the same folder is refused (one line naming the
   folder and the running process, exit 2); a lock left by a SIGKILLed run does not block;
@@ -23,8 +23,9 @@ from pathlib import Path
 
 import pytest
 
-from validation import compare, files, sweep
-from validation.files import LOCK_NAME, MANIFEST_NAME, OutputFolder, write_text_atomic
+from validation import compare, sweep
+from validation.output import files
+from validation.output.files import LOCK_NAME, MANIFEST_NAME, OutputFolder, write_text_atomic
 
 from conftest import ROOT
 

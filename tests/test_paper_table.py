@@ -6,7 +6,8 @@ import pytest
 import engines
 from hmm_core import System
 from hmm_core.problem.scenario import BEAUFORT
-from validation import ROOT, paper
+from validation import ROOT
+from validation.paper import reproduction as paper
 
 from conftest import PAPER, SCEN
 
@@ -200,7 +201,7 @@ def test_every_row_states_its_sign_convention():
 
 
 def test_band_text_and_inside():
-    from validation.paper_diagnosis import band_text
+    from validation.paper.diagnosis import band_text
 
     row = {"paper": -0.022, "compared": "signed"}
     assert band_text(row, [-0.0003, -0.0002], 2) == ("-0.0003 … -0.0002", False)
@@ -219,7 +220,7 @@ def test_band_text_and_inside():
 def diagnosed():
     """The whole suite on engine hmm, its experiments (readings, sensitivities, seeds) and a
     band of 3 models, serially (about 15 s with compiled kernels)."""
-    from validation import paper_diagnosis as D
+    from validation.paper import diagnosis as D
 
     m = D.paper_model()
     frames = D.run_many([D.suite_jobs(m, paper.required_scenarios())])[0]
@@ -228,7 +229,7 @@ def diagnosed():
 
 
 def test_every_item_not_held_has_a_diagnosis(diagnosed):
-    from validation import paper_diagnosis as D
+    from validation.paper import diagnosis as D
 
     frames, ex, rows = diagnosed
     assert len(rows) == 74
@@ -286,7 +287,7 @@ def test_diagnosis_numbers_come_from_the_runs(diagnosed):
 
 def test_a_failing_experiment_is_unexplained_not_silent(diagnosed):
     """An item whose experiment raises is 'unexplained' and says so (never left empty)."""
-    from validation import paper_diagnosis as D
+    from validation.paper import diagnosis as D
 
     frames, ex, rows = diagnosed
     broken = D.Experiments(frames={k: v for k, v in frames.items() if k != "static-seq-90"},

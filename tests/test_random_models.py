@@ -32,7 +32,7 @@ from hypothesis import assume, event, given, note, settings, target
 from hypothesis import strategies as st
 
 import engines
-from validation.agreement import REFERENCE_INTEGRATORS, TOLERANCE, compare_frames, tier
+from validation.reporting.agreement import REFERENCE_INTEGRATORS, TOLERANCE, compare_frames, tier
 
 from conftest import examples
 from strategies import build_system, cases, parent_first_orders, states

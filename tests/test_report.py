@@ -12,8 +12,8 @@ import pytest
 import engines
 from hmm_core import System
 from hmm_core.problem.errors import SimulationError
-from validation.agreement import compare_frames
-from validation.report import (ReportContext, ScenarioRuns, analyse, spreading_interval,
+from validation.reporting.agreement import compare_frames
+from validation.reporting.report import (ReportContext, ScenarioRuns, analyse, spreading_interval,
                                write_report)
 
 from conftest import DATA, PAPER, SCEN
@@ -199,7 +199,7 @@ def _html_text(h):
 
 
 def test_html_and_markdown_carry_the_same_numbers(runs, capsize, tmp_path):
-    from validation import paper
+    from validation.paper import reproduction as paper
 
     rows = paper.reproduction({"static-seq-15": runs[0].frames["hmm"]})  # any rows will do
     ctx = ReportContext(argv=["compare.py", "--suite", "paper"], model_path=str(PAPER),
@@ -243,7 +243,7 @@ def test_single_body_model_has_no_torque_or_angle_columns(tmp_path):
     md = (tmp_path / "out" / "report.md").read_text()
     assert "no joint motion" in md and "| M" not in md and "(kN·m)" not in md
     assert (tmp_path / "out" / "figures" / "one-waves-series.png").stat().st_size > 5_000
-    from validation.animate import animate
+    from validation.reporting.animate import animate
 
     frame = r.frames["hmm"].assign(**{})
     animate(s, frame, tmp_path / "a.gif", tmp_path / "s.png", every=1.0)
@@ -274,7 +274,7 @@ def test_report_size_per_scenario(tmp_path):
 def test_animation_poses_and_files(tmp_path):
     from PIL import Image
     from hmm_core.loads.hydrostatics import body_poses
-    from validation.animate import animate, poses
+    from validation.reporting.animate import animate, poses
 
     s = System.from_files(PAPER, DATA / "traj-static.toml")
     f = engines.simulate(s, "pinocchio")
@@ -297,7 +297,7 @@ def test_animation_draws_massless_links_and_names_every_body(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from validation.animate import _draw, _limits, poses
+    from validation.reporting.animate import _draw, _limits, poses
 
     s = System.from_files(PAPER, DATA / "traj-static.toml")
     f = engines.simulate(s, "hmm").iloc[[0, 60]]
@@ -321,7 +321,7 @@ def test_animation_draws_any_tree(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from validation.animate import _draw, _limits, poses
+    from validation.reporting.animate import _draw, _limits, poses
 
     box = "hull = [[-{w}, 0.0], [{w}, 0.0], [{w}, {h}], [-{w}, {h}]]\nlength = 10.0\n"
     bodies = [("base", None, (0.0, 0.0), 20000.0, box.format(w=2.0, h=1.5)),
@@ -395,7 +395,7 @@ def test_reused_figure_draws_what_a_fresh_one_would(runs):
 
     from PIL import Image
 
-    from validation import report
+    from validation.reporting import report
 
     s = System.from_files(PAPER, DATA / "traj-fluct.toml")
     other = ScenarioRuns("other", s.scenario.duration, spreading=(0.0, 4.0))
@@ -441,7 +441,7 @@ def test_figures_fit_seven_engines_and_long_tick_labels(runs):
 
     from PIL import Image
 
-    from validation import report
+    from validation.reporting import report
 
     for scale in (1.0, 2e3):
         report._CANVASES.clear()
@@ -460,7 +460,7 @@ def test_figures_fit_seven_engines_and_long_tick_labels(runs):
 def test_the_figure_check_finds_a_clipped_legend_and_a_collision(runs):
     """figure_problems is not blind: a legend of one row of seven engines (as the figures had
     it) runs off both ends, and a tick label pushed left reaches into the next panel."""
-    from validation import report
+    from validation.reporting import report
 
     report._CANVASES.clear()
     report.figures(_seven(runs))

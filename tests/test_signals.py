@@ -109,7 +109,7 @@ def test_next_run_removes_leftovers_of_a_killed_run(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)
     assert _group_gone(proc.pid)
-    from validation.files import TMP_PATTERN
+    from validation.output.files import TMP_PATTERN
 
     killed = [p for p in out.rglob("*.tmp") if TMP_PATTERN.match(p.name)]
     (out / "long").mkdir(exist_ok=True)
@@ -224,7 +224,7 @@ def test_interrupted_suite_marks_its_table(tmp_path):
     """``--suite paper`` interrupted after a few runs: the reproduction table lists every item
     of the complete table, the ones whose scenarios did not finish as "not run (interrupted)"
     (none of them "held"), and says INTERRUPTED in its count; the report says so too."""
-    from validation import paper
+    from validation.paper import reproduction as paper
 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     out = tmp_path / "out"

@@ -77,7 +77,7 @@ def resolve_sweep(path_or_name, key: str = "spec") -> Path:
 #: public names imported on first use (PEP 562 ``__getattr__``), so that ``import validation``
 #: (and with it every CLI's ``--help`` and listings) does not pull in pandas and the report:
 #: ``validation.load_results`` (docs/python-api.md) and the module ``validation.testing``
-_LAZY = {"load_results": "results", "Results": "results", "testing": None}
+_LAZY = {"load_results": "output.results", "Results": "output.results", "testing": None}
 
 
 def __getattr__(name):

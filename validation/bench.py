@@ -85,7 +85,7 @@ from hmm_core.problem.errors import NotApplicable as EngineNotApplicable  # noqa
 from hmm_core.reference.integrate import rk4_step  # noqa: E402
 from validation import (OptionError, PAPER_MODEL, SCENARIO_DIR, resolve_model,  # noqa: E402
                         resolve_scenario)
-from validation.files import (OutputFolder, write_atomic, write_csv_atomic,  # noqa: E402
+from validation.output.files import (OutputFolder, write_atomic, write_csv_atomic,  # noqa: E402
                               write_text_atomic)
 
 #: default scenario of the per-call measures: the paper model with every load on
@@ -533,8 +533,8 @@ class Section:
 
 
 def _bar(total: int, desc: str):
-    """A bar on a terminal, else a line at each tenth of the batches (validation/progress.py)."""
-    from validation.progress import Progress
+    """A bar on a terminal, else a line at each tenth of the batches (validation/output/progress.py)."""
+    from validation.output.progress import Progress
 
     return Progress(total, desc, "batch", leave=False)
 

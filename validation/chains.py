@@ -51,7 +51,7 @@ from hmm_core import System
 from hmm_core.problem.model import Model, load_model
 from hmm_core.problem.scenario import load_scenario
 
-from .files import write_text_atomic
+from .output.files import write_text_atomic
 
 
 @dataclass(frozen=True)

@@ -55,8 +55,8 @@ from hmm_core.problem.shipped import describe  # noqa: E402
 from validation import (DEFAULT_ENGINES, DEFAULT_SET, MODEL_DIR, REFERENCE_DIR,  # noqa: E402
                         SCENARIO_DIR, OptionError, model_names, resolve_model,
                         resolve_scenario, scenario_names)
-from validation.agreement import TOLERANCE, model_quantities  # noqa: E402
-from validation.files import (OutputFolder, check_out_option, remove_stale_tmp,  # noqa: E402
+from validation.reporting.agreement import TOLERANCE, model_quantities  # noqa: E402
+from validation.output.files import (OutputFolder, check_out_option, remove_stale_tmp,  # noqa: E402
                               unique_names, write_csv_atomic, write_text_atomic)
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -278,7 +278,7 @@ def peaks(frame, only=None) -> dict:
     those of --quantities)."""
     import numpy as np
 
-    from validation.agreement import quantities
+    from validation.reporting.agreement import quantities
 
     out = {}
     for c in quantities(frame, only):
@@ -385,7 +385,7 @@ def parse_quantities(text: str, valid: list[str]) -> list[str]:
 
 def parse_tolerances(values: list[str]) -> dict:
     """``--tolerance TIER=VALUE`` (repeatable): ``{tier: value}``; the last value of a tier
-    counts. A tier not of :data:`~validation.agreement.TOLERANCE` or a value that is not a
+    counts. A tier not of :data:`~validation.reporting.agreement.TOLERANCE` or a value that is not a
     positive finite number is an :class:`OptionError`."""
     import math
 
@@ -436,7 +436,7 @@ def make_plan(args) -> Plan:
     from hmm_core.problem.model import load_model
     from hmm_core.problem.scenario import load_scenario
     from hmm_core.problem.system import System
-    from validation import paper
+    from validation.paper import reproduction as paper
 
     names, notes = _engine_names(args.engines)
     overrides = parse_tolerances(args.tolerance)
@@ -586,7 +586,7 @@ def _agreement_lines(run, names, only=None, overrides=None) -> list[str]:
     """One line per engine against the first: the worst of the quantities compared (``only``:
     those of --quantities) against the pair tier's tolerance (with --tolerance's
     ``overrides``)."""
-    from validation.agreement import compare_frames, tier, tolerances
+    from validation.reporting.agreement import compare_frames, tier, tolerances
 
     tols = tolerances(overrides)
     out = []
@@ -762,10 +762,10 @@ def _close_folder(state: dict) -> bool:
 def _run(args, plan: Plan, out: Path, folder: OutputFolder | None = None) -> int:
     """Warm up, run every task, then :func:`_finish` (the report, the exit status).
 
-    ``folder``: the run's :class:`~validation.files.OutputFolder` (open, locked); None: the
+    ``folder``: the run's :class:`~validation.output.files.OutputFolder` (open, locked); None: the
     temporary files of a killed run are removed here.
     """
-    from validation.report import ScenarioRuns, spreading_interval
+    from validation.reporting.report import ScenarioRuns, spreading_interval
 
     stale = folder.stale if folder is not None else remove_stale_tmp(out)
     if (out / ERROR_LOG).is_file():                  # the log of an earlier run's bug
@@ -915,9 +915,9 @@ DEFAULT_BAND = 16
 
 
 def _diagnosed(args, rows, frames, say):
-    """The table's rows with the diagnosis columns (validation.paper_diagnosis): its
+    """The table's rows with the diagnosis columns (validation.paper.diagnosis): its
     experiments on engine hmm in this process, the band on a local Dask cluster."""
-    from validation import paper_diagnosis
+    from validation.paper import diagnosis as paper_diagnosis
 
     n = DEFAULT_BAND if getattr(args, "band", None) is None else args.band
     t0 = time.perf_counter()
@@ -939,8 +939,8 @@ def _diagnosed(args, rows, frames, say):
 
 def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
             folder=None) -> int:
-    from validation import paper
-    from validation.report import ReportContext, write_report
+    from validation.paper import reproduction as paper
+    from validation.reporting.report import ReportContext, write_report
 
     names = plan.names
     tasks = plan.tasks
@@ -1016,7 +1016,7 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
                          jobs=args.jobs or cores(), figure_format=args.figure_format)
             if ordered else None)
     if args.animate and not interrupted:
-        from validation.animate import animate
+        from validation.reporting.animate import animate
 
         for r, system in zip(runs, plan.systems):
             if r.frames:
@@ -1027,7 +1027,7 @@ def _finish(args, plan, out, runs, outcomes, internal, notes, interrupted, wall,
     if rows is not None:
         import pandas as pd
 
-        from validation import paper_diagnosis
+        from validation.paper import diagnosis as paper_diagnosis
 
         cols = paper.COLUMNS_BEM if plan.bem_systems else list(paper.COLUMNS)
         if any("status" in r for r in rows):

@@ -935,7 +935,7 @@ def main(argv=None) -> int:
             print(f"error: --only: expected comma-separated integers, got {args.only!r}",
                   file=sys.stderr)
             return 2
-    from validation.progress import Progress
+    from validation.output.progress import Progress
 
     # a bar on a terminal, else a line at each tenth of the cases
     bar = Progress(len(only) if only else args.cases, "fuzz", "case")

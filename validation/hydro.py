@@ -495,7 +495,7 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
     (``assemble_dataset``, hydrostatics included) with our attributes.
     """
     cpt = _cpt()
-    from validation.progress import Progress
+    from validation.output.progress import Progress
 
     body = floating_body(hull, settings.mesh_size, lid=settings.lid, symmetry=settings.symmetry,
                          grading=settings.grading)
@@ -797,7 +797,7 @@ def _md_table(rows, columns, formats):
 
 
 def _savefig(fig, path):
-    from validation.files import write_atomic
+    from validation.output.files import write_atomic
 
     def w(fh):
         fig.savefig(fh, format="png", dpi=110, bbox_inches="tight")
@@ -946,7 +946,7 @@ def frequency_domain_report(model: Model, db, out_dir, coarse=None) -> str:
 
     from hmm_core.hydrodynamics.database import (hydrostatic_stiffness, model_damping_matrix, natural_periods,
                                 rao, rigid_body_mass_matrix)
-    from validation.files import write_csv_atomic, write_text_atomic
+    from validation.output.files import write_csv_atomic, write_text_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1216,10 +1216,10 @@ def main(argv=None) -> int:
 
 
 def _report_folder(report, argv):
-    """``--report DIR`` as an open :class:`~validation.files.OutputFolder` (locked: a second
+    """``--report DIR`` as an open :class:`~validation.output.files.OutputFolder` (locked: a second
     run into it is refused), or None. Shared by hydro.py and hydro_timedomain.py (one tool
     name: they write one report.md together), and nothing earlier is removed."""
-    from validation.files import OutputFolder
+    from validation.output.files import OutputFolder
 
     if not report:
         return None

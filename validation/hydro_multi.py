@@ -676,7 +676,7 @@ def compute_dataset(cfg: Configuration, settings: MultiSettings, *, progress: bo
     attributes."""
     cpt = H._cpt()
     import xarray as xr
-    from validation.progress import Progress
+    from validation.output.progress import Progress
 
     body = capytaine_body(cfg, settings.mesh_size, symmetry=settings.symmetry,
                           grading=settings.grading, ratio=settings.ratio)
@@ -1293,7 +1293,7 @@ def report(model, cfg: Configuration, db: MultiHydroDatabase, coarse=None, out_d
         md.append(f"\n![coefficients](hydro_{tag}_coefficients.png)\n")
         if plot_couplings(db, out / f"hydro_{tag}_couplings.png", coarse, title):
             md.append(f"\n![couplings](hydro_{tag}_couplings.png)\n")
-        from validation.files import write_text_atomic
+        from validation.output.files import write_text_atomic
         write_text_atomic(out / f"report-{tag}.md", "".join(md))
     return "".join(md)
 

@@ -566,7 +566,7 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
                      (SETTLE_PERIODS + FIT_PERIODS) * float(T)))
     todo.sort(key=lambda j: -j[2])                       # longest first: the pool ends together
     total = sum(j[2] for j in todo)
-    from validation.progress import Progress
+    from validation.output.progress import Progress
 
     # a bar on a terminal; elsewhere one line per finished run (never a carriage return)
     bar = Progress(total, f"time-domain runs ({len(todo)}, {jobs} processes)",
@@ -1005,7 +1005,7 @@ def database_key(check: dict) -> str:
 
 def write_report(check: dict, out_dir) -> str:
     """Figures, ``td_rao.csv`` and the section into ``out_dir/report.md``; returns the section."""
-    from validation.files import write_csv_atomic, write_text_atomic
+    from validation.output.files import write_csv_atomic, write_text_atomic
     from validation.hydro import merge_time_domain_section
 
     out = Path(out_dir)

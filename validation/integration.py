@@ -20,7 +20,7 @@ From Python::
     te = truncation_error(system)          # hmm at dt and dt/2 against drake-native
     te.quantities["heave"].err, te.quantities["heave"].ratio
 
-Errors are the report's measure (:func:`validation.agreement.compare_frames`): the
+Errors are the report's measure (:func:`validation.reporting.agreement.compare_frames`): the
 largest absolute difference over the rows divided by the range of the reference's
 signal. A run that stops is compared over the rows every run computed.
 """
@@ -41,7 +41,7 @@ from hmm_core import SimulationError, System  # noqa: E402
 from hmm_core import simulate as rk4_simulate  # noqa: E402
 from hmm_core.problem.errors import InputError  # noqa: E402
 from validation import DEFAULT_SET, PAPER_MODEL, resolve_scenario, scenario_names  # noqa: E402
-from validation.agreement import compare_frames  # noqa: E402
+from validation.reporting.agreement import compare_frames  # noqa: E402
 
 #: the reference engine of the integration tier
 REFERENCE = "drake-native"
@@ -317,7 +317,7 @@ def main(argv=None) -> int:
     if a.out:
         import pandas as pd
 
-        from validation.files import write_csv_atomic
+        from validation.output.files import write_csv_atomic
         write_csv_atomic(pd.DataFrame(rows), Path(a.out))
         print(f"wrote {a.out}")
     return 0

@@ -63,7 +63,7 @@ from hmm_core.problem.tomlio import Table, read_toml  # noqa: E402
 from hmm_core.problem.shipped import (FileError, check_file, closest, model_names,  # noqa: E402
                               resolve_model, resolve_scenario, scenario_names)
 from validation import ROOT, OptionError, resolve_sweep  # noqa: E402
-from validation.files import (check_out_option, OutputFolder, safe_name, write_atomic,  # noqa: E402
+from validation.output.files import (check_out_option, OutputFolder, safe_name, write_atomic,  # noqa: E402
                               write_csv_atomic, write_text_atomic)
 
 #: statistics of every quantity, in the order of the table's columns (``<quantity>_<stat>``)
@@ -1031,7 +1031,7 @@ def _sweep(spec, planned, folder, t0, *, scheduler, workers, serial, flush_secon
     import pandas  # noqa: F401 - before any case runs: a Ctrl-C inside its first import (at
     import tqdm  # noqa: F401 - the table's first flush, the bar's) would leave it half-imported
 
-    from validation.progress import Progress
+    from validation.output.progress import Progress
 
     stale = folder.stale
     table = ResultTable(spec, flush_seconds)

@@ -1,7 +1,7 @@
 """Tolerance checks for one's own tests: :func:`assert_engines_agree`.
 
 Runs a scenario on several engines and judges every pair exactly as the
-report does (:func:`validation.report.analyse_scenario`: each pair's tier and
+report does (:func:`validation.reporting.report.analyse_scenario`: each pair's tier and
 its tolerance as a fraction of the signal's range, over the span both engines
 computed); an agreement the report would call FAIL is an ``AssertionError``
 whose message is the report's line for the scenario::
@@ -29,7 +29,7 @@ _WHO = "assert_engines_agree"
 
 def check_tiers(tiers, who: str = _WHO) -> dict | None:
     """``tiers`` (tier name -> fraction of range) checked: known tier names, numbers > 0."""
-    from validation.agreement import TOLERANCE
+    from validation.reporting.agreement import TOLERANCE
 
     if tiers is None:
         return None
@@ -112,7 +112,7 @@ def assert_engines_agree(model, scenario=None, engines=DEFAULT_PAIR, tiers: dict
         Two engines or more (``engines.ENGINES``); every pair is compared.
     tiers : dict, optional
         Tier name -> fraction of range, replacing those tolerances of
-        :data:`validation.agreement.TOLERANCE` (``{"exact": 1e-10}``).
+        :data:`validation.reporting.agreement.TOLERANCE` (``{"exact": 1e-10}``).
     quantities : iterable of str, optional
         The quantities compared (``"sway"``, ``"heave"``, ``"roll"``, ``"M2"`` …
         ``"Mn"``); default all of them.
@@ -138,8 +138,8 @@ def assert_engines_agree(model, scenario=None, engines=DEFAULT_PAIR, tiers: dict
     """
     import engines as registry
     from hmm_core.problem.errors import SimulationError
-    from validation.agreement import QUANTITIES
-    from validation.report import ScenarioRuns, analyse_scenario, spreading_interval
+    from validation.reporting.agreement import QUANTITIES
+    from validation.reporting.report import ScenarioRuns, analyse_scenario, spreading_interval
 
     names = _engines(engines)
     for e in names:

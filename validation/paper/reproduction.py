@@ -15,7 +15,7 @@ paper's sign (signed items) and is within ±50 % of it, or within 10 % of the
 paper's peak of the same curve (:data:`CURVE_REL`: what lets the Table 3
 zeros and the small heave minima hold, scaled to the quantity instead of a
 fixed 0.05 m); a conclusion is ``held`` when the stated test is true. Why an
-item does not hold is :mod:`validation.paper_diagnosis`'s answer.
+item does not hold is :mod:`validation.paper.diagnosis`'s answer.
 """
 from __future__ import annotations
 
@@ -429,7 +429,7 @@ def _reading_names(rows) -> list[str]:
 
 def to_markdown(rows, notes: dict | None = None) -> str:
     """The table as Markdown; with the diagnosis (``status`` in the rows; ``notes`` from
-    :func:`validation.paper_diagnosis.notes`) the score first, then the readings, the band and
+    :func:`validation.paper.diagnosis.notes`) the score first, then the readings, the band and
     the columns band, status, diagnosis and one per reading."""
     bem = any("ours_bem" in r for r in rows)
     diag = any("status" in r for r in rows)

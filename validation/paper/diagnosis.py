@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from validation import paper
+from validation.paper import reproduction as paper
 
 STATUSES = ("held", "held in band", "explained", "unexplained")
 #: the columns the diagnosis adds to the table

@@ -15,7 +15,7 @@ import numpy as np
 
 from hmm_core.problem.geometry import transform
 from hmm_core.loads.hydrostatics import body_poses
-from validation.files import write_atomic
+from validation.output.files import write_atomic
 
 
 def poses(system, frame):

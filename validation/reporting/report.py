@@ -3,7 +3,7 @@
 :func:`analyse` turns the runs into plain data (``agreement.json``): for each
 scenario, each engine pair and each quantity (sway, heave, roll, M2…Mn) over
 the span both engines computed: max |Δ|, max |Δ| / range, RMS Δ, pass/fail
-against the pair's tier (:data:`validation.agreement.TOLERANCE`); every
+against the pair's tier (:data:`validation.reporting.agreement.TOLERANCE`); every
 engine's peaks with their times; a verdict per scenario (PASS, STOPPED alike in
 every engine, FAIL, ERROR, INTERRUPTED, ONE ENGINE) and one for the report;
 provenance (command, date, versions, cores, input files with SHA-256).
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from validation.agreement import TOLERANCE, compare_frames, quantities, tier, tolerances
-from validation.files import write_atomic, write_text_atomic
+from validation.reporting.agreement import TOLERANCE, compare_frames, quantities, tier, tolerances
+from validation.output.files import write_atomic, write_text_atomic
 
 UNITS = {"sway": "m", "heave": "m", "roll": "deg"}
 
@@ -64,14 +64,14 @@ class ReportContext:
     model_path: str | None = None          # model file
     engines: list[str] = field(default_factory=list)   # engines asked for, in order
     suite: str | None = None               # "paper" or None
-    reproduction: list[dict] | None = None  # rows of validation.paper.reproduction (suite mode)
+    reproduction: list[dict] | None = None  # rows of validation.paper.reproduction.reproduction (suite mode)
     notes: list[str] = field(default_factory=list)     # extra lines (e.g. the compile note)
     interrupted: bool = False              # Ctrl-C / SIGTERM: the report covers what finished
     reproduction_engine: str | None = None  # the engine whose tables the reproduction used
     reproduction_bem: str | None = None     # the model of the "ours with BEM" column (--bem)
-    #: ``{item: [scenario names]}`` of the reproduction (validation.paper.item_scenarios)
+    #: ``{item: [scenario names]}`` of the reproduction (validation.paper.reproduction.item_scenarios)
     reproduction_scenarios: dict | None = None
-    #: the diagnosis's texts (validation.paper_diagnosis.notes): score, readings, band
+    #: the diagnosis's texts (validation.paper.diagnosis.notes): score, readings, band
     reproduction_notes: dict | None = None
     #: --quantities: the quantities compared and reported; None: every one of the tables
     quantities: list[str] | None = None
@@ -1043,7 +1043,7 @@ def _overview(data, anchors, ctx=None) -> list:
 
 
 def _reproduction(ctx) -> list:
-    from validation import paper
+    from validation.paper import reproduction as paper
 
     rows = ctx.reproduction or []
     engine = ctx.reproduction_engine or ("hmm" if "hmm" in ctx.engines or not ctx.engines
@@ -1103,11 +1103,11 @@ def _reproduction(ctx) -> list:
 
 
 def _diagnosis_blocks(rows, notes) -> list:
-    from validation import paper
+    from validation.paper import reproduction as paper
 
     B = [Heading(3, "Why an item does not hold", "diagnosis"),
          Para("Every item that does not hold by our point value, with the cause the suite's "
-              "own experiments find (validation/paper_diagnosis.py; the numbers are computed "
+              "own experiments find (validation/paper/diagnosis.py; the numbers are computed "
               "by this run).")]
     D = [[r["item"], Mark(VERDICT_KIND.get(r["status"], "neutral"), r["status"]),
           r["diagnosis"]] for r in rows if r.get("status") not in ("held", "", None)]

@@ -111,7 +111,7 @@ class Results:
         """The run judged again from its tables, as the report judges it.
 
         ``tiers``: tier name -> fraction of range, replacing those tolerances of
-        :data:`validation.agreement.TOLERANCE`; ``quantities``: the quantities
+        :data:`validation.reporting.agreement.TOLERANCE`; ``quantities``: the quantities
         compared (names such as ``"sway"``, ``"M2"``; default all). The tables are
         judged as written (10 significant digits): a difference below about 1e-10
         of range reads as the tables' resolution, not as the run's (agreement.json
@@ -119,7 +119,7 @@ class Results:
         :class:`Judgement`: ``verdict`` (the report's line) and ``agreement``
         (the data of ``agreement.json`` for these tolerances, without provenance).
         """
-        from validation.report import ScenarioRuns, analyse
+        from validation.reporting.report import ScenarioRuns, analyse
         from validation.testing import check_quantities, check_tiers
 
         tolerance = check_tiers(tiers, "Results.judge")
@@ -148,7 +148,7 @@ class Judgement:
 
 
 def _quantities(frame) -> list[str]:
-    from validation.agreement import quantities
+    from validation.reporting.agreement import quantities
 
     return quantities(frame)
 
@@ -239,7 +239,7 @@ _JSON_FLOATS = {"inf": math.inf, "-inf": -math.inf}
 def _manifest(folder: Path) -> tuple[dict | None, dict | None]:
     """``(entries, record)``: the manifest's ``{path: (size, sha256)}`` and its run record,
     or ``(None, None)`` without a manifest; a damaged one is an error."""
-    from validation.files import MANIFEST_NAME, read_manifest
+    from validation.output.files import MANIFEST_NAME, read_manifest
 
     path = folder / MANIFEST_NAME
     manifest, note = read_manifest(folder)
@@ -260,7 +260,7 @@ def _manifest(folder: Path) -> tuple[dict | None, dict | None]:
 
 def _verify(folder: Path, rel: str, entries: dict, manifest_path: Path) -> None:
     """``folder/rel`` has the size and SHA-256 the manifest records for it."""
-    from validation.files import _sha256
+    from validation.output.files import _sha256
 
     path = folder / rel
     if rel not in entries:
@@ -347,7 +347,7 @@ def load_results(folder) -> Results:
         raise InputError(folder, None, "", message=(
             f"not the output folder of a validation/compare.py run: no {AGREEMENT_NAME} in it"))
     entries, record = _manifest(folder)
-    from validation.files import MANIFEST_NAME
+    from validation.output.files import MANIFEST_NAME
 
     if entries is not None:
         _verify(folder, AGREEMENT_NAME, entries, folder / MANIFEST_NAME)
