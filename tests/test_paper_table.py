@@ -295,3 +295,27 @@ def test_a_failing_experiment_is_unexplained_not_silent(diagnosed):
     out = D.diagnose(paper.reproduction(frames), broken)
     r = {x["item"]: x for x in out}["static sequential T=15s: heave max"]
     assert r["status"] == "unexplained" and "could not run" in r["diagnosis"]
+
+
+def test_shared_wave_torque_reading_moves_only_the_joint_torques(diagnosed):
+    """Reading 'eq25-shared' (Eq. 25's torque on every body, by mass) over the suite's wave
+    cases: the base's roll is the default's to round-off (a couple acts on the floating
+    system the same on whichever body, the joints being prescribed), and every joint torque
+    moves by 6500/40000 of the torque's amplitude (Table 2's masses: 6500 kg beyond each
+    joint of D = 40000 kg; the amplitude D g GM π H / λ = 2π² D GM H / τ², λ = g τ² / 2π,
+    reached at the row t = 0); the wave items' diagnoses quote it."""
+    frames, ex, rows = diagnosed
+    R = ex.readings["eq25-shared"]
+    waves = [k for k in frames if k.startswith("waves-")]
+    assert len(waves) == 30 and all(k in R for k in waves)   # T = 15, 60 s; τ = 3, 4, 5 s; 5 H
+    for k in waves:
+        a, b = frames[k], R[k]
+        rng = float(a["roll"].max() - a["roll"].min())
+        assert float((b["roll"] - a["roll"]).abs().max()) <= 1e-9 * rng, k
+        H, tau = float(k.split("-H")[1]), float(k.split("-tau")[1].split("-")[0])
+        amp = 2 * np.pi ** 2 * 40000.0 * ex.est["GM"] * H / tau ** 2 / 1e3      # kN·m
+        for c in ("M2", "M3", "M4"):
+            assert float((b[c] - a[c]).abs().max()) == pytest.approx(6500 / 40000 * amp,
+                                                                     rel=1e-6), (k, c)
+    r = {x["item"]: x for x in rows}["waves: roll peak under tau=5s below tau=3s (same T, H)"]
+    assert "Reading 'Φ_FWA_i on every body'" in r["diagnosis"]

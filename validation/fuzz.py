@@ -69,7 +69,7 @@ BASE_SCENARIOS = [
          {"joint": "link3", "start": 0.0, "end": 0.4, "delta_deg": -90.0},
          {"joint": "deck4", "start": 0.1, "end": 0.5, "delta_deg": -90.0},
          {"joint": "deck2", "start": 0.2, "end": 0.6, "delta_deg": 180.0}]},
-     "waves": {"height": 0.4, "period": 3.5, "GM": 0.3},
+     "waves": {"height": 0.4, "period": 3.5, "GM": 0.3, "excitation": "eq25-shared"},
      "wind": {"mean_speed": -8.0}},
     {"name": "fuzz-still", "t_end": 0.3, "dt": 0.005, "output_dt": 0.05},
 ]

@@ -60,7 +60,8 @@ import numpy as np
 from numba import get_num_threads, njit
 
 from hmm_core.compiled.layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
-                     C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD, C_WAVES,
+                     C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD,
+                     C_WAVE_SHARED, C_WAVES,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
 from hmm_core.compiled.kernels import hydro_wrench, radiation_rate, wind_at
 from hmm_core.compiled.linalg import cholesky_solve3
@@ -178,6 +179,7 @@ _WMEAN = _ln.field()
 _WDT = _ln.field()
 _WN = _ln.field()
 _PROF = _ln.field()
+_WSH = _ln.field()            # 1.0: Eq. 25's torque shared by the bodies by weight
 _TAU = _ln.field()           # one stage: τ and the profile s, s', s''
 _SP = _ln.field()
 _DSP = _ln.field()
@@ -487,7 +489,7 @@ def _edge_sums(VT, K, nact, LN):
 @njit(cache=True, error_model="numpy")
 def _loads(s0, nact, md, ln):
     """The common loads into each body's ``FX, FY, TQ`` (docs/model.md §5: weight,
-    buoyancy, damping, wind; the Eq. 25 wave torque on body 1): the one compiled form of
+    buoyancy, damping, wind; the Eq. 25 wave torque on body 1 or shared): the one compiled form of
     ``Loads.evaluate_reference``."""
     body, topo, hull, LN, BW, TS, VT = md.body, md.topo, md.hull, ln.LN, ln.BW, ln.TS, ln.VT
     n = U(body.shape[0])
@@ -556,8 +558,16 @@ def _loads(s0, nact, md, ln):
             BW[bk + _FX + c] = fx
             BW[bk + _FY + c] = fy
             BW[bk + _TQ + c] = tq
-    for c in range(nact):
-        BW[_TQ + c] += TS[lb + _TW + c]
+    wsum = 0.0                # Eq. 25's torque: on body 1, or shared by weight ("eq25-shared")
+    for k in range(_Z, n):
+        wsum += body[k, B_W]
+    for k in range(_Z, n):
+        bk = k * U(_FB) * _L
+        share = body[k, B_W] / wsum if wsum > 0.0 else 0.0
+        own = 1.0 if k == _Z else 0.0
+        for c in range(nact):
+            f = share if LN[_WSH + c] != 0.0 else own
+            BW[bk + _TQ + c] += f * TS[lb + _TW + c]
 
 
 @njit(cache=True, error_model="numpy")
@@ -937,6 +947,7 @@ def _load_lane(c, b, live, Y, Y0, PAR, STG, ln, m):
     LN[_WDT + c] = par[C_WIND_DT]
     LN[_WN + c] = par[C_WIND_N]
     LN[_PROF + c] = par[C_PROFILE]
+    LN[_WSH + c] = par[C_WAVE_SHARED]
     n = U(STG.shape[1])
     M = STG.shape[2]
     for kb in range(n):

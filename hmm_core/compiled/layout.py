@@ -31,6 +31,7 @@ C_WAVE_AMP, _PERIOD    Eq. 25 torque amplitude (N·m) and period (s)
 C_WIND_MEAN, _DT, _N   mean wind (m/s), fluctuating series step (s) and length
                        (0: no fluctuating series)
 C_RHO_G, C_Q_AIR       ρ_water g (N/m³), 0.625 ρ_air (kg/m³)
+C_WAVE_SHARED          1.0: the Eq. 25 torque shared by the bodies by weight ("eq25-shared")
 =====================  =====================================================
 
 and the stage table ``stages`` (S, 4): joint index, start (s), duration (s),
@@ -51,7 +52,8 @@ C_GRAVITY, C_HYDRO, C_DAMP, C_WAVES, C_WIND = 1, 2, 3, 4, 5
 C_WAVE_AMP, C_WAVE_PERIOD = 6, 7
 C_WIND_MEAN, C_WIND_DT, C_WIND_N = 8, 9, 10
 C_RHO_G, C_Q_AIR = 11, 12
-C_SIZE = 13
+C_WAVE_SHARED = 13
+C_SIZE = 14
 
 PROFILE_CODE = {"quintic": 0, "cycloidal": 1}
 

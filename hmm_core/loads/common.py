@@ -78,13 +78,16 @@ class Loads:
 
     def __init__(self, model: Model, wind=None, wave_amplitude: float = 0.0,
                  wave_period: float = 1.0, switches: LoadSwitches = LoadSwitches(),
-                 hydro=None):
+                 hydro=None, wave_shared: bool = False):
         self.model = model
         self.hydro = hydro
         self.aux_size = 0 if hydro is None else hydro.aux_size
         self.wind = wind
         self.wave_amplitude = float(wave_amplitude)
         self.wave_period = float(wave_period)
+        #: Eq. 25's torque shared by the bodies in proportion to their weight (scenario
+        #: ``waves.excitation = "eq25-shared"``) instead of acting on body 1 alone
+        self.wave_shared = bool(wave_shared)
         self.switches = switches
         env = model.environment
         self._weight = np.array([b.mass * env.g for b in model.bodies])
@@ -204,7 +207,10 @@ class Loads:
                     force[i, 0] += fx
                     torque[i] -= (0.5 * (y_lo + ymax) - com[1]) * fx
         if self.wave_amplitude != 0.0 and sw.waves:
-            torque[0] += self.wave_torque(t)
+            if self.wave_shared:       # Φ_FWA_i: body i's share m_i / Σ m of the torque
+                torque += self.wave_torque(t) * (self._weight / self._weight.sum())
+            else:
+                torque[0] += self.wave_torque(t)
         if self.hydro is not None:
             self._add_hydro(t, s, aux, force, torque)
         return force, torque
@@ -219,6 +225,7 @@ def _pack(loads: Loads):
     par[L.C_WAVES] = float(sw.waves and loads.wave_amplitude != 0.0)
     par[L.C_WAVE_AMP] = loads.wave_amplitude
     par[L.C_WAVE_PERIOD] = loads.wave_period
+    par[L.C_WAVE_SHARED] = float(loads.wave_shared)
     par[L.C_RHO_G] = loads._rho_g
     par[L.C_Q_AIR] = loads._q_air
     values = np.zeros(1)

@@ -29,8 +29,9 @@ SCENARIO_KEYS = ("name", "t_end", "dt", "output_dt", "spreading", "waves", "wind
 SPREADING_KEYS = ("form", "duration", "profile", "stage")
 STAGE_KEYS = ("joint", "start", "end", "delta_deg")
 WAVES_KEYS = ("height", "period", "GM", "excitation")
-#: how the waves act: the paper's long-wave roll torque, or the BEM excitation (docs/hydro.md)
-EXCITATIONS = ("eq25", "bem")
+#: how the waves act: the paper's long-wave roll torque (on the base, or shared by the bodies
+#: in proportion to their weight), or the BEM excitation (docs/hydro.md)
+EXCITATIONS = ("eq25", "eq25-shared", "bem")
 WIND_KEYS = ("beaufort", "mean_speed", "fluctuating")
 FLUCTUATING_KEYS = ("v10", "K", "dt", "order", "seed")
 
@@ -59,8 +60,9 @@ class Waves:
     height: float
     period: float
     GM: float | None = None  # m; None: the stowed equilibrium's GM
-    #: "eq25": the paper's roll torque on body 1; "bem": the BEM excitation of the base hull
-    #: (sway, heave, roll; needs the model's [hydrodynamics])
+    #: "eq25": the paper's roll torque on body 1; "eq25-shared": the same torque shared by
+    #: the bodies in proportion to their weight (Φ_FWA_i, i = 1…n); "bem": the BEM
+    #: excitation of the base hull (sway, heave, roll; needs the model's [hydrodynamics])
     excitation: str = "eq25"
 
 

@@ -62,7 +62,7 @@ class System:
             except PeriodOutsideGrid as exc:   # (a damaged grid is the database's error)
                 raise InputError(scenario.source, "waves.period", exc.expected,
                                  waves.period) from None
-        if waves is not None and waves.height > 0.0 and waves.excitation == "eq25":
+        if waves is not None and waves.height > 0.0 and waves.excitation != "bem":
             lam = env.g * waves.period ** 2 / (2.0 * np.pi)
             alpha0 = np.pi * waves.height / lam
             amp = model.total_mass * env.g * self.GM * alpha0
@@ -82,7 +82,8 @@ class System:
                                  "wind.fluctuating.dt or lower wind.fluctuating.order") from None
         self.wind = wind
         self.loads = Loads(model, wind=wind, wave_amplitude=amp, wave_period=period,
-                           switches=switches, hydro=self.hydro)
+                           switches=switches, hydro=self.hydro,
+                           wave_shared=waves is not None and waves.excitation == "eq25-shared")
         self.initial_base_state = np.array([0.0, self.equilibrium.y, self.equilibrium.theta,
                                             0.0, 0.0, 0.0])
 

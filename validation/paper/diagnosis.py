@@ -45,7 +45,8 @@ class Reading:
     ``rho_air_factor``: the model's ``rho_air`` times this (the wind force is
     ``0.625 rho_air v|v| · length · height``, so a reading of A or P that scales it is a
     scaling of ``rho_air``; the hydrostatics do not use it). ``pulse_mean``: the pulse-wind
-    cases (``fluct-*``) get this mean speed (m/s) under their gusts.
+    cases (``fluct-*``) get this mean speed (m/s) under their gusts. ``excitation``: the wave
+    cases' ``waves.excitation`` (``"eq25-shared"``: Eq. 25's torque shared by the bodies).
     """
 
     name: str
@@ -55,6 +56,7 @@ class Reading:
     pulse_mean: float | None = None
     #: {body name: inertia (kg·m²)} replacing the model's
     inertia: tuple = ()
+    excitation: str | None = None
 
     def model(self, m):
         if self.inertia:
@@ -72,6 +74,8 @@ class Reading:
     def edit(self, name: str, data: dict) -> dict:
         if self.pulse_mean is not None and name.startswith("fluct-"):
             data.setdefault("wind", {})["mean_speed"] = self.pulse_mean
+        if self.excitation is not None and "waves" in data:
+            data["waves"]["excitation"] = self.excitation
         return data
 
 
@@ -99,6 +103,12 @@ READINGS = (
             "The planar model's moment of inertia is Table 2's I_zz column (3.96e5 and 9.83e4 "
             "kg·m², which hold the length L) instead of I_xx + I_yy (26210 and 9180 kg·m²).",
             inertia=(("base", 3.96e5), ("deck2", 9.83e4), ("deck4", 9.83e4))),
+    Reading("eq25-shared", "Φ_FWA_i on every body",
+            "Eq. 25's torque is the wave load Φ_FWA_i of every body i = 1…4 (as Eq. 26 writes "
+            "it), shared in proportion to the bodies' masses, instead of acting on the base "
+            "alone (scenario waves.excitation = \"eq25-shared\"). With the joints prescribed "
+            "the base moves exactly as before; only the joint torques change.",
+            excitation="eq25-shared"),
 )
 BY_NAME = {r.name: r for r in READINGS}
 
@@ -108,8 +118,6 @@ NOT_IMPLEMENTED = {
     "shielding": "Eq. 27's A as the silhouette of the whole system (bodies shielding each "
                  "other) instead of each body's exposed area: needs a wind load over the "
                  "union of the hulls (not a parameter).",
-    "eq25-target": "Eq. 25's torque shared by the four bodies (Φ_FWA_i, i = 1…4) instead of "
-                   "acting on body 1 alone.",
     "shen": "Shen et al.'s dynamic fluid force as added mass and radiation damping: the "
             "--bem option (the base hull's BEM hydrodynamics) is this reading for the base; "
             "its column appears with --bem.",
@@ -297,8 +305,12 @@ def run(frames: dict, band_n: int = 0, executor=None, band_executor=None,
                      bem_rows={r["item"]: r for r in (bem_rows or [])})
     jobs, keys = [], []
     for r in READINGS:
-        only = (names if r.rho_air_factor != 1.0 or r.inertia
-                else [n for n in names if n.startswith("fluct-")])
+        if r.rho_air_factor != 1.0 or r.inertia:
+            only = names
+        elif r.excitation is not None:          # the wave cases
+            only = [n for n in names if n.startswith("waves-")]
+        else:                                   # the pulse-wind cases
+            only = [n for n in names if n.startswith("fluct-")]
         jobs.append(suite_jobs(r.model(m), only, r.edit))
         keys.append(("reading", r.name))
     for which, col in (("c_y", 1), ("c_θ", 2)):
@@ -651,6 +663,21 @@ def _wave_parts(ex):
     return w
 
 
+def _shared_text(ex) -> str:
+    """What the reading ``eq25-shared`` changed in the wave cases (roll and joint torques)."""
+    R = ex.readings.get("eq25-shared")
+    if not R:
+        return ""
+    keys = [k for k in ex.frames if k.startswith("waves-") and k in R]
+    droll = max(float(np.max(np.abs(R[k]["roll"].to_numpy() - ex.frames[k]["roll"].to_numpy())))
+                for k in keys)
+    dm = max(float(np.max(np.abs(R[k][c].to_numpy() - ex.frames[k][c].to_numpy())))
+             for k in keys for c in ("M2", "M3", "M4"))            # kN·m
+    return (f" Reading 'Φ_FWA_i on every body' (Eq. 25's torque shared by mass): over the "
+            f"{len(keys)} wave cases the roll changes by at most {droll:.1e}° and the joint "
+            f"torques by up to {dm:.1f} kN·m, so no roll item can change with it.")
+
+
 def _tau(ex, row):
     w = _wave_parts(ex)
     e = ex.est
@@ -666,7 +693,8 @@ def _tau(ex, row):
             f"2π√(I/(D g GM)) = {e['T_roll']:.1f} s (I = {e['I_G'] / 1e3:.1f} t·m², GM = "
             f"{e['GM']:.3f} m) is above the wave periods, so the response is "
             "inertia-controlled (∝ α0 τ², nearly the same for every τ) and the still-water "
-            "peak decides. The paper's ordering needs a response that follows the excitation.")
+            "peak decides. The paper's ordering needs a response that follows the excitation."
+            + _shared_text(ex))
     return text, ok
 
 
@@ -682,7 +710,7 @@ def _slow_fast(ex, row):
             f"(T = 15 s) and {s60:.1f}° (60 s). The waves' part of the roll is larger for slow "
             f"spreading in {n} of {N} cases (as the paper says), by at most {gap:.1f}°, but the "
             f"peak of the sum keeps the {s15 - s60:.1f}° still-water difference (the paper "
-            "has none: about 30° at every T).")
+            "has none: about 30° at every T)." + _shared_text(ex))
     return text, n * 2 >= N and s15 > s60
 
 
@@ -701,7 +729,7 @@ def _grows_H(ex, row):
             f"grows with H ({', '.join(f'{x:.1f}' for x in seq)}°), but at the instant of the "
             f"still-water peak ({s[i]:.1f}°) it is {', '.join(f'{x:+.1f}' for x in at)}°: "
             + (f"against the peak for H = {', '.join(against)} m, so the peak of the sum dips "
-               "before it grows." if against else "never against the peak."))
+               "before it grows." if against else "never against the peak.") + _shared_text(ex))
     return text, mono and bool(against)
 
 
@@ -812,23 +840,12 @@ def not_implemented_text(ex: Experiments) -> list[str]:
     """The readings not implemented, each with its estimated effect (numbers from
     :func:`estimates`)."""
     e = ex.est
-    m = paper_model()
-    amp = {}
-    for tau in paper.WAVE_TAU:
-        lam = e["g"] * tau ** 2 / (2 * np.pi)
-        amp[tau] = e["mass"] * e["g"] * e["GM"] * np.pi * 1.0 / lam
-    share = max(b.mass for b in m.bodies[1:]) / e["mass"]
     return [
         NOT_IMPLEMENTED["shielding"] + f" Estimate: the exposed heights sum to "
         f"{e['h_stowed']:.2f} m stowed (union {e['u_stowed']:.2f} m: stacked, no shielding) and "
         f"{e['h_spread']:.2f} m spread (union {e['u_spread']:.2f} m): a factor between "
         f"{e['h_stowed'] / e['u_stowed']:.1f} and {e['h_spread'] / e['u_spread']:.1f} that "
         "changes during spreading, not Table 3's constant ≈ 13.",
-        NOT_IMPLEMENTED["eq25-target"] + " Estimate: no base motion changes — with the joints "
-        "prescribed, Eq. 23 sees only the sum of the external actions, and a pure torque is "
-        "the same wherever it acts; the joint torques change by at most the deck's share, "
-        f"{share:.3f} × {amp[3] / 1e3:.1f} kN·m (H = 1 m, τ = 3 s) = "
-        f"{share * amp[3] / 1e3:.1f} kN·m, and the paper reports no joint torque in waves.",
         NOT_IMPLEMENTED["shen"],
     ]
 
