@@ -14,7 +14,7 @@ the object that owns a native one), so no address outlives its memory.
 
 The shared slots (:data:`CASE`) come first in every adapter's declaration, in this order, so
 that the shared kernels of this module (:func:`case_schedule`, :func:`case_loads`,
-:func:`case_added_mass`, :func:`case_aux_rate`) read them at the same positions in every
+:func:`base_solve`, :func:`case_aux_rate`) read them at the same positions in every
 engine's table.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ from numba.extending import intrinsic
 from hmm_core.problem import checks
 from hmm_core.hydrodynamics.cummins import added_mass_of
 from hmm_core.compiled import batchkernel as bk
-from hmm_core.compiled.kernels import hydro_wrench, radiation_rate
+from hmm_core.compiled.kernels import added_mass_terms, hydro_wrench, radiation_rate
 from hmm_core.compiled.linalg import cholesky_solve3
 from hmm_core.loads.common import Loads
 
@@ -134,12 +134,11 @@ def i1(tab, s):
 #: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.hydrodynamics.cummins.BaseHydro.plane)
 #: HP          (10,)        radiation/excitation constants (BaseHydro.packed)
 #: CR AR BR    (3, m) …     the radiation state space (m ≥ 1 rows, zeros without)
-#: MADD RADD   (3, 3), (3,) the added mass in base-origin coordinates at the call's state
 #: ==========  ===========  ==================================================================
 CASE = ("BODY", "TOPO", "HULL", "STAGES", "PAR", "VALUES", "QS", "QDS", "QDDS", "ORIGIN",
         "ANGLE", "COM", "COM_VEL", "OMEGA", "FORCE", "TORQUE", "LN", "BW", "TS", "VT", "SP", "MJ",
         "VAL2", "CASES", "AM", "HP", "CR",
-        "AR", "BR", "MADD", "RADD")
+        "AR", "BR")
 
 
 def slots(name: str, own: tuple) -> type[enum.IntEnum]:
@@ -244,8 +243,6 @@ def fill_case(table: Table, system) -> None:
         for s, a, shape in ((S.CR, hydro.C_r, (3, m)), (S.AR, hydro.A_r, (m, m)),
                             (S.BR, hydro.B_r, (m, 3))):
             table.put(s, np.ascontiguousarray(a, dtype=float).reshape(shape))
-    table.new(S.MADD, (3, 3))
-    table.new(S.RADD, (3,))
 
 
 # ----------------------------------------------------------------- the shared compiled case
@@ -349,36 +346,6 @@ def case_loads(t, y, tab):
 
 
 @njit(cache=True, error_model="numpy")
-def case_added_mass(qb, vb, tab):
-    """The base hull's added mass in base-origin coordinates at ``q_b = (x, y, θ)``,
-    ``v_b = (ẋ, ẏ, θ̇)`` into MADD (3, 3) and RADD (3,): ``M_add = Jᵀ A∞ J``,
-    ``r_add = −Jᵀ A∞ c`` with ``J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]``,
-    ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O`` (as ``hmm_core.hydrodynamics.cummins.BaseHydro.added_mass_base``).
-    Returns whether the added mass is on (MADD, RADD untouched when off)."""
-    am = f1(tab, _CS.AM)
-    if am[0] == 0.0:
-        return False
-    M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
-    c, s = math.cos(qb[2]), math.sin(qb[2])
-    rx = c * am[1] - s * am[2]
-    ry = s * am[1] + c * am[2]
-    w = vb[2]
-    cv0, cv1 = -w * w * rx, -w * w * ry
-    # Jᵀ A∞ into M: rows 0 and 1 are A∞'s, row 2 is −r_y A∞[0] + r_x A∞[1] + A∞[2]
-    for j in range(3):
-        a0, a1, a2 = am[3 + j], am[6 + j], am[9 + j]
-        M[0, j] = a0
-        M[1, j] = a1
-        M[2, j] = -ry * a0 + rx * a1 + a2
-    # then (Jᵀ A∞) J: columns 0 and 1 stay, column 2 is −r_y col 0 + r_x col 1 + col 2
-    for i in range(3):
-        g0, g1, g2 = M[i, 0], M[i, 1], M[i, 2]
-        r[i] = -(g0 * cv0 + g1 * cv1)
-        M[i, 2] = -ry * g0 + rx * g1 + g2
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def case_aux_rate(y, tab, out):
     """The radiation states' rates ``ż = A_r z + B_r u`` of the full state ``y`` into
     ``out[6:]`` (nothing without radiation states)."""
@@ -392,21 +359,30 @@ def case_aux_rate(y, tab, out):
 def base_solve(Mbb, b, tab, qb, vb, out):
     """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
     ``Mbb = (m00, m01, m02, m11, m12, m22)`` of the base block and the right side ``b = (b0,
-    b1, b2)`` (as ``hmm_core.compiled.linalg.cholesky_solve3``), the added mass at ``(q_b,
-    v_b)``."""
+    b1, b2)`` (as ``hmm_core.compiled.linalg.cholesky_solve3``), the base hull's added mass
+    at ``q_b = (x, y, θ)``, ``v_b = (ẋ, ẏ, θ̇)`` in base-origin coordinates: ``M_add = Jᵀ A∞
+    J``, ``r_add = −Jᵀ A∞ c``, ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O``
+    (``hmm_core.compiled.kernels.added_mass_terms``; as
+    ``hmm_core.hydrodynamics.cummins.BaseHydro.added_mass_base``)."""
     m00, m01, m02, m11, m12, m22 = Mbb
     b0, b1, b2 = b
-    if case_added_mass(qb, vb, tab):
-        M, r = f2(tab, _CS.MADD), f1(tab, _CS.RADD)
-        m00 += M[0, 0]
-        m01 += M[0, 1]
-        m02 += M[0, 2]
-        m11 += M[1, 1]
-        m12 += M[1, 2]
-        m22 += M[2, 2]
-        b0 += r[0]
-        b1 += r[1]
-        b2 += r[2]
+    am = f1(tab, _CS.AM)
+    if am[0] != 0.0:
+        c, s = math.cos(qb[2]), math.sin(qb[2])
+        rx = c * am[1] - s * am[2]
+        ry = s * am[1] + c * am[2]
+        w = vb[2]
+        (a00, a01, a02, a11, a12, a22), (w0, w1, w2) = added_mass_terms(
+            am, (rx, ry), (-w * w * rx, -w * w * ry))
+        m00 += a00
+        m01 += a01
+        m02 += a02
+        m11 += a11
+        m12 += a12
+        m22 += a22
+        b0 -= w0
+        b1 -= w1
+        b2 -= w2
     out[0], out[1], out[2] = cholesky_solve3((m00, m01, m02, m11, m12, m22), (b0, b1, b2))
 
 

@@ -438,6 +438,18 @@ def test_added_mass_base_is_jt_a_j():
                                      [0.0, 0.0, 5000.0]], rtol=EXACT)
 
 
+def test_compiled_added_mass_terms_by_hand():
+    # The one compiled form of the added mass (every engine's): A∞ = [[1, 0, 0.5], [0, 2, 0],
+    # [0.5, 0, 3]], r = P − O = (1, 2) m, so J = [[1, 0, −2], [0, 1, 1], [0, 0, 1]]:
+    # A∞ J has columns (1, 0, 0.5), (0, 2, 0), A∞ (−2, 1, 1) = (−1.5, 2, 2); then Jᵀ (A∞ J)
+    # has the upper triangle 1, 0, −1.5 / 2, 2 / (−2)(−1.5) + 2 + 2 = 7. With v = (1, 1):
+    # A∞ (1, 1, 0) = (1, 2, 0.5) and Jᵀ of it = (1, 2, −2 + 2 + 0.5) = (1, 2, 0.5).
+    am = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 2.0, 0.0, 0.5, 0.0, 3.0])
+    M, w = kernels.added_mass_terms(am, (1.0, 2.0), (1.0, 1.0))
+    assert M == pytest.approx((1.0, 0.0, -1.5, 2.0, 2.0, 7.0), rel=EXACT, abs=1e-15)
+    assert w == pytest.approx((1.0, 2.0, 0.5), rel=EXACT, abs=1e-15)
+
+
 @pytest.mark.parametrize("engine", ["hmm", "hmm-reference", "pinocchio", "mujoco", "drake"])
 def test_added_mass_in_the_equations_of_motion(box_am, engine):
     # The box at rest 0.1 m below its equilibrium (keel at y = −0.6), 10 m/s of wind.

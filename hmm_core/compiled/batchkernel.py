@@ -63,7 +63,7 @@ from hmm_core.compiled.layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD,
                      C_WAVE_SHARED, C_WAVES,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
-from hmm_core.compiled.kernels import hydro_wrench, radiation_rate, wind_at
+from hmm_core.compiled.kernels import added_mass_terms, hydro_wrench, radiation_rate, wind_at
 from hmm_core.compiled.linalg import cholesky_solve3
 
 U = np.uint64
@@ -717,7 +717,9 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
     ``(B − Gᵀ A∞ G) u = l + Gᵀ A∞ a*``; ``Gᵀ A∞ G − B`` is the mass matrix with the added
     mass (symmetric positive definite), solved by Cholesky
     (:func:`hmm_core.compiled.linalg.cholesky_solve3`). Then the base acceleration as in
-    :func:`_solve`."""
+    :func:`_solve`. ``G`` is ``J`` of :func:`hmm_core.compiled.kernels.added_mass_terms`
+    (O = the world origin, ``r = p``) with its columns in the order ``(θ̈, ẍ, ÿ)``, so
+    ``Gᵀ A∞ G`` and ``Gᵀ A∞ a*`` are that function's terms, permuted."""
     for c in range(nact):
         cs, sn = BW[_PC + c], BW[_PS + c]
         px = BW[_OX + c] + cs * AM[1] - sn * AM[2]
@@ -725,25 +727,15 @@ def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
         A, Bh, C, Dh = BW[_HA + c], BW[_HB + c], BW[_HC + c], BW[_HD + c]   # H*_0_1
         a0 = A * px - Bh * py + C
         a1 = Bh * px + A * py + Dh
-        # GA = Gᵀ A∞, row i; A∞[r, j] = AM[3 + 3 r + j]
-        g00 = -py * AM[3] + px * AM[6] + AM[9]
-        g01 = -py * AM[4] + px * AM[7] + AM[10]
-        g02 = -py * AM[5] + px * AM[8] + AM[11]
-        g10, g11 = AM[3], AM[4]              # (the third column of GA is not needed)
-        g20, g21 = AM[6], AM[7]
+        (m00, m01, m02, m11, m12, m22), (w0, w1, w2) = added_mass_terms(AM, (px, py),
+                                                                         (a0, a1))
         # K = Gᵀ A∞ G − B (upper triangle), B = [[−S, M_y, −M_x], [M_y, −m, 0], [−M_x, 0, −m]]
         Mx = LN[_SX + c]
         My = LN[_SY + c]
-        k00 = LN[_SS + c] + (-py * g00 + px * g01 + g02)
-        k01 = -My + g00
-        k02 = Mx + g01
-        k11 = mt + g10
-        k12 = g11
-        k22 = mt + g21
-        al, ax, ay = cholesky_solve3((k00, k01, k02, k11, k12, k22),
-                                     (-(LN[_L0 + c] + g00 * a0 + g01 * a1),
-                                      -(LN[_L1 + c] + g10 * a0 + g11 * a1),
-                                      -(LN[_L2 + c] + g20 * a0 + g21 * a1)))
+        al, ax, ay = cholesky_solve3((LN[_SS + c] + m22, -My + m02, Mx + m12, mt + m00, m01,
+                                      mt + m11),
+                                     (-(LN[_L0 + c] + w2), -(LN[_L1 + c] + w0),
+                                      -(LN[_L2 + c] + w1)))
         LN[_AL + c] = al
         LN[_AX + c] = ax
         LN[_AY + c] = ay

@@ -51,6 +51,31 @@ HY_SIZE = 10
 
 
 @njit(cache=True, error_model="numpy")
+def added_mass_terms(am, r, v):
+    """The base hull's added mass seen from a point O of body 1: ``(Jᵀ A∞ J`` as its upper
+    triangle ``(m00, m01, m02, m11, m12, m22), Jᵀ A∞ [v0, v1, 0])`` with ``J = [[1, 0, −r_y],
+    [0, 1, r_x], [0, 0, 1]]``, ``r = (r_x, r_y) = P − O`` (world axes), ``v = (v0, v1)``;
+    ``am`` is ``BaseHydro.plane`` (``[on, P_x, P_y, A∞ row major]``, A∞ symmetric). ``J``
+    maps O's accelerations ``(ẍ_O, ÿ_O, θ̈)`` to P's: ``a_P = J a_O + [v]`` with ``v`` P's
+    velocity-dependent acceleration. The one form of the added mass in every engine: the
+    adapters take O = body 1's origin (``v = −θ̇² r``), the batch kernel O = the world origin
+    with Eq. 23's unknowns ``(α, a_x, a_y)`` (a permutation of J's columns, ``v = a*``)."""
+    rx, ry = r
+    v0, v1 = v
+    a00, a01, a02 = am[3], am[4], am[5]
+    a10, a11, a12 = am[6], am[7], am[8]
+    a20, a21, a22 = am[9], am[10], am[11]
+    # row 2 of Jᵀ A∞ (rows 0 and 1 are A∞'s): −r_y A∞[0] + r_x A∞[1] + A∞[2]
+    g20 = -ry * a00 + rx * a10 + a20
+    g21 = -ry * a01 + rx * a11 + a21
+    g22 = -ry * a02 + rx * a12 + a22
+    # (Jᵀ A∞) J: columns 0 and 1 stay, column 2 is −r_y col 0 + r_x col 1 + col 2
+    return ((a00, a01, -ry * a00 + rx * a01 + a02, a11, -ry * a10 + rx * a11 + a12,
+             -ry * g20 + rx * g21 + g22),
+            (a00 * v0 + a01 * v1, a10 * v0 + a11 * v1, g20 * v0 + g21 * v1))
+
+
+@njit(cache=True, error_model="numpy")
 def hydro_wrench(t, z, CR, hp, frame, com):
     """The base hull's radiation memory ``−C_r z`` and BEM wave excitation
     ``Re(F e^{−iωt})`` at its reference point P, as a force on body 1 at its COM ``com =
