@@ -97,6 +97,10 @@ def test_the_declared_install_layout_finds_the_shipped_files(tmp_path):
             "                  'b': b.initial_base_state.tolist(),\n"
             "                  'hydro': b.hydro is not None}))\n")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    # the copy's kernels run as plain Python (numba's NUMBA_DISABLE_JIT): this test is about
+    # the files, and compiling the copy's kernels anew would take ten seconds; the wheel
+    # test below runs a compiled install
+    env["NUMBA_DISABLE_JIT"] = "1"
     r = _run([sys.executable, "-c", code], site_dir, env, timeout=300)
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout.strip().splitlines()[-1])
