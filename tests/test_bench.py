@@ -223,3 +223,23 @@ def test_script_and_module_entry_points():
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stderr
         assert "--quick" in p.stdout and "--engines" in p.stdout
+
+
+def test_hmm_call_split_is_the_differences_of_its_parts():
+    """The table 'engine hmm, one call': solve = the compiled loop's time, entry = direct −
+    solve, Python side = call − direct, each with its share of the call; nothing when a
+    part is missing."""
+    from validation.bench import hmm_markdown
+
+    def row(measure, s, status="ok"):
+        return {"engine": "hmm", "measure": measure, "median_s": s, "status": status}
+    rows = [row("accelerations", 4e-6), row("direct", 2e-6), row("solve", 1.5e-6),
+            row("entry", 4e-7), dict(row("accelerations", 9e-6), engine="pinocchio")]
+    md = hmm_markdown(rows)
+    lines = md.splitlines()
+    assert "| 1.5 µs | 38% |" in lines[2]            # the solve: 1.5 of 4 µs
+    assert "| 500 ns | 12% |" in lines[3]            # the entry: 2 − 1.5 µs
+    assert "| 400 ns | 10% |" in lines[4]            # the no-op call, measured alone
+    assert "| 2 µs | 50% |" in lines[5]              # the Python side: 4 − 2 µs
+    assert "| 4 µs | 100% |" in lines[6]
+    assert hmm_markdown(rows[:3]) == ""              # 'entry' not measured

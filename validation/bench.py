@@ -412,7 +412,54 @@ def _prepare_accelerations(bench: EngineBench, name, eng):
             parts["native_c"] = _repeat_call(compiled, len(pts), bench.options.batch_s)
     parts["loads"] = _repeat_call(shared_loads_call(bench.system, pts[len(pts) // 2]),
                                   len(pts), bench.options.batch_s)
+    if name == "hmm" and getattr(eng, "_lean", False):
+        parts.update(hmm_parts(eng, pts, bench.options.batch_s))
     return parts
+
+
+def hmm_parts(eng, pts, target_s: float) -> dict:
+    """Engine hmm's call split where its time goes (docs/solver.md): the compiled solve
+    called from Python on a preallocated answer (``direct``: the compiled call's entry and
+    the solve), the same solves in one compiled loop (``solve``: the solve alone), and a
+    compiled call that does nothing with the same four arguments (``entry``). The two
+    helpers compile here, before any timing, and are not cached (the benchmark's own)."""
+    from numba import njit
+
+    from engines.hmm import _solve
+
+    @njit
+    def solve_loop(ts, Y, rows, out):
+        k = 0
+        for i in range(ts.shape[0]):
+            k += _solve(ts[i], Y[i], rows, out)
+        return k
+
+    @njit
+    def entry(t, y, rows, out):
+        return y.shape[0] == rows[0, 1]
+
+    ts = np.array([float(t) for t, _ in pts])
+    Y = np.ascontiguousarray([np.asarray(y, dtype=float)[:6] for _, y in pts])
+    rows, out = eng._rows, np.empty(eng._nout)
+    solve_loop(ts, Y, rows, out)
+    entry(0.0, Y[0], rows, out)
+    ys = list(Y)
+
+    def direct():
+        for t, y in zip(ts.tolist(), ys):
+            _solve(t, y, rows, out)
+        return len(ys)
+
+    def loop():
+        return solve_loop(ts, Y, rows, out)
+
+    def noop():
+        y = ys[0]
+        for _ in range(len(ys)):
+            entry(0.5, y, rows, out)
+        return len(ys)
+    return {"direct": repeated(direct, target_s), "solve": repeated(loop, target_s),
+            "entry": repeated(noop, target_s)}
 
 
 def _repeat_call(call, count: int, target_s: float) -> Batch:
@@ -452,6 +499,8 @@ def shared_loads_call(system, point):
 #: the engine's raw native calls alone (``engine.native_calls()``), the shared compiled loads
 #: alone, and the remainder (call − native − loads: the adapter's own glue)
 PARTS = ("accelerations", "native", "native_c", "loads", "remainder")
+#: engine hmm's own parts of the call (:func:`hmm_parts`; a table of their own, not charted)
+HMM_PARTS = ("direct", "solve", "entry")
 
 
 def _prepare_rk4_step(bench: EngineBench, name, eng):
@@ -651,20 +700,29 @@ def run_engines_section(opts: Options) -> SectionResult:
     res.lines = [f"engines on {system.model.name} / {system.scenario.name} "
                  f"(medians, × fastest; machine load {_load()}):", "", table, "",
                  "one accelerations() call, part by part (medians):", "",
-                 breakdown_markdown(rows, names)]
+                 breakdown_markdown(rows, names)] + (["", hmm_markdown(rows)]
+                                                     if hmm_markdown(rows) else [])
     res.failed = any(r["status"] == "error" for r in rows)
     return res
 
 
 PART_LABELS = {"native": "native calls alone", "native_c": "native calls from compiled code",
-               "loads": "shared loads alone", "remainder": "adapter remainder"}
+               "loads": "shared loads alone", "remainder": "adapter remainder",
+               "direct": "hmm: compiled call from Python", "solve": "hmm: solve alone",
+               "entry": "hmm: compiled call entry alone"}
 PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.native_calls), "
                           "at one state",
                 "native_c": "; the same C calls made from one compiled call, as the adapter "
                             "makes them (engine.native_calls(compiled=True))",
                 "loads": "; engines.common.case_loads at the middle point, one dispatch",
                 "remainder": "; accelerations() − native (from compiled code where the "
-                             "adapter calls the C entry points) − loads (medians)"}
+                             "adapter calls the C entry points) − loads (medians)",
+                "direct": "; engines.hmm._solve(t, y, table, out) called from Python on a "
+                          "preallocated answer (no checks, no views)",
+                "solve": "; the same solves in one compiled loop over the points (no call "
+                         "entry)",
+                "entry": "; a compiled call with _solve's four arguments that does nothing "
+                         "(numba's dispatch: type checks and unboxing)"}
 
 
 def remainder_rows(rows, names, detail) -> list:
@@ -708,6 +766,25 @@ def breakdown_markdown(rows, names) -> str:
     return _md_table(["engine", "accelerations() call", "native calls alone",
                       "native calls from compiled code", "shared loads alone",
                       "adapter remainder", "call ÷ native"], body)
+
+
+def hmm_markdown(rows) -> str:
+    """Where engine hmm's call goes (medians): the solve, the compiled call's entry, the
+    Python side; empty when the parts were not measured."""
+    by = {r["measure"]: r for r in rows if r["engine"] == "hmm" and r["status"] == "ok"}
+    if not all(k in by for k in ("accelerations", "direct", "solve", "entry")):
+        return ""
+    a, d, s, e = (by[k]["median_s"] for k in ("accelerations", "direct", "solve", "entry"))
+    body = [["the solve (schedule, kinematics, loads, Eq. 23, torques), in a compiled loop",
+             fmt_time(s), f"{s / a:.0%}"],
+            ["the compiled call's entry (direct call − solve)", fmt_time(d - s),
+             f"{(d - s) / a:.0%}"],
+            ["(measured alone: a compiled call with the same four arguments that does "
+             "nothing, numba's dispatch)", fmt_time(e), f"{e / a:.0%}"],
+            ["the Python side: the answer and its two views, the method (call − direct)",
+             fmt_time(a - d), f"{(a - d) / a:.0%}"],
+            ["accelerations(), the whole call", fmt_time(a), "100%"]]
+    return _md_table(["engine hmm, one call", "median", "share"], body)
 
 
 def run_scaling_section(opts: Options) -> SectionResult:
@@ -1049,6 +1126,7 @@ def bench_report(rows, names, bench: EngineBench, traj_engine, table) -> str:
              table, "",
              "## What one accelerations() call is made of", "",
              breakdown_markdown(rows, names), "",
+             *([hmm_markdown(rows), ""] if hmm_markdown(rows) else []),
              "`native calls alone`: the raw calls of the engine's library that answer the "
              "question (`engine.native_calls()`: Pinocchio `forwardKinematics` + `crba` + "
              "`rnea`; MuJoCo `mj_fwdPosition` + `mj_fwdVelocity` + `mj_fwdAcceleration` + "
@@ -1114,7 +1192,7 @@ def bench_figure(rows, names):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [k for k in dict.fromkeys(r["measure"] for r in rows) if k not in PARTS[1:]]
+    keys = [k for k in dict.fromkeys(r["measure"] for r in rows) if k not in PARTS[1:] + HMM_PARTS]
     by = {(r["engine"], r["measure"]): r for r in rows}
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 4.0), squeeze=False)
