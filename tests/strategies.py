@@ -175,7 +175,7 @@ def scenarios(draw, model: Model) -> dict:
     data = {"name": "generated", "t_end": t_end, "dt": 0.005, "output_dt": 0.05,
             "waves": {"height": draw(_f(0.1, 1.0)), "period": draw(_f(2.0, 8.0)),
                       "excitation": draw(st.sampled_from(["eq25", "eq25-shared"]))},
-            "wind": {"mean_speed": draw(_f(-20.0, 20.0)),
+            "wind": {"mean_speed": draw(_f(-20.0, 20.0)), "shielding": draw(st.booleans()),
                      "fluctuating": {"v10": draw(_f(10.0, 30.0)), "order": draw(st.integers(2, 4)),
                                      "seed": draw(st.integers(0, 2 ** 16))}}}
     if stages:

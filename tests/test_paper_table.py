@@ -319,3 +319,19 @@ def test_shared_wave_torque_reading_moves_only_the_joint_torques(diagnosed):
                                                                      rel=1e-6), (k, c)
     r = {x["item"]: x for x in rows}["waves: roll peak under tau=5s below tau=3s (same T, H)"]
     assert "Reading 'Φ_FWA_i on every body'" in r["diagnosis"]
+
+
+def test_silhouette_reading_only_lowers_the_wind_sway(diagnosed):
+    """Reading 'shielding' over the wind cases: a hull's silhouette share is at most its own
+    exposed height, so the mean-wind sway at the end of spreading is at most the default's
+    in every Table 3 cell (and lower where the hulls stand side by side at the end); the
+    Table 3 diagnosis quotes it."""
+    frames, ex, rows = diagnosed
+    R = ex.readings["shielding"]
+    for T in paper.WIND_T:
+        for b in (2, 4, 6):
+            k = f"wind-T{T}-bf{b}"
+            a, s = float(frames[k]["sway"].iloc[-1]), float(R[k]["sway"].iloc[-1])
+            assert 0.0 < s < a, (k, a, s)
+    r = {x["item"]: x for x in rows}["Table 3: sway at end of spreading, T=15s, Beaufort 6"]
+    assert "Reading 'silhouette'" in r["diagnosis"]

@@ -62,8 +62,8 @@ BASE_SCENARIOS = [
     {"name": "fuzz-seq", "t_end": 1.0, "dt": 0.005, "output_dt": 0.05,
      "spreading": {"form": "sequential", "duration": 2.0, "profile": "quintic"},
      "waves": {"height": 0.6, "period": 4.0},
-     "wind": {"beaufort": 6, "fluctuating": {"v10": 23.6, "K": 0.03, "dt": 0.1, "order": 4,
-                                             "seed": 0}}},
+     "wind": {"beaufort": 6, "shielding": True,
+              "fluctuating": {"v10": 23.6, "K": 0.03, "dt": 0.1, "order": 4, "seed": 0}}},
     {"name": "fuzz-custom", "t_end": 0.5, "dt": 0.01, "output_dt": 0.05,
      "spreading": {"form": "custom", "profile": "cycloidal", "stage": [
          {"joint": "link3", "start": 0.0, "end": 0.4, "delta_deg": -90.0},

@@ -61,7 +61,7 @@ from numba import get_num_threads, njit
 
 from hmm_core.compiled.layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J, B_LEN, B_W, C_DAMP, C_GRAVITY,
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD,
-                     C_WAVE_SHARED, C_WAVES,
+                     C_WAVE_SHARED, C_WAVES, C_WIND_SHIELD,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
 from hmm_core.compiled.kernels import added_mass_terms, hydro_wrench, radiation_rate, wind_at
 from hmm_core.compiled.linalg import cholesky_solve3
@@ -180,6 +180,9 @@ _WDT = _ln.field()
 _WN = _ln.field()
 _PROF = _ln.field()
 _WSH = _ln.field()            # 1.0: Eq. 25's torque shared by the bodies by weight
+_WSHD = _ln.field()           # 1.0: the wind on the silhouette (wind.shielding)
+_XMAX = _ln.field()           # one hull: x range (its centre orders the hulls along the wind)
+_XMIN = _ln.field()
 _TAU = _ln.field()           # one stage: τ and the profile s, s', s''
 _SP = _ln.field()
 _DSP = _ln.field()
@@ -200,6 +203,7 @@ _JS, _JX, _JY = (_bw.field() for _ in range(3))         # J_k(0): trace, m c_x, 
 _D0, _D1, _D2 = (_bw.field() for _ in range(3))         # skew(H J) − Φ, summed over subtrees
 _TOUT = _bw.field()                                     # joint torque (output rows)
 _QL, _CQL, _SQL = (_bw.field() for _ in range(3))       # the q whose cos, sin were last taken
+_WLO, _WHI, _WXC = (_bw.field() for _ in range(3))      # hull above y = 0: y range, x centre
 _FB = _bw.rows
 
 # ---------------------------------------------------------------- time slots TS
@@ -511,7 +515,9 @@ def _loads(s0, nact, md, ln):
         for c in range(nact):
             LN[_YMAX + c] = -np.inf
             LN[_YMIN + c] = np.inf
-        for m in range(_Z, K):                         # world vertices and their y range
+            LN[_XMAX + c] = -np.inf
+            LN[_XMIN + c] = np.inf
+        for m in range(_Z, K):                         # world vertices and their ranges
             px, py = hull[a0 + m, 0], hull[a0 + m, 1]
             ix, iy = _2 * m * _L, (_2 * m + _1) * _L
             for c in range(nact):
@@ -525,8 +531,12 @@ def _loads(s0, nact, md, ln):
                 ymin = LN[_YMIN + c]
                 LN[_YMAX + c] = wy if wy > ymax else ymax
                 LN[_YMIN + c] = wy if wy < ymin else ymin
+                xmax = LN[_XMAX + c]
+                xmin = LN[_XMIN + c]
+                LN[_XMAX + c] = wx if wx > xmax else xmax
+                LN[_XMIN + c] = wx if wx < xmin else xmin
         _edge_sums(VT, K, nact, LN)
-        ln = body[k, B_LEN]
+        hl = body[k, B_LEN]                            # hull length
         ar = body[k, B_AREA]
         d0, d1, d2 = body[k, B_DMP], body[k, B_DMP + 1], body[k, B_DMP + 2]
         for c in range(nact):
@@ -539,7 +549,7 @@ def _loads(s0, nact, md, ln):
             gx = BW[bk + _GX + c]
             gy = BW[bk + _GY + c]
             if wet & (LN[_HYD + c] != 0.0):
-                fb = LN[_RHOG + c] * ln * a
+                fb = LN[_RHOG + c] * hl * a
                 fy += fb
                 tq += (cx - gx) * fb
             if wet & (LN[_DMP + c] != 0.0):
@@ -549,15 +559,19 @@ def _loads(s0, nact, md, ln):
                 tq -= f * d2 * BW[bk + _WW + c]
             pressure = TS[lb + _TP + c]
             ymax = LN[_YMAX + c]
-            if (pressure != 0.0) & (ymax > 0.0):
-                ymin = LN[_YMIN + c]
-                y_lo = ymin if ymin > 0.0 else 0.0
-                fw = pressure * ln * (ymax - y_lo)
+            ymin = LN[_YMIN + c]
+            y_lo = ymin if ymin > 0.0 else 0.0
+            BW[bk + _WLO + c] = y_lo                   # for the silhouette (_shielded_wind)
+            BW[bk + _WHI + c] = ymax
+            BW[bk + _WXC + c] = 0.5 * (LN[_XMIN + c] + LN[_XMAX + c])
+            if (pressure != 0.0) & (ymax > 0.0) & (LN[_WSHD + c] == 0.0):
+                fw = pressure * hl * (ymax - y_lo)
                 fx += fw
                 tq -= (0.5 * (y_lo + ymax) - gy) * fw
             BW[bk + _FX + c] = fx
             BW[bk + _FY + c] = fy
             BW[bk + _TQ + c] = tq
+    _shielded_wind(lb, nact, md, ln)
     wsum = 0.0                # Eq. 25's torque: on body 1, or shared by weight ("eq25-shared")
     for k in range(_Z, n):
         wsum += body[k, B_W]
@@ -568,6 +582,79 @@ def _loads(s0, nact, md, ln):
         for c in range(nact):
             f = share if LN[_WSH + c] != 0.0 else own
             BW[bk + _TQ + c] += f * TS[lb + _TW + c]
+
+
+@njit(cache=True, error_model="numpy")
+def _cut(a, me, c, off, BW):
+    """Breakpoint ``a`` of body ``me = (k, lo, hi, x_k, s)``'s exposed height ``[lo, hi]`` in
+    lane ``c``: ``a = 0, 1`` its ends, ``2 + 2j``, ``3 + 2j`` the ends of hull ``j`` upwind
+    of it (``s (x_j − x_k) < 0``, ``s`` the wind's sign) clipped to ``[lo, hi]``; NaN when
+    ``j`` is not such a hull (itself, no hull, nothing above the water, not upwind)."""
+    k, lo, hi, xk, sgn = me
+    if a < 2:
+        return lo if a == 0 else hi
+    j = (a - 2) // 2
+    if j == k or off[j + 1] == off[j]:
+        return np.nan
+    bj = U(j) * U(_FB) * _L
+    if not ((BW[bj + _WHI + c] > 0.0) & (sgn * (BW[bj + _WXC + c] - xk) < 0.0)):
+        return np.nan
+    y = BW[bj + (_WLO if a % 2 == 0 else _WHI) + c]
+    return lo if y < lo else (hi if y > hi else y)
+
+
+@njit(cache=True, error_model="numpy")
+def _shielded_wind(lb, nact, md, ln):
+    """The wind on the silhouette (``wind.shielding``, lanes with ``_WSHD``): each hull's
+    exposed height ``[y_lo, y_max]`` less the union of the heights of the hulls upwind of
+    it, on elementary segments between the breakpoints (:func:`_cut`), its force at the
+    exposed part's centroid height: the one compiled form of
+    ``hmm_core.loads.common.exposed_height`` in ``Loads.evaluate_reference``."""
+    body, LN, BW, TS = md.body, ln.LN, ln.BW, ln.TS
+    off = md.topo[body.shape[0]:]
+    n = body.shape[0]
+    na = 2 * n + 2
+    for c in range(nact):
+        pressure = TS[lb + _TP + c]
+        if (LN[_WSHD + c] == 0.0) | (pressure == 0.0):
+            continue
+        sgn = 1.0 if pressure > 0.0 else -1.0
+        for k in range(n):
+            bk = U(k) * U(_FB) * _L
+            if off[k + 1] == off[k] or not BW[bk + _WHI + c] > 0.0:
+                continue
+            me = (k, BW[bk + _WLO + c], BW[bk + _WHI + c], BW[bk + _WXC + c], sgn)
+            h = 0.0
+            mom = 0.0
+            for a in range(na):
+                ya = _cut(a, me, c, off, BW)
+                if not ya < me[2]:
+                    continue
+                first = True                   # the first breakpoint of its value only
+                for b in range(a):
+                    if _cut(b, me, c, off, BW) == ya:
+                        first = False
+                if not first:
+                    continue
+                yb = me[2]                     # the next breakpoint above ya
+                for b in range(na):
+                    y = _cut(b, me, c, off, BW)
+                    if (y > ya) & (y < yb):
+                        yb = y
+                mid = 0.5 * (ya + yb)
+                covered = False
+                for j in range(n):
+                    lo_j = _cut(2 + 2 * j, me, c, off, BW)
+                    if lo_j == lo_j:           # an upwind hull: its unclipped range
+                        bj = U(j) * U(_FB) * _L
+                        covered |= (BW[bj + _WLO + c] < mid) & (mid < BW[bj + _WHI + c])
+                if not covered:
+                    h += yb - ya
+                    mom += (yb - ya) * mid
+            yc = mom / h if h > 0.0 else 0.5 * (me[1] + me[2])
+            fw = pressure * body[k, B_LEN] * h
+            BW[bk + _FX + c] += fw
+            BW[bk + _TQ + c] -= (yc - BW[bk + _GY + c]) * fw
 
 
 @njit(cache=True, error_model="numpy")
@@ -940,6 +1027,7 @@ def _load_lane(c, b, live, Y, Y0, PAR, STG, ln, m):
     LN[_WN + c] = par[C_WIND_N]
     LN[_PROF + c] = par[C_PROFILE]
     LN[_WSH + c] = par[C_WAVE_SHARED]
+    LN[_WSHD + c] = par[C_WIND_SHIELD]
     n = U(STG.shape[1])
     M = STG.shape[2]
     for kb in range(n):

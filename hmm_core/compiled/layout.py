@@ -32,6 +32,7 @@ C_WIND_MEAN, _DT, _N   mean wind (m/s), fluctuating series step (s) and length
                        (0: no fluctuating series)
 C_RHO_G, C_Q_AIR       ρ_water g (N/m³), 0.625 ρ_air (kg/m³)
 C_WAVE_SHARED          1.0: the Eq. 25 torque shared by the bodies by weight ("eq25-shared")
+C_WIND_SHIELD          1.0: the wind on the silhouette, hulls shielding those downwind
 =====================  =====================================================
 
 and the stage table ``stages`` (S, 4): joint index, start (s), duration (s),
@@ -53,7 +54,8 @@ C_WAVE_AMP, C_WAVE_PERIOD = 6, 7
 C_WIND_MEAN, C_WIND_DT, C_WIND_N = 8, 9, 10
 C_RHO_G, C_Q_AIR = 11, 12
 C_WAVE_SHARED = 13
-C_SIZE = 14
+C_WIND_SHIELD = 14
+C_SIZE = 15
 
 PROFILE_CODE = {"quintic": 0, "cycloidal": 1}
 

@@ -78,7 +78,7 @@ class Loads:
 
     def __init__(self, model: Model, wind=None, wave_amplitude: float = 0.0,
                  wave_period: float = 1.0, switches: LoadSwitches = LoadSwitches(),
-                 hydro=None, wave_shared: bool = False):
+                 hydro=None, wave_shared: bool = False, wind_shielding: bool = False):
         self.model = model
         self.hydro = hydro
         self.aux_size = 0 if hydro is None else hydro.aux_size
@@ -88,6 +88,9 @@ class Loads:
         #: Eq. 25's torque shared by the bodies in proportion to their weight (scenario
         #: ``waves.excitation = "eq25-shared"``) instead of acting on body 1 alone
         self.wave_shared = bool(wave_shared)
+        #: Eq. 27's area as the silhouette (scenario ``wind.shielding``): each hull's exposed
+        #: height less the heights of the hulls upwind of it (:func:`exposed_height`)
+        self.wind_shielding = bool(wind_shielding)
         self.switches = switches
         env = model.environment
         self._weight = np.array([b.mass * env.g for b in model.bodies])
@@ -182,6 +185,7 @@ class Loads:
         v = self.wind_speed(t)
         pressure = self._q_air * v * abs(v)
         do_water = sw.hydrostatics or sw.damping
+        above = {}                       # hull index -> (y_lo, y_max, x centre) above y = 0
         for i, hull, length, a_hull, damping in self._hulls:
             world = transform(hull, s.origin[i], s.angle[i])
             com = s.com[i]
@@ -202,10 +206,20 @@ class Loads:
                 # the part above y = 0 of a connected polygon spans [max(ymin, 0), ymax]
                 ymax = world[:, 1].max()
                 if ymax > 0.0:
-                    y_lo = max(world[:, 1].min(), 0.0)
-                    fx = pressure * length * (ymax - y_lo)
-                    force[i, 0] += fx
-                    torque[i] -= (0.5 * (y_lo + ymax) - com[1]) * fx
+                    above[i] = (max(world[:, 1].min(), 0.0), ymax,
+                                0.5 * (world[:, 0].min() + world[:, 0].max()))
+        for i, hull, length, a_hull, damping in self._hulls:
+            if i in above:
+                y_lo, ymax, xc = above[i]
+                if self.wind_shielding:  # upwind: the smaller x centre when blowing to +x
+                    cover = [(a, b) for j, (a, b, x) in above.items()
+                             if j != i and np.sign(pressure) * (x - xc) < 0.0]
+                    h, yc = exposed_height(y_lo, ymax, cover)
+                else:
+                    h, yc = ymax - y_lo, 0.5 * (y_lo + ymax)
+                fx = pressure * length * h
+                force[i, 0] += fx
+                torque[i] -= (yc - s.com[i][1]) * fx
         if self.wave_amplitude != 0.0 and sw.waves:
             if self.wave_shared:       # Φ_FWA_i: body i's share m_i / Σ m of the torque
                 torque += self.wave_torque(t) * (self._weight / self._weight.sum())
@@ -214,6 +228,20 @@ class Loads:
         if self.hydro is not None:
             self._add_hydro(t, s, aux, force, torque)
         return force, torque
+
+
+def exposed_height(lo: float, hi: float, cover) -> tuple[float, float]:
+    """The height and the centroid height of ``[lo, hi]`` less the union of the intervals
+    ``cover`` (``[(a, b)]``): the part of a hull's exposed height that the hulls upwind of it
+    leave to the wind (``wind.shielding``). With nothing exposed: ``(0, (lo + hi) / 2)``."""
+    cuts = sorted({lo, hi} | {min(max(x, lo), hi) for ab in cover for x in ab})
+    h = m = 0.0
+    for a, b in zip(cuts, cuts[1:]):
+        mid = 0.5 * (a + b)
+        if not any(c0 < mid < c1 for c0, c1 in cover):
+            h += b - a
+            m += (b - a) * mid
+    return h, (m / h if h > 0.0 else 0.5 * (lo + hi))
 
 
 def _pack(loads: Loads):
@@ -226,6 +254,7 @@ def _pack(loads: Loads):
     par[L.C_WAVE_AMP] = loads.wave_amplitude
     par[L.C_WAVE_PERIOD] = loads.wave_period
     par[L.C_WAVE_SHARED] = float(loads.wave_shared)
+    par[L.C_WIND_SHIELD] = float(loads.wind_shielding)
     par[L.C_RHO_G] = loads._rho_g
     par[L.C_Q_AIR] = loads._q_air
     values = np.zeros(1)

@@ -32,7 +32,7 @@ WAVES_KEYS = ("height", "period", "GM", "excitation")
 #: how the waves act: the paper's long-wave roll torque (on the base, or shared by the bodies
 #: in proportion to their weight), or the BEM excitation (docs/hydro.md)
 EXCITATIONS = ("eq25", "eq25-shared", "bem")
-WIND_KEYS = ("beaufort", "mean_speed", "fluctuating")
+WIND_KEYS = ("beaufort", "mean_speed", "fluctuating", "shielding")
 FLUCTUATING_KEYS = ("v10", "K", "dt", "order", "seed")
 
 #: Physical ranges (inclusive) of scenario values, as ``(low, high)``; docs/inputs.md gives
@@ -84,6 +84,9 @@ class Wind:
     mean_speed: float = 0.0
     fluctuating: Fluctuating | None = None
     beaufort: int | None = None
+    #: Eq. 27's area as the system's silhouette: each hull's exposed height less what the
+    #: hulls upwind of it already cover (docs/model.md §5); False: each hull's own height
+    shielding: bool = False
 
 
 @dataclass
@@ -213,7 +216,8 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
             fl = Fluctuating(v10=ft.number("v10", d.v10), K=ft.number("K", d.K),
                              dt=ft.number("dt", d.dt), order=ft.integer("order", d.order),
                              seed=ft.integer("seed", d.seed, min=0))
-        wind = Wind(mean_speed=0.0 if mean is None else mean, fluctuating=fl, beaufort=beaufort)
+        wind = Wind(mean_speed=0.0 if mean is None else mean, fluctuating=fl, beaufort=beaufort,
+                    shielding=wd.boolean("shielding", False))
     sc = Scenario(name=name, t_end=t_end, dt=dt, output_dt=output_dt, schedule=schedule,
                   form=form, duration=duration, waves=waves, wind=wind, source=str(source))
     check_scenario(sc, model)

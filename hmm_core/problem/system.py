@@ -83,7 +83,8 @@ class System:
         self.wind = wind
         self.loads = Loads(model, wind=wind, wave_amplitude=amp, wave_period=period,
                            switches=switches, hydro=self.hydro,
-                           wave_shared=waves is not None and waves.excitation == "eq25-shared")
+                           wave_shared=waves is not None and waves.excitation == "eq25-shared",
+                           wind_shielding=scenario.wind is not None and scenario.wind.shielding)
         self.initial_base_state = np.array([0.0, self.equilibrium.y, self.equilibrium.theta,
                                             0.0, 0.0, 0.0])
 

@@ -57,6 +57,8 @@ class Reading:
     #: {body name: inertia (kg·m²)} replacing the model's
     inertia: tuple = ()
     excitation: str | None = None
+    #: the wind cases' ``wind.shielding`` (True: the silhouette, hulls upwind shielding)
+    shielding: bool = False
 
     def model(self, m):
         if self.inertia:
@@ -76,6 +78,8 @@ class Reading:
             data.setdefault("wind", {})["mean_speed"] = self.pulse_mean
         if self.excitation is not None and "waves" in data:
             data["waves"]["excitation"] = self.excitation
+        if self.shielding and "wind" in data:
+            data["wind"]["shielding"] = True
         return data
 
 
@@ -109,15 +113,16 @@ READINGS = (
             "alone (scenario waves.excitation = \"eq25-shared\"). With the joints prescribed "
             "the base moves exactly as before; only the joint torques change.",
             excitation="eq25-shared"),
+    Reading("shielding", "silhouette",
+            "Eq. 27's A is the silhouette of the whole system: each hull's exposed height "
+            "less the heights of the hulls upwind of it (scenario wind.shielding = true); "
+            "stowed, the hulls are stacked and nothing changes, spread side by side the "
+            "upwind deck shields the base and the other deck.", shielding=True),
 )
 BY_NAME = {r.name: r for r in READINGS}
 
-#: readings not implemented (they need kernel changes); :func:`estimates` computes the
-#: effect that the text quotes
+#: readings not implemented as an option of their own
 NOT_IMPLEMENTED = {
-    "shielding": "Eq. 27's A as the silhouette of the whole system (bodies shielding each "
-                 "other) instead of each body's exposed area: needs a wind load over the "
-                 "union of the hulls (not a parameter).",
     "shen": "Shen et al.'s dynamic fluid force as added mass and radiation damping: the "
             "--bem option (the base hull's BEM hydrodynamics) is this reading for the base; "
             "its column appears with --bem.",
@@ -309,6 +314,8 @@ def run(frames: dict, band_n: int = 0, executor=None, band_executor=None,
             only = names
         elif r.excitation is not None:          # the wave cases
             only = [n for n in names if n.startswith("waves-")]
+        elif r.shielding:                       # the cases with wind
+            only = [n for n in names if n.startswith(("wind-", "fluct-"))]
         else:                                   # the pulse-wind cases
             only = [n for n in names if n.startswith("fluct-")]
         jobs.append(suite_jobs(r.model(m), only, r.edit))
@@ -488,13 +495,17 @@ def _table3(ex, row):
     dev = max(abs(_ours(ex, "area-per-metre", f"Table 3: sway at end of spreading, T={c[0]}s, "
                                               f"Beaufort {c[1]}")[0] / paper.TABLE3[c[0]][c[1]]
                   - 1.0) for c in cells)
+    vs, hs = _ours(ex, "shielding", row["item"])
     text = (f"The wind force is {row['ours'] / row['paper']:.1f} × the paper's here and "
             f"{ratio.mean():.1f} × on average over the 9 cells ({ratio.min():.1f}–"
             f"{ratio.max():.1f}), while L = {LENGTH:g} m: the effective wind area each table "
             f"implies (A = 2 s M / (P T²)) is {a_paper:.2f} m² for the paper and "
             f"{a_ours:.1f} m² for ours ({a_ours / a_paper:.1f} ×). Reading 'A per metre' "
             f"(the force ÷ L): {_f(v)} m, {h}; under it all 9 cells are within "
-            f"{100 * dev:.0f} % of the paper's.")
+            f"{100 * dev:.0f} % of the paper's. Reading 'silhouette' (hulls upwind shielding "
+            f"those downwind; spread, the exposed heights sum to {e['h_spread']:.2f} m, their "
+            f"union is {e['u_spread']:.2f} m): {_f(vs)} m, {hs}: a factor that changes during "
+            "spreading, not a constant ≈ 13.")
     return text, h == "held"
 
 
@@ -839,15 +850,7 @@ def band_sources() -> list[str]:
 def not_implemented_text(ex: Experiments) -> list[str]:
     """The readings not implemented, each with its estimated effect (numbers from
     :func:`estimates`)."""
-    e = ex.est
-    return [
-        NOT_IMPLEMENTED["shielding"] + f" Estimate: the exposed heights sum to "
-        f"{e['h_stowed']:.2f} m stowed (union {e['u_stowed']:.2f} m: stacked, no shielding) and "
-        f"{e['h_spread']:.2f} m spread (union {e['u_spread']:.2f} m): a factor between "
-        f"{e['h_stowed'] / e['u_stowed']:.1f} and {e['h_spread'] / e['u_spread']:.1f} that "
-        "changes during spreading, not Table 3's constant ≈ 13.",
-        NOT_IMPLEMENTED["shen"],
-    ]
+    return [NOT_IMPLEMENTED["shen"]]
 
 
 def notes(rows, ex: Experiments) -> dict:
