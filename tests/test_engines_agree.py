@@ -12,24 +12,33 @@ from conftest import DATA, PAPER
 from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 ENGINES = ["hmm", "hmm-reference", "pinocchio", "mujoco", "mujoco-native"]
-PAIRS = list(itertools.combinations(ENGINES, 2))
+#: the pairs with the plain numpy reference run in the slow tier (its 6 s runs take 4–5 s
+#: each); the compiled hmm is held to it per call everywhere and over whole runs in
+#: tests/test_fast.py
+PAIRS = [pytest.param(p, id="~".join(p),
+                      marks=[pytest.mark.slow] if "hmm-reference" in p else [])
+         for p in itertools.combinations(ENGINES, 2)]
 CASES = ["traj-static", "traj-waves", "traj-wind", "traj-fluct"]
 
 
 @pytest.fixture(scope="module")
 def tables():
-    out = {}
-    for c in CASES:
-        s = System.from_files(PAPER, DATA / f"{c}.toml")
-        out[c] = {e: engines.simulate(s, e) for e in ENGINES}
-    return out
+    """``tables(case, engine)``: the engine's table of the case, each run once, on demand."""
+    done = {}
+
+    def table(case, engine):
+        if (case, engine) not in done:
+            s = System.from_files(PAPER, DATA / f"{case}.toml")
+            done[case, engine] = engines.simulate(s, engine)
+        return done[case, engine]
+    return table
 
 
-@pytest.mark.parametrize("pair", PAIRS, ids=["~".join(p) for p in PAIRS])
+@pytest.mark.parametrize("pair", PAIRS)
 @pytest.mark.parametrize("case", CASES)
 def test_trajectories_agree(tables, case, pair):
     """Every engine pair, every quantity, within its tier's tolerance (the report's rule)."""
-    a, b = (tables[case][e] for e in pair)
+    a, b = (tables(case, e) for e in pair)
     assert list(a.columns) == list(b.columns) and len(a) == len(b)
     tol = TOLERANCE[tier(*pair)]
     for q, m in compare_frames(a, b).items():
