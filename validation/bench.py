@@ -1061,8 +1061,9 @@ def _cell(r) -> str:
 
 
 def bench_markdown(rows, names) -> str:
-    """The compact table: one row per engine, one column per measure, ``median (× fastest)``."""
-    keys = list(dict.fromkeys(r["measure"] for r in rows))
+    """The compact table: one row per engine, one column per measure, ``median (× fastest)``
+    (engine hmm's own parts have a table of their own, :func:`hmm_markdown`)."""
+    keys = [k for k in dict.fromkeys(r["measure"] for r in rows) if k not in HMM_PARTS]
     labels = {r["measure"]: f"{r['label']} / {r['per']}" for r in rows}
     by = {(r["engine"], r["measure"]): r for r in rows}
     body = [[n] + [_cell(by[(n, k)]) if (n, k) in by else "—" for k in keys] for n in names]
