@@ -848,8 +848,7 @@ def band_sources() -> list[str]:
 
 
 def not_implemented_text(ex: Experiments) -> list[str]:
-    """The readings not implemented, each with its estimated effect (numbers from
-    :func:`estimates`)."""
+    """The readings that are not an option of their own, each with where it is run."""
     return [NOT_IMPLEMENTED["shen"]]
 
 

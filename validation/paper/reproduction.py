@@ -444,8 +444,8 @@ def to_markdown(rows, notes: dict | None = None) -> str:
     if diag and notes:
         L += ["Readings of the paper (each the same for every case; the whole suite runs "
               "under each):", ""] + [f"* {t}" for t in notes["readings"]]
-        L += ["", "Readings not implemented (they need kernel changes), with their estimated "
-              "effect:", ""] + [f"* {t}" for t in notes["not_implemented"]]
+        L += ["", "Readings not run as an option of their own, and where they are:", ""]
+        L += [f"* {t}" for t in notes["not_implemented"]]
         L += ["", notes["band"], ""] + [f"* {t}" for t in notes["band_ranges"]] + [""]
     head = ["item", "paper", "ours", "unit", "compared", "held"]
     if bem:

@@ -1136,8 +1136,8 @@ def _diagnosis_blocks(rows, notes) -> list:
                    "Items whose verdict is not 'held' under every reading; a cell is our value "
                    "under that reading, marked by its verdict.", "reading-table"))
     if notes:
-        B += [Para("Readings not implemented (they need kernel changes), with their estimated "
-                   "effect:"), Bullets([[t] for t in notes["not_implemented"]]),
+        B += [Para("Readings not run as an option of their own, and where they are:"),
+              Bullets([[t] for t in notes["not_implemented"]]),
               Heading(3, "The reconstruction band", "band"), Para(notes["band"])]
         if notes["band_ranges"]:
             B.append(Bullets([[t] for t in notes["band_ranges"]]))
