@@ -47,7 +47,9 @@ def examples(n: int) -> int:
 def pytest_sessionstart(session):
     """Compile every numba path once, two processes side by side, before the first test
     (validation/compile.py; a no-op when its markers say it is done), so that no test pays
-    for a compile that another path would have shared."""
+    for a compile that another path would have shared. With pytest-xdist (pyproject.toml's
+    ``-n 2``) this runs in the main process before the workers start (xdist starts them in
+    its own, ``trylast`` session start), and each worker's own call finds the markers."""
     from validation.compile import ensure
 
     ensure(("engines", "batch"))

@@ -139,9 +139,11 @@ def test_quick_run_writes_consistent_tables(tmp_path):
     parts = ["native", "loads", "remainder"]        # of the accelerations() call, every engine
     with_c = set(df[df.measure == "native_c"].engine)   # native calls from compiled code
     assert with_c <= {"mujoco", "mujoco-native"}
-    assert len(df) == len(AVAILABLE) * (len(measures) + len(parts)) + len(with_c)
+    own = [("hmm", m) for m in bench.HMM_PARTS] if "hmm" in AVAILABLE else []  # hmm's split
+    assert len(df) == len(AVAILABLE) * (len(measures) + len(parts)) + len(with_c) + len(own)
     assert sorted(zip(df.engine, df.measure)) == sorted(
-        [(e, m) for e in AVAILABLE for m in measures + parts] + [(e, "native_c") for e in with_c])
+        [(e, m) for e in AVAILABLE for m in measures + parts] + [(e, "native_c") for e in with_c]
+        + own)
     assert set(df.status) <= {"ok", "n/a", "derived"}
     # the remainder is the call less its native calls (from compiled code where the adapter
     # makes them so) and the shared loads, to round-off of the medians
