@@ -471,6 +471,24 @@ def _rss_mb() -> float:
         return float("nan")
 
 
+def solve_frequencies(cpt, solver, body, dofs, omegas, env, bar):
+    """Every frequency of ``omegas`` in turn (:func:`solve_frequency`), each timed, with the
+    process's memory after it, on the progress ``bar`` (closed at the end): ``(results,
+    seconds, rss_mb)``. The single- and the multi-hull databases' loop."""
+    results, seconds, rss = [], [], []
+    for w in omegas:
+        t0 = time.perf_counter()
+        results.extend(solve_frequency(cpt, solver, body, dofs, w, env))
+        seconds.append(time.perf_counter() - t0)
+        rss.append(_rss_mb())
+        bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
+        bar.update(1)
+        bar.line(f"[{bar.units + 1}/{len(omegas)}] ω = {w:g} rad/s ({seconds[-1]:.1f} s, "
+                 f"{rss[-1]:.0f} MB)")
+    bar.close()
+    return results, seconds, rss
+
+
 def solve_frequency(cpt, solver, body, dofs, w: float, env: dict) -> list:
     """Capytaine's radiation problems of every dof in ``dofs`` and (finite ``w``) the beam-sea
     diffraction problem at ``w``, solved; a failed problem raises ``RuntimeError``."""
@@ -502,20 +520,10 @@ def compute_dataset(hull: StowedHull, settings: Settings, *, progress: bool = Tr
     solver = cpt.BEMSolver()
     env = dict(rho=hull.rho, g=hull.g, water_depth=settings.water_depth)
     omegas = list(settings.omegas) + [float("inf")]
-    results, seconds, rss = [], [], []
     # a bar on a terminal; elsewhere one line per frequency (never a carriage return)
     bar = Progress(len(omegas), f"BEM {settings.mesh_size:g} m", "ω", enabled=progress,
                    tenths=False)
-    for w in omegas:
-        t0 = time.perf_counter()
-        results.extend(solve_frequency(cpt, solver, body, DOFS, w, env))
-        seconds.append(time.perf_counter() - t0)
-        rss.append(_rss_mb())
-        bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
-        bar.update(1)
-        bar.line(f"[{bar.units + 1}/{len(omegas)}] ω = {w:g} rad/s ({seconds[-1]:.1f} s, "
-                 f"{rss[-1]:.0f} MB)")
-    bar.close()
+    results, seconds, rss = solve_frequencies(cpt, solver, body, DOFS, omegas, env, bar)
     ds = cpt.assemble_dataset(results, hydrostatics=True)
     if "inertia_matrix" in ds:
         # Capytaine's estimate for a homogeneous hull; our mass matrix comes from the model

@@ -52,7 +52,8 @@ from scipy import optimize  # noqa: E402
 
 from hmm_core.problem.errors import InputError  # noqa: E402
 from hmm_core.problem.geometry import area_centroid, clip_below, transform, waterline_segments  # noqa: E402
-from hmm_core.hydrodynamics.database import CHECKSUM_ATTR, data_checksum, transform_matrix  # noqa: E402
+from hmm_core.hydrodynamics.database import (CHECKSUM_ATTR, data_checksum, hydrostatic_stiffness,  # noqa: E402
+                                             transform_matrix)
 from hmm_core.loads.hydrostatics import net_static_load, solve_equilibrium, static_states  # noqa: E402
 from hmm_core.problem.model import Model  # noqa: E402
 from validation import hydro as H  # noqa: E402
@@ -567,27 +568,10 @@ def buoyancy_stiffness(hull: WetHull, rho: float, g: float, hs: dict) -> np.ndar
 
 def our_stiffness(model: Model, cfg: Configuration, point, step: float = 1e-6) -> np.ndarray:
     """Our hydrostatic stiffness of the system held rigid in ``cfg`` about ``point`` (3 × 3):
-    central differences of ``hmm_core.loads.hydrostatics.net_static_load`` (gravity and exact
-    clipped buoyancy) at the configuration's joint angles, as ``hmm_core.hydrodynamics.database.
-    hydrostatic_stiffness`` does for the stowed system."""
-    P = np.asarray(point, dtype=float)
-    o0 = np.array([0.0, cfg.y])
-
-    def gen_force(u):
-        dx, dy, dth = u
-        c, s = np.cos(dth), np.sin(dth)
-        o = P + np.array([c * (o0[0] - P[0]) - s * (o0[1] - P[1]),
-                          s * (o0[0] - P[0]) + c * (o0[1] - P[1])]) + (dx, dy)
-        fy, m0, fx = net_static_load(model, (o[0], o[1], cfg.theta + dth), cfg.q)
-        Pd = P + (dx, dy)
-        return np.array([fx, fy, m0 - (Pd[0] * fy - Pd[1] * fx)])
-
-    C = np.zeros((3, 3))
-    for j in range(3):
-        e = np.zeros(3)
-        e[j] = step
-        C[:, j] = -(gen_force(e) - gen_force(-e)) / (2.0 * step)
-    return 0.5 * (C + C.T)
+    ``hmm_core.hydrodynamics.database.hydrostatic_stiffness`` (central differences of
+    gravity and exact clipped buoyancy) at the configuration's pose and joint angles."""
+    return hydrostatic_stiffness(model, point, base_pose=(0.0, cfg.y, cfg.theta), step=step,
+                                 q=cfg.q)
 
 
 def assembled_stiffness(cfg: Configuration, C_blocks, point, volumes=None) -> np.ndarray:
@@ -683,20 +667,10 @@ def compute_dataset(cfg: Configuration, settings: MultiSettings, *, progress: bo
     solver = cpt.BEMSolver()
     env = dict(rho=cfg.rho, g=cfg.g, water_depth=settings.water_depth)
     omegas = list(settings.omegas) + [float("inf")]
-    results, seconds, rss = [], [], []
     bar = Progress(len(omegas), f"BEM {cfg.name} {settings.mesh_size:g} m", "ω",
                    enabled=progress, tenths=False)
-    dofs = list(body.dofs)
-    for w in omegas:
-        t0 = time.perf_counter()
-        results.extend(H.solve_frequency(cpt, solver, body, dofs, w, env))
-        seconds.append(time.perf_counter() - t0)
-        rss.append(H._rss_mb())
-        bar.set_postfix(s=f"{seconds[-1]:.1f}", rss=f"{rss[-1]:.0f}MB")
-        bar.update(1)
-        bar.line(f"[{bar.units + 1}/{len(omegas)}] ω = {w:g} rad/s ({seconds[-1]:.1f} s, "
-                 f"{rss[-1]:.0f} MB)")
-    bar.close()
+    results, seconds, rss = H.solve_frequencies(cpt, solver, body, list(body.dofs), omegas,
+                                                env, bar)
     ds = cpt.assemble_dataset(results, hydrostatics=False)
     names = _dof_map(cfg)
     ds = ds.assign_coords(influenced_dof=[names[str(d)] for d in ds.influenced_dof.values],

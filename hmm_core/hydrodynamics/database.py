@@ -346,8 +346,10 @@ def rigid_body_mass_matrix(model: Model, point, base_pose=None) -> np.ndarray:
     return M
 
 
-def hydrostatic_stiffness(model: Model, point, base_pose=None, step: float = 1e-6) -> np.ndarray:
-    """Linear hydrostatic stiffness of the stowed system about ``point`` (3×3).
+def hydrostatic_stiffness(model: Model, point, base_pose=None, step: float = 1e-6,
+                          q=None) -> np.ndarray:
+    """Linear hydrostatic stiffness of the system held rigid about ``point`` (3×3): stowed,
+    or at the joint angles ``q`` (rad, one per body; the base pose then must be given).
 
     Central finite differences of our exact hydrostatics (gravity plus
     buoyancy by polygon clipping, :func:`hmm_core.loads.hydrostatics.net_static_load`)
@@ -365,7 +367,7 @@ def hydrostatic_stiffness(model: Model, point, base_pose=None, step: float = 1e-
         c, s = np.cos(dth), np.sin(dth)
         o = P + np.array([c * (o0[0] - P[0]) - s * (o0[1] - P[1]),
                           s * (o0[0] - P[0]) + c * (o0[1] - P[1])]) + (dx, dy)
-        fy, m0, fx = net_static_load(model, (o[0], o[1], th0 + dth))
+        fy, m0, fx = net_static_load(model, (o[0], o[1], th0 + dth), q)
         Pd = P + (dx, dy)
         return np.array([fx, fy, m0 - (Pd[0] * fy - Pd[1] * fx)])
 
