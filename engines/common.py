@@ -30,7 +30,8 @@ from numba.extending import intrinsic
 from hmm_core.problem import checks
 from hmm_core.hydrodynamics.cummins import added_mass_of
 from hmm_core.compiled import batchkernel as bk
-from hmm_core.compiled.kernels import added_mass_terms, hydro_wrench, radiation_rate
+from hmm_core.compiled.kernels import (hull_forces, hull_point, radiation_rate,
+                                      stacked_mass_terms, wrench_at_com)
 from hmm_core.compiled.linalg import cholesky_solve3
 from hmm_core.loads.common import Loads
 
@@ -131,14 +132,19 @@ def i1(tab, s):
 #: VT SP       (…,)           the schedule and the loads are the batch kernel's on lane 0
 #: MJ VAL2     (n,), (1, L)   stage slots per joint, the wind series as a batch of one
 #: CASES       (1,)           int: the case index of lane 0 (0)
-#: AM          (12,)        added mass ``[on, P_x, P_y, A∞]`` (hmm_core.hydrodynamics.cummins.BaseHydro.plane)
-#: HP          (10,)        radiation/excitation constants (BaseHydro.packed)
-#: CR AR BR    (3, m) …     the radiation state space (m ≥ 1 rows, zeros without)
+#: HT          (N, 3)       the wet hulls ``[body, P_x, P_y]`` (BaseHydro.hulls_packed; N = 0
+#:                          without the option), d = 3N their dofs
+#: AI          (d, d)       their coupled A∞ ((0, 0) with the added mass off)
+#: HP          (2 + 2d,)    the wave excitation (BaseHydro.packed)
+#: CR AR BR    (d, m) …     the radiation state space (m = 0: none)
+#: PH UH AS GB (N, 2) …     per call: the hulls' points, velocities u (d,), a* (d,), the base
+#: XH GW AL    …              Jacobian rows (d, 3), their loads and a work row (d,), α* (n,)
+#: MAB         (6,)         per call: the base block of the added mass (upper triangle)
 #: ==========  ===========  ==================================================================
 CASE = ("BODY", "TOPO", "HULL", "STAGES", "PAR", "VALUES", "QS", "QDS", "QDDS", "ORIGIN",
         "ANGLE", "COM", "COM_VEL", "OMEGA", "FORCE", "TORQUE", "LN", "BW", "TS", "VT", "SP", "MJ",
-        "VAL2", "CASES", "AM", "HP", "CR",
-        "AR", "BR")
+        "VAL2", "CASES", "HT", "AI", "HP", "CR", "AR", "BR", "PH", "UH", "AS", "GB", "XH", "GW",
+        "AL", "MAB")
 
 
 def slots(name: str, own: tuple) -> type[enum.IntEnum]:
@@ -229,20 +235,28 @@ def fill_case(table: Table, system) -> None:
                  (S.MJ, one.cs.MJ), (S.VAL2, one.cs.VAL), (S.CASES, ln.cases)):
         table.put(s, a)
     hydro = system.loads.hydro
-    am = added_mass_of(system.loads)
-    table.put(S.AM, np.ascontiguousarray(am.plane, dtype=float) if am is not None
-              else np.zeros(12))
+    N = 0 if hydro is None else len(hydro.hulls)
+    d, m = 3 * N, 0 if hydro is None else hydro.aux_size
     if hydro is None:
-        table.new(S.HP, (10,))
-        table.new(S.CR, (3, 0))
+        table.new(S.HT, (0, 3))
+        table.new(S.AI, (0, 0))
+        table.new(S.HP, (2,))
+        table.new(S.CR, (0, 0))
         table.new(S.AR, (0, 0))
-        table.new(S.BR, (0, 3))
+        table.new(S.BR, (0, 0))
     else:
-        m = hydro.aux_size
+        table.put(S.HT, np.ascontiguousarray(hydro.hulls_packed, dtype=float))
+        table.put(S.AI, np.ascontiguousarray(hydro.added, dtype=float))
         table.put(S.HP, np.ascontiguousarray(hydro.packed(system.loads.switches.waves)))
-        for s, a, shape in ((S.CR, hydro.C_r, (3, m)), (S.AR, hydro.A_r, (m, m)),
-                            (S.BR, hydro.B_r, (m, 3))):
+        for s, a, shape in ((S.CR, hydro.C_r, (d, m)), (S.AR, hydro.A_r, (m, m)),
+                            (S.BR, hydro.B_r, (m, d))):
             table.put(s, np.ascontiguousarray(a, dtype=float).reshape(shape))
+    table.new(S.PH, (N, 2))
+    for s in (S.UH, S.AS, S.XH, S.GW):
+        table.new(s, (d,))
+    table.new(S.GB, (d, 3))
+    table.new(S.AL, (n,))
+    table.new(S.MAB, (6,))
 
 
 # ----------------------------------------------------------------- the shared compiled case
@@ -334,15 +348,99 @@ def case_loads(t, y, tab):
     bk.loads_case(t, bk.BodyArrays(origin, angle, com, f2(tab, _CS.COM_VEL),
                                    f1(tab, _CS.OMEGA)),
                   model_arrays(tab), _case_arrays(tab), _lanes(tab), force, torque)
-    hp = f1(tab, _CS.HP)
-    cr = f2(tab, _CS.CR)
-    if cr.shape[1] > 0 or hp[9] != 0.0:
-        fx, fy, tq = hydro_wrench(t, (y, np.int64(6), np.int64(1)), cr, hp,
-                                  (origin[0, 0], origin[0, 1], math.cos(angle[0]),
-                                   math.sin(angle[0])), (com[0, 0], com[0, 1]))
-        force[0, 0] += fx
-        force[0, 1] += fy
-        torque[0] += tq
+    if tab[_CS.HT, 1] > 0:
+        _hull_loads(t, y, tab)
+
+
+@njit(cache=True, error_model="numpy")
+def _hull_loads(t, y, tab):
+    """The wet hulls' loads on the engine's body states: their points, velocities (the
+    radiation input, UH) and base Jacobian rows (GB); the radiation memory and the wave
+    excitation; with the added mass ``−A∞ a*`` (a*: the hulls' accelerations at zero base
+    acceleration, from the chain of hinges: ``Σ_i (α*_i ẑ × s_i − ω_i² s_i)``) and the base
+    block ``Gᵀ A∞ G`` (MAB). The loads go to the hulls' bodies (FORCE, TORQUE)."""
+    ht, ai = f2(tab, _CS.HT), f2(tab, _CS.AI)
+    origin, angle, com = f2(tab, _CS.ORIGIN), f1(tab, _CS.ANGLE), f2(tab, _CS.COM)
+    com_vel, omega = f2(tab, _CS.COM_VEL), f1(tab, _CS.OMEGA)
+    force, torque = f2(tab, _CS.FORCE), f1(tab, _CS.TORQUE)
+    ph, uh, ast, gb, xh = (f2(tab, _CS.PH), f1(tab, _CS.UH), f1(tab, _CS.AS), f2(tab, _CS.GB),
+                           f1(tab, _CS.XH))
+    N = ht.shape[0]
+    for h in range(N):
+        k = np.int64(ht[h, 0])
+        px, py = hull_point((origin[k, 0], origin[k, 1], math.cos(angle[k]),
+                             math.sin(angle[k])), (ht[h, 1], ht[h, 2]))
+        ph[h, 0], ph[h, 1] = px, py
+        w = omega[k]
+        uh[3 * h] = com_vel[k, 0] - w * (py - com[k, 1])
+        uh[3 * h + 1] = com_vel[k, 1] + w * (px - com[k, 0])
+        uh[3 * h + 2] = w
+        rx, ry = px - origin[0, 0], py - origin[0, 1]
+        gb[3 * h, 0], gb[3 * h, 1], gb[3 * h, 2] = 1.0, 0.0, -ry
+        gb[3 * h + 1, 0], gb[3 * h + 1, 1], gb[3 * h + 1, 2] = 0.0, 1.0, rx
+        gb[3 * h + 2, 0], gb[3 * h + 2, 1], gb[3 * h + 2, 2] = 0.0, 0.0, 1.0
+    hull_forces(t, (y, np.int64(6), np.int64(1)), f2(tab, _CS.CR), f1(tab, _CS.HP), xh)
+    d = ai.shape[0]
+    if d > 0:
+        topo, qdds, al = i1(tab, _CS.TOPO), f1(tab, _CS.QDDS), f1(tab, _CS.AL)
+        al[0] = 0.0
+        for k in range(1, al.shape[0]):
+            al[k] = al[topo[k]] + qdds[k]
+        for h in range(N):
+            k = np.int64(ht[h, 0])
+            x, yy = ph[h, 0], ph[h, 1]
+            ax, ay = 0.0, 0.0
+            i = k
+            while i >= 0:
+                sx = x - origin[i, 0]
+                sy = yy - origin[i, 1]
+                w2 = omega[i] * omega[i]
+                ax += -al[i] * sy - w2 * sx
+                ay += al[i] * sx - w2 * sy
+                x, yy = origin[i, 0], origin[i, 1]
+                i = topo[i] if i > 0 else -1
+            ast[3 * h], ast[3 * h + 1], ast[3 * h + 2] = ax, ay, al[k]
+        for a in range(d):
+            acc = 0.0
+            for b in range(d):
+                acc += ai[a, b] * ast[b]
+            xh[a] -= acc
+        (m00, m01, m02, m11, m12, m22), _w = stacked_mass_terms(ai, gb, ast)
+        mab = f1(tab, _CS.MAB)
+        mab[0], mab[1], mab[2], mab[3], mab[4], mab[5] = m00, m01, m02, m11, m12, m22
+    for h in range(N):
+        k = np.int64(ht[h, 0])
+        fx, fy, tq = wrench_at_com((xh[3 * h], xh[3 * h + 1], xh[3 * h + 2]),
+                                   (ph[h, 0], ph[h, 1]), (com[k, 0], com[k, 1]))
+        force[k, 0] += fx
+        force[k, 1] += fy
+        torque[k] += tq
+
+
+@njit(cache=True, error_model="numpy")
+def hull_joint_torques(tab, a_b, out, o):
+    """The joint torques' added-mass part that depends on the base acceleration ``a_b =
+    (ẍ, ÿ, θ̈)``: ``out[o + j − 1] += Σ_hulls beyond joint j`` of the moment about hinge j of
+    ``A∞ G a_b`` (the generalized force ``−Jᵀ A∞ G a_b`` moved to the left side), after
+    :func:`_hull_loads` of the same call (joints in the model's listing order)."""
+    ai = f2(tab, _CS.AI)
+    d = ai.shape[0]
+    if d == 0:
+        return
+    gb, ph, gw, ht = f2(tab, _CS.GB), f2(tab, _CS.PH), f1(tab, _CS.GW), f2(tab, _CS.HT)
+    origin, topo = f2(tab, _CS.ORIGIN), i1(tab, _CS.TOPO)
+    a0, a1, a2 = a_b
+    for a in range(d):
+        acc = 0.0
+        for b in range(d):
+            acc += ai[a, b] * (gb[b, 0] * a0 + gb[b, 1] * a1 + gb[b, 2] * a2)
+        gw[a] = acc
+    for h in range(ht.shape[0]):
+        j = np.int64(ht[h, 0])
+        gx, gy, gm = gw[3 * h], gw[3 * h + 1], gw[3 * h + 2]
+        while j > 0:
+            out[o + j - 1] += gm + (ph[h, 0] - origin[j, 0]) * gy - (ph[h, 1] - origin[j, 1]) * gx
+            j = topo[j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -351,39 +449,27 @@ def case_aux_rate(y, tab, out):
     ``out[6:]`` (nothing without radiation states)."""
     if y.shape[0] > 6:
         radiation_rate((y, np.int64(6), np.int64(1)), f2(tab, _CS.AR), f2(tab, _CS.BR),
-                       f1(tab, _CS.HP), (math.cos(y[2]), math.sin(y[2])), (y[3], y[4], y[5]),
-                       (out, np.int64(6), np.int64(1)))
+                       f1(tab, _CS.UH), (out, np.int64(6), np.int64(1)))
 
 
 @njit(cache=True, error_model="numpy")
-def base_solve(Mbb, b, tab, qb, vb, out):
-    """``out[:3] = (M_bb [+ M_add])⁻¹ (b [+ r_add])`` by Cholesky, given the upper triangle
-    ``Mbb = (m00, m01, m02, m11, m12, m22)`` of the base block and the right side ``b = (b0,
-    b1, b2)`` (as ``hmm_core.compiled.linalg.cholesky_solve3``), the base hull's added mass
-    at ``q_b = (x, y, θ)``, ``v_b = (ẋ, ẏ, θ̇)`` in base-origin coordinates: ``M_add = Jᵀ A∞
-    J``, ``r_add = −Jᵀ A∞ c``, ``c = −θ̇² [r_x, r_y, 0]``, ``r = P − O``
-    (``hmm_core.compiled.kernels.added_mass_terms``; as
-    ``hmm_core.hydrodynamics.cummins.BaseHydro.added_mass_base``)."""
+def base_solve(Mbb, b, tab, out):
+    """``out[:3] = (M_bb [+ M_add])⁻¹ b`` by Cholesky, given the upper triangle ``Mbb =
+    (m00, m01, m02, m11, m12, m22)`` of the base block and the right side ``b = (b0, b1, b2)``
+    (as ``hmm_core.compiled.linalg.cholesky_solve3``); ``M_add = Gᵀ A∞ G``, the hulls' added
+    mass in base-origin coordinates (MAB, made by :func:`_hull_loads` of the same call, which
+    put the rest, ``−A∞ a*``, into the loads: ``hmm_core.hydrodynamics.cummins.BaseHydro.
+    added_mass_adapter``)."""
     m00, m01, m02, m11, m12, m22 = Mbb
-    b0, b1, b2 = b
-    am = f1(tab, _CS.AM)
-    if am[0] != 0.0:
-        c, s = math.cos(qb[2]), math.sin(qb[2])
-        rx = c * am[1] - s * am[2]
-        ry = s * am[1] + c * am[2]
-        w = vb[2]
-        (a00, a01, a02, a11, a12, a22), (w0, w1, w2) = added_mass_terms(
-            am, (rx, ry), (-w * w * rx, -w * w * ry))
-        m00 += a00
-        m01 += a01
-        m02 += a02
-        m11 += a11
-        m12 += a12
-        m22 += a22
-        b0 -= w0
-        b1 -= w1
-        b2 -= w2
-    out[0], out[1], out[2] = cholesky_solve3((m00, m01, m02, m11, m12, m22), (b0, b1, b2))
+    if tab[_CS.AI, 1] > 0:
+        mab = f1(tab, _CS.MAB)
+        m00 += mab[0]
+        m01 += mab[1]
+        m02 += mab[2]
+        m11 += mab[3]
+        m12 += mab[4]
+        m22 += mab[5]
+    out[0], out[1], out[2] = cholesky_solve3((m00, m01, m02, m11, m12, m22), b)
 
 
 def checked_state(buffer, base_state, aux):

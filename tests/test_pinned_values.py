@@ -421,33 +421,60 @@ def monkeypatch_module():
 
 
 def test_added_mass_base_is_jt_a_j():
-    # a_P = J q̈_b + c with J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]], r = P − O = (0, 1) m
+    # a_P = J q̈_b + a* with J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]], r = P − O = (0, 1) m
     # at θ = 0: M_add = Jᵀ A∞ J = [[a1, 0, −a1], [0, a2, 0], [−a1, 0, a1 + a3]] by hand;
-    # θ̇ = 2 rad/s: c = −θ̇² (r_x, r_y, 0) = (0, −4, 0), r_add = −Jᵀ A∞ c = (0, 4 a2, 0)
+    # θ̇ = 2 rad/s: a* = −θ̇² (r_x, r_y, 0) = (0, −4, 0), so the load −A∞ a* = (0, 4 a2, 0)
+    # at P, i.e. 20 kN up at the COM (here P) and no torque
+    from hmm_core.loads.common import BodyStates
+
     h = cummins.BaseHydro.__new__(cummins.BaseHydro)
     h.A_inf = A_INF
-    h.P_body = np.array([0.0, 1.0])
-    M, r = h.added_mass_base([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])
+    h.d = 3
+    h.hulls = np.zeros(1, dtype=int)
+    h.P_body = np.array([[0.0, 1.0]])
+    st = BodyStates(origin=np.zeros((1, 2)), angle=np.zeros(1), com=np.array([[0.0, 1.0]]),
+                    com_vel=np.zeros((1, 2)), omega=np.array([2.0]))
+    force, torque = np.zeros((1, 2)), np.zeros(1)
+    M, T = h.added_mass_adapter(st, np.zeros(1), [-1], force, torque)
     np.testing.assert_allclose(M, [[3000.0, 0.0, -3000.0], [0.0, 5000.0, 0.0],
                                    [-3000.0, 0.0, 5000.0]], rtol=EXACT)
-    np.testing.assert_allclose(r, [0.0, 20000.0, 0.0], rtol=EXACT, atol=1e-9)
+    np.testing.assert_allclose(force, [[0.0, 20000.0]], rtol=EXACT, atol=1e-9)
+    assert torque[0] == pytest.approx(0.0, abs=1e-9)
+    assert T.shape == (0, 3)
     # the same in the unknowns (α, a_x, a_y) of Eq. 23: G = [[−P_y, 1, 0], [P_x, 0, 1],
     # [1, 0, 0]] with P = (0, 1): Gᵀ A∞ G = [[a1 + a3, −a1, 0], [−a1, a1, 0], [0, 0, a2]]
-    GAG, _ = h.plane_terms([0.0, 1.0], [0.0, 0.0, 0.0])
-    np.testing.assert_allclose(GAG, [[5000.0, -3000.0, 0.0], [-3000.0, 3000.0, 0.0],
-                                     [0.0, 0.0, 5000.0]], rtol=EXACT)
+    G = np.array([[-1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    GAG, _ = kernels.stacked_mass_terms(A_INF, G, np.zeros(3))
+    assert GAG == pytest.approx((5000.0, -3000.0, 0.0, 3000.0, 0.0, 5000.0), rel=EXACT,
+                                abs=1e-12)
 
 
 def test_compiled_added_mass_terms_by_hand():
     # The one compiled form of the added mass (every engine's): A∞ = [[1, 0, 0.5], [0, 2, 0],
     # [0.5, 0, 3]], r = P − O = (1, 2) m, so J = [[1, 0, −2], [0, 1, 1], [0, 0, 1]]:
     # A∞ J has columns (1, 0, 0.5), (0, 2, 0), A∞ (−2, 1, 1) = (−1.5, 2, 2); then Jᵀ (A∞ J)
-    # has the upper triangle 1, 0, −1.5 / 2, 2 / (−2)(−1.5) + 2 + 2 = 7. With v = (1, 1):
+    # has the upper triangle 1, 0, −1.5 / 2, 2 / (−2)(−1.5) + 2 + 2 = 7. With v = (1, 1, 0):
     # A∞ (1, 1, 0) = (1, 2, 0.5) and Jᵀ of it = (1, 2, −2 + 2 + 0.5) = (1, 2, 0.5).
-    am = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 2.0, 0.0, 0.5, 0.0, 3.0])
-    M, w = kernels.added_mass_terms(am, (1.0, 2.0), (1.0, 1.0))
+    A = np.array([[1.0, 0.0, 0.5], [0.0, 2.0, 0.0], [0.5, 0.0, 3.0]])
+    J = np.array([[1.0, 0.0, -2.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+    M, w = kernels.stacked_mass_terms(A, J, np.array([1.0, 1.0, 0.0]))
     assert M == pytest.approx((1.0, 0.0, -1.5, 2.0, 2.0, 7.0), rel=EXACT, abs=1e-15)
     assert w == pytest.approx((1.0, 2.0, 0.5), rel=EXACT, abs=1e-15)
+
+
+def test_compiled_added_mass_of_two_coupled_hulls_by_hand():
+    # Two hulls, no added mass of their own, their heaves coupled by 1 kg (A∞ blocks A11 =
+    # A22 = 0, A12 = A21 = [[0, 0, 0], [0, 1, 0], [0, 0, 0]]); hull 1 at the origin O (J1 =
+    # I), hull 2 1 m to its right (J2 = [[1, 0, 0], [0, 1, 1], [0, 0, 1]]: its heave follows
+    # the roll). M = J1ᵀ A12 J2 + J2ᵀ A21 J1 = A12 J2 + (A12 J2)ᵀ, A12 J2 = [[0, 0, 0], [0, 1,
+    # 1], [0, 0, 0]]: M = [[0, 0, 0], [0, 2, 1], [0, 1, 0]]. With v = (0, 0, 0, 0, 1, 0) (hull
+    # 2 heaving): A∞ v = (0, 1, 0, 0, 0, 0), and the generalized force J1ᵀ of it = (0, 1, 0).
+    A = np.zeros((6, 6))
+    A[1, 4] = A[4, 1] = 1.0
+    G = np.vstack((np.eye(3), [[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]))
+    M, w = kernels.stacked_mass_terms(A, G, np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0]))
+    assert M == pytest.approx((0.0, 0.0, 0.0, 2.0, 1.0, 0.0), abs=1e-15)
+    assert w == pytest.approx((0.0, 1.0, 0.0), abs=1e-15)
 
 
 @pytest.mark.parametrize("engine", ["hmm", "hmm-reference", "pinocchio", "mujoco", "drake"])

@@ -204,8 +204,8 @@ def base_state_of_point(system, dP, phi, vP, omega_roll) -> np.ndarray:
     eq = system.equilibrium
     th = eq.theta + float(phi)
     c, s = math.cos(th), math.sin(th)
-    rx = c * h.P_body[0] - s * h.P_body[1]
-    ry = s * h.P_body[0] + c * h.P_body[1]
+    rx = c * h.P_body[0, 0] - s * h.P_body[0, 1]
+    ry = s * h.P_body[0, 0] + c * h.P_body[0, 1]
     P = np.asarray(h.db.reference, dtype=float) + np.asarray(dP, dtype=float)
     w = float(omega_roll)
     return np.array([P[0] - rx, P[1] - ry, th, vP[0] + w * ry, vP[1] - w * rx, w])
@@ -218,8 +218,8 @@ def point_motion(system, base) -> np.ndarray:
     base = np.asarray(base, dtype=float)
     th = base[:, 2]
     c, s = np.cos(th), np.sin(th)
-    px = base[:, 0] + c * h.P_body[0] - s * h.P_body[1]
-    py = base[:, 1] + s * h.P_body[0] + c * h.P_body[1]
+    px = base[:, 0] + c * h.P_body[0, 0] - s * h.P_body[0, 1]
+    py = base[:, 1] + s * h.P_body[0, 0] + c * h.P_body[0, 1]
     P0 = np.asarray(h.db.reference, dtype=float)
     return np.column_stack([px - P0[0], py - P0[1], th - system.equilibrium.theta])
 

@@ -120,7 +120,7 @@ from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
                             chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
-                            i1, lean_loads, moment_about, slots)
+                            i1, lean_loads, moment_about, slots, hull_joint_torques)
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
            "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY", "default_rotor_inertia"]
@@ -249,6 +249,7 @@ class DrakeEngine:
         self.schedule = system.scenario.schedule
         self.loads = system.loads
         self._hydro = added_mass_of(system.loads)
+        self._parents = [b.parent for b in system.model.bodies]
         self._init_plant(build_plant(model))
 
     def _init_plant(self, p: Plant):
@@ -442,15 +443,19 @@ class DrakeEngine:
         states = self._states(self._u)
         force, torque = (self.loads.evaluate(t, states) if aux is None
                          else self.loads.evaluate(t, states, aux))
+        if self._hydro is not None:               # the hulls' added mass (cummins): −A∞ a*
+            qdd = self.schedule(t)[2]
+            M_add, T_add = self._hydro.added_mass_adapter(states, qdd, self._parents, force,
+                                                          torque)
         self._set_forces(states, force, torque)
         plant, ctx = self.plant, self.context
         M = plant.CalcMassMatrix(ctx)
         r0 = plant.CalcInverseDynamics(ctx, vdot, self._spatial)
         if self._hydro is None:
             _hybrid_general(M, r0, self.v_index, self._ab, self._tau, _NO_ADD, _NO_R)
-        else:                                     # the base hull's added mass (cummins)
-            M_add, r_add = self._hydro.added_mass_base(base_state)
-            _hybrid_general(M, r0, self.v_index, self._ab, self._tau, M_add, r_add)
+        else:
+            _hybrid_general(M, r0, self.v_index, self._ab, self._tau, M_add, _NO_R)
+            self._tau += T_add @ self._ab
         return force, torque
 
     def _accelerations_general(self, t: float, base_state, aux=None):
@@ -1111,7 +1116,7 @@ def _hybrid(y, tab, M, r0, out, rate):
     v0, v1, v2 = vidx[0], vidx[1], vidx[2]
     ab = np.empty(3)
     base_solve((M[v0, v0], M[v0, v1], M[v0, v2], M[v1, v1], M[v1, v2], M[v2, v2]),
-               (-r0[v0], -r0[v1], -r0[v2]), tab, y[0:3], y[3:6], ab)
+               (-r0[v0], -r0[v1], -r0[v2]), tab, ab)
     a0, a1, a2 = ab[0], ab[1], ab[2]
     if rate == 1:
         for i in range(3):
@@ -1123,6 +1128,7 @@ def _hybrid(y, tab, M, r0, out, rate):
         for k in range(vidx.shape[0] - 3):
             r = vidx[3 + k]
             out[3 + k] = r0[r] + M[r, v0] * a0 + M[r, v1] * a1 + M[r, v2] * a2
+        hull_joint_torques(tab, (a0, a1, a2), out, 3)
     else:
         gf, qdds, rho = f1(tab, _S.GF), f1(tab, _S.QDDS), f1(tab, _S.RHO)[0]
         for i in range(3):

@@ -36,7 +36,7 @@ from engines.common import Table, checked_state, f1, f2, i1, slots
 #: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
 #: one-case arrays (``batchkernel.OneCase``) and Y, the full state's buffer (its length is
 #: the one :func:`_solve` accepts).
-HmSlot = slots("HmSlot", ("ZS", "AM1", "AR1", "BR1", "CR1", "HP2", "Y"))
+HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y"))
 
 
 class HMMEngine:
@@ -74,16 +74,18 @@ class HMMEngine:
         self.hull = np.ascontiguousarray(hull, dtype=float).reshape(-1, 2)
         if self.fused or self.fused_hydro:
             _, PAR, VAL = pack_batch([system])
-            AM, AR, BR, CR, HP = pack_hydro([system])
+            AI, HT, AR, BR, CR, HP = pack_hydro([system])
         else:          # a user's loads: the compiled schedule and kinematics, loads in Python
             PAR, VAL = np.zeros((1, C_SIZE)), np.zeros((1, 1))
             PAR[0, C_PROFILE] = system.scenario.schedule.profile_code
-            AM = np.zeros(12) if hydro is None else np.ascontiguousarray(hydro.plane)
-            AR, BR, CR, HP = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), \
-                np.zeros((1, 10))
+            AI, HT, AR, BR, CR, HP = bk.no_hydro()
+            if hydro is not None:        # the added mass stays in Eq. 23 (the loads: theirs)
+                AI = np.ascontiguousarray(hydro.added)
+                HT = np.ascontiguousarray(hydro.hulls_packed)
+                HP = np.zeros((1, 2 + 2 * hydro.d))
         STG, MJ = bk.pack_stages([system.scenario.schedule], n)
         self._one = one = bk.OneCase(self.body, self.topo, self.hull, system.model.kmax, STG,
-                                     MJ, PAR, VAL, AM, AR, BR, CR, HP)
+                                     MJ, PAR, VAL, AI, HT, AR, BR, CR, HP)
         self._m = AR.shape[0]
         self._nout = 3 + n - 1
         if self.fused or self.fused_hydro:
@@ -97,7 +99,7 @@ class HMMEngine:
             ln, cs, hy = one.ln, one.cs, one.hy
             for slot, a in ((S.MJ, cs.MJ), (S.VAL2, cs.VAL), (S.LN, ln.LN), (S.BW, ln.BW),
                             (S.TS, ln.TS), (S.VT, ln.VT), (S.SP, ln.SP), (S.ZS, ln.ZS),
-                            (S.AM1, hy.AM), (S.AR1, hy.AR), (S.BR1, hy.BR), (S.CR1, hy.CR),
+                            (S.AI1, hy.AI), (S.HT1, hy.HT), (S.AR1, hy.AR), (S.BR1, hy.BR), (S.CR1, hy.CR),
                             (S.HP2, hy.HP), (S.CASES, ln.cases)):
                 t.put(slot, np.ascontiguousarray(a))
             self._rows = t.rows
@@ -152,7 +154,7 @@ class HMMEngine:
                          else self.loads.evaluate(t, states, aux))
         out = np.empty(self._nout)
         o = self._one
-        bk.dynamics_case(state, o.md, o.ln, o.hy.AM,
+        bk.dynamics_case(state, o.md, o.ln, o.hy,
                          np.ascontiguousarray(force, dtype=float).reshape(-1, 2),
                          np.ascontiguousarray(torque, dtype=float).reshape(-1), out)
         return out[:3], out[3:]
@@ -172,6 +174,11 @@ class HMMEngine:
     def body_states(self, t: float, base_state) -> BodyStates:
         """The :class:`~hmm_core.loads.common.BodyStates` this engine hands to the loads at ``t``."""
         return self._states(checks.time(t), checks.base_state(base_state))
+
+    def aux_rate(self, t: float, base_state, aux):
+        """The loads' auxiliary states' rates at ``(t, base_state)`` on this engine's body
+        states (the hulls' velocities; the common RK4 of a user's loads)."""
+        return self.loads.aux_rate(base_state, aux, self.body_states(t, base_state))
 
     def simulate(self, progress=None, initial_state=None):
         """Run the scenario; returns a :class:`hmm_core.reference.integrate.Result`.
@@ -223,7 +230,7 @@ def _solve(t, y, tab, out):
     cs = bk.CaseArrays(i1(tab, S.MJ), f2(tab, S.VAL2))
     ln = bk.Lanes(f1(tab, S.LN), f1(tab, S.BW), f1(tab, S.TS), f1(tab, S.VT), f1(tab, S.SP),
                   f1(tab, S.ZS), i1(tab, S.CASES))
-    hy = bk.HydroArrays(f1(tab, S.AM1), f2(tab, S.AR1), f2(tab, S.BR1), f2(tab, S.CR1),
-                        f2(tab, S.HP2))
+    hy = bk.HydroArrays(f2(tab, S.AI1), f2(tab, S.HT1), f2(tab, S.AR1), f2(tab, S.BR1),
+                        f2(tab, S.CR1), f2(tab, S.HP2))
     bk.solve_case(t, y, md, cs, ln, hy, out)
     return True

@@ -52,7 +52,7 @@ from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
                             case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
-                            lean_loads, moment_about, on_branch, slots)
+                            lean_loads, moment_about, on_branch, slots, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -432,6 +432,10 @@ class MuJoCoEngine:
         states = self._states(d, q, qd)
         force, torque = (self.loads.evaluate(t, states) if aux is None
                          else self.loads.evaluate(t, states, aux))
+        T_add = None
+        if self._hydro is not None:               # the hulls' added mass (cummins): −A∞ a*
+            M_add, T_add = self._hydro.added_mass_adapter(states, qdd, self._parent, force,
+                                                          torque)
         mi = self._mi
         xf = d.xfrc_applied
         xf[1:, 0:2] = force[mi]
@@ -453,14 +457,14 @@ class MuJoCoEngine:
         rhs = s[:3] - M[:3, 3:] @ acc[3:]
         if self._hydro is None:
             acc[:3] = solve_spd3(M[:3, :3], rhs)
-        else:                                     # the base hull's added mass (cummins)
-            M_add, r_add = self._hydro.added_mass_base(np.concatenate((d.qpos[:3],
-                                                                       d.qvel[:3])))
-            acc[:3] = solve_spd3(M[:3, :3] + M_add, rhs + r_add)
+        else:
+            acc[:3] = solve_spd3(M[:3, :3] + M_add, rhs)
         tau_mj = M[3:] @ acc - s[3:]
         tau = self._S @ tau_mj
         if tq_drop is not None:
             tau += tq_drop
+        if T_add is not None:
+            tau += T_add @ acc[:3]
         return acc.copy(), tau_mj, extra, tau, states
 
     def _aux_forces(self, states, force, torque):
@@ -1001,7 +1005,7 @@ def _solve_acc(tab):
             r += M[i, j] * acc[j]
         b[i] = s[i] - r
     base_solve((M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2]), (b[0], b[1], b[2]), tab,
-               qpos[0:3], qvel[0:3], acc[0:3])
+               acc[0:3])
 
 
 @njit(cache=True, error_model="numpy")
@@ -1036,6 +1040,7 @@ def _hybrid(y, tab, out, rate):
             if auxb[r, 1] == 1:
                 k = auxb[r, 0]
                 out[2 + k] += droptq[k - 1]
+    hull_joint_torques(tab, (acc[0], acc[1], acc[2]), out, 3)
 
 
 @njit(cache=True, error_model="numpy")

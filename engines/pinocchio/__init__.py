@@ -67,7 +67,7 @@ from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
                             chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
-                            i1, lean_loads, moment_about, slots)
+                            i1, lean_loads, moment_about, slots, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then
 #: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
@@ -166,6 +166,7 @@ class PinocchioEngine:
         self.schedule = system.scenario.schedule
         self.loads = system.loads
         self._hydro = added_mass_of(system.loads)
+        self._parents = [b.parent for b in system.model.bodies]
         model = system.model
         n = model.n
         self.n = n
@@ -313,6 +314,10 @@ class PinocchioEngine:
         states, T = self._states(q, v)
         force, torque = (self.loads.evaluate(t, states) if aux is None
                          else self.loads.evaluate(t, states, aux))
+        if self._hydro is not None:               # the hulls' added mass (cummins): −A∞ a*
+            qdd = self.schedule(t)[2]
+            M_add, T_add = self._hydro.added_mass_adapter(states, qdd, self._parents, force,
+                                                          torque)
         rows = self._set_fext(states, T, force, torque)
         pm, d = self.pmodel, self.pdata
         # crba's upper triangle is valid in every pin version (pin 3 filled only that);
@@ -321,11 +326,12 @@ class PinocchioEngine:
         r0 = pin.rnea(pm, d, q, v, a, self._fext)   # M a0 + b − Σ Jᵀ fext
         if self._hydro is None:
             a_b = solve_spd3(M[:3, :3], -r0[:3])    # the base is unactuated: τ_b = 0
-        else:                                       # the base hull's added mass (cummins)
-            M_add, r_add = self._hydro.added_mass_base(base_state)
-            a_b = solve_spd3(M[:3, :3] + M_add, r_add - r0[:3])
+        else:
+            a_b = solve_spd3(M[:3, :3] + M_add, -r0[:3])
         # M_jb a_b with M_jb = M_bjᵀ, taken back from Pinocchio's order to the listing order
         tau_j = (r0 + a_b @ M[:3, :])[self._vidx]
+        if self._hydro is not None:
+            tau_j = tau_j + T_add @ a_b
         a[:3] = a_b
         tau = np.zeros(self.pmodel.nv)
         tau[self._vidx] = tau_j
@@ -455,7 +461,7 @@ def _hybrid(y, tab, out, rate):
     Mt, r0, vidx = f2(tab, S.M), f1(tab, S.TAU), i1(tab, S.VIDX)
     o = 3 * rate                  # M(i, j) = Mt[j, i] (column-major storage), i ≤ j
     base_solve((Mt[0, 0], Mt[1, 0], Mt[2, 0], Mt[1, 1], Mt[2, 1], Mt[2, 2]),
-               (-r0[0], -r0[1], -r0[2]), tab, y[0:3], y[3:6], out[o:o + 3])
+               (-r0[0], -r0[1], -r0[2]), tab, out[o:o + 3])
     if rate:
         for i in range(3):
             out[i] = y[3 + i]
@@ -465,6 +471,7 @@ def _hybrid(y, tab, out, rate):
     for i in range(vidx.shape[0]):
         c = vidx[i]
         out[3 + i] = r0[c] + (a0 * Mt[c, 0] + a1 * Mt[c, 1] + a2 * Mt[c, 2])
+    hull_joint_torques(tab, (a0, a1, a2), out, 3)
 
 
 @njit(cache=True, error_model="numpy")

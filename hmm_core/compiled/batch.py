@@ -25,7 +25,7 @@ from hmm_core.compiled import batchkernel
 from hmm_core.problem.checks import float_array
 from hmm_core.problem.errors import InputError
 from hmm_core.reference.integrate import compiled_rows, compiled_stop, runaway_limits
-from hmm_core.compiled.kernels import HY_SIZE
+from hmm_core.compiled.kernels import hy_size
 from hmm_core.compiled.layout import C_SIZE, ST_OK
 from hmm_core.loads.common import Loads
 
@@ -61,24 +61,30 @@ def _check(systems):
 
 
 def _same_hydro(a, b) -> bool:
-    return all(np.array_equal(x, y) for x, y in ((a.plane, b.plane), (a.A_r, b.A_r),
-                                                 (a.B_r, b.B_r), (a.C_r, b.C_r)))
+    return all(np.array_equal(x, y) for x, y in ((a.added, b.added), (a.hulls_packed,
+                                                                      b.hulls_packed),
+                                                 (a.A_r, b.A_r), (a.B_r, b.B_r),
+                                                 (a.C_r, b.C_r)))
 
 
 def pack_hydro(systems):
-    """The hydrodynamics of a batch: ``(AM (12,), AR (m, m), BR (m, 3), CR (3, m),
-    HP (B, 10))`` (``hmm_core.hydrodynamics.cummins.BaseHydro``: the added mass, the radiation state
-    space shared by the cases, each case's excitation); zeros and m = 0 without."""
+    """The hydrodynamics of a batch: ``(AI (d, d), HT (N, 3), AR (m, m), BR (m, d), CR (d, m),
+    HP (B, 2 + 2d))`` (``hmm_core.hydrodynamics.cummins.BaseHydro``: the hulls' added mass,
+    the hulls, the radiation state space shared by the cases, each case's excitation);
+    ``batchkernel.no_hydro()`` without."""
     hydro = systems[0].loads.hydro
-    HP = np.zeros((len(systems), HY_SIZE))
     if hydro is None:
-        return np.zeros(12), np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), HP
+        AI, HT, AR, BR, CR, HP1 = batchkernel.no_hydro()
+        return AI, HT, AR, BR, CR, np.zeros((len(systems), HP1.shape[1]))
+    d, m = hydro.d, hydro.aux_size
+    HP = np.zeros((len(systems), hy_size(d)))
     for b, s in enumerate(systems):
         HP[b] = s.loads.hydro.packed(s.loads.switches.waves)
-    return (np.ascontiguousarray(hydro.plane, dtype=float),
-            np.ascontiguousarray(hydro.A_r, dtype=float),
-            np.ascontiguousarray(hydro.B_r, dtype=float).reshape(-1, 3),
-            np.ascontiguousarray(hydro.C_r, dtype=float).reshape(3, -1), HP)
+    return (np.ascontiguousarray(hydro.added, dtype=float),
+            np.ascontiguousarray(hydro.hulls_packed, dtype=float),
+            np.ascontiguousarray(hydro.A_r, dtype=float).reshape(m, m),
+            np.ascontiguousarray(hydro.B_r, dtype=float).reshape(m, d),
+            np.ascontiguousarray(hydro.C_r, dtype=float).reshape(d, m), HP)
 
 
 def pack_batch(systems):
@@ -111,7 +117,7 @@ class _Batch:
         self.ST, self.PAR, self.VAL = pack_batch(systems)
         B = len(systems)
         n = systems[0].model.n
-        self.AM, self.AR, self.BR, self.CR, self.HP = pack_hydro(systems)
+        self.AI, self.HT, self.AR, self.BR, self.CR, self.HP = pack_hydro(systems)
         m = self.AR.shape[0]
         self.rows = np.array([s.scenario.n_rows for s in systems], dtype=np.int64)
         self.R = R = int(self.rows.max())
@@ -204,7 +210,7 @@ def simulate_batch(systems, progress=None, initial_states=None, chunk_rows: int 
     tabs = bk.CaseTables(b.PAR, STG)
     md = bk.ModelArrays(b.body, b.topo, b.hull)
     cs = bk.CaseArrays(MJ, b.VAL)
-    hy = bk.HydroArrays(b.AM, b.AR, b.BR, b.CR, b.HP)
+    hy = bk.HydroArrays(b.AI, b.HT, b.AR, b.BR, b.CR, b.HP)
     st = bk.RunState(b.Y, b.Y0, b.rows, b.status, b.nxt, b.stop_step, b.ACC)
     out = bk.Rows(b.T, b.YY, b.COM, b.TQ, b.Q, b.V)
 

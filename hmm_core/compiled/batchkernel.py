@@ -63,7 +63,8 @@ from hmm_core.compiled.layout import (B_AREA, B_CX, B_CY, B_DMP, B_HX, B_HY, B_J
                      C_HYDRO, C_PROFILE, C_Q_AIR, C_RHO_G, C_WAVE_AMP, C_WAVE_PERIOD,
                      C_WAVE_SHARED, C_WAVES, C_WIND_SHIELD,
                      C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N, ST_BAD_ROW, ST_BAD_STEP, ST_OK)
-from hmm_core.compiled.kernels import added_mass_terms, hydro_wrench, radiation_rate, wind_at
+from hmm_core.compiled.kernels import (hull_forces, hull_point, radiation_rate,
+                                      stacked_mass_terms, wind_at, wrench_at_com)
 from hmm_core.compiled.linalg import cholesky_solve3
 
 U = np.uint64
@@ -77,10 +78,11 @@ ModelArrays = namedtuple("ModelArrays", ["body", "topo", "hull"])
 #: the cases' time series: ``MJ (n,)`` int, stage slots used per joint; ``VAL (B, L)`` each
 #: case's fluctuating-wind samples
 CaseArrays = namedtuple("CaseArrays", ["MJ", "VAL"])
-#: the base hull's hydrodynamics (``hmm_core.compiled.batch.pack_hydro``): ``AM (12,)`` added mass,
-#: ``AR (m, m)``, ``BR (m, 3)``, ``CR (3, m)`` the radiation state space (m = 0: none),
-#: ``HP (B, 10)`` each case's ``BaseHydro.packed``
-HydroArrays = namedtuple("HydroArrays", ["AM", "AR", "BR", "CR", "HP"])
+#: the wet hulls' hydrodynamics (``hmm_core.compiled.batch.pack_hydro``): ``AI (d, d)`` their
+#: coupled A∞ ((0, 0): no added mass), ``HT (N, 3)`` the hulls ``[body, P_x, P_y]`` (d = 3N;
+#: N = 0 without), ``AR (m, m)``, ``BR (m, d)``, ``CR (d, m)`` the radiation state space (m = 0:
+#: none), ``HP (B, 2 + 2d)`` each case's ``BaseHydro.packed``
+HydroArrays = namedtuple("HydroArrays", ["AI", "HT", "AR", "BR", "CR", "HP"])
 #: one worker's lane arrays (below: LN, BW, TS, VT, SP, ZS) and the chunk's case indices
 Lanes = namedtuple("Lanes", ["LN", "BW", "TS", "VT", "SP", "ZS", "cases"])
 #: the running state of every case of a batch: ``Y, Y0 (B, 6 + m)`` full states (now, at
@@ -658,30 +660,53 @@ def _shielded_wind(lb, nact, md, ln):
 
 
 @njit(cache=True, error_model="numpy")
+def _hull_at(h, c, HT, BW):
+    """Hull ``h``'s body block offset and world reference point in lane ``c``."""
+    bk = U(np.int64(HT[h, 0])) * U(_FB) * _L
+    px, py = hull_point((BW[bk + _OX + c], BW[bk + _OY + c], BW[bk + _PC + c],
+                         BW[bk + _PS + c]), (HT[h, 1], HT[h, 2]))
+    return bk, px, py
+
+
+@njit(cache=True, error_model="numpy")
+def _add_hull_loads(f, c, HT, BW):
+    """The hull loads ``f`` (d,) at the reference points added to their bodies' loads."""
+    for h in range(HT.shape[0]):
+        bk, px, py = _hull_at(h, c, HT, BW)
+        fx, fy, tq = wrench_at_com((f[3 * h], f[3 * h + 1], f[3 * h + 2]), (px, py),
+                                   (BW[bk + _GX + c], BW[bk + _GY + c]))
+        BW[bk + _FX + c] += fx
+        BW[bk + _FY + c] += fy
+        BW[bk + _TQ + c] += tq
+
+
+@njit(cache=True, error_model="numpy")
 def _hydro(t, zf, nact, ln, hy):
-    """The base hull's radiation memory and BEM wave excitation added to body 1's load in
-    every lane (:func:`hmm_core.compiled.kernels.hydro_wrench`, the radiation states at field
-    ``zf`` of ``ZS``)."""
-    BW, ZS, CR, HP, cases = ln.BW, ln.ZS, hy.CR, hy.HP, ln.cases
+    """The wet hulls' radiation memory and BEM wave excitation added to their bodies' loads
+    in every lane (:func:`hmm_core.compiled.kernels.hull_forces`, the radiation states at
+    field ``zf`` of ``ZS``)."""
+    BW, ZS, CR, HP, HT, cases = ln.BW, ln.ZS, hy.CR, hy.HP, hy.HT, ln.cases
+    f = np.empty(3 * HT.shape[0])
     for c in range(nact):
-        fx, fy, tq = hydro_wrench(t, (ZS, np.int64(zf + c), _LI), CR, HP[cases[c]],
-                                  (BW[_OX + c], BW[_OY + c], BW[_PC + c], BW[_PS + c]),
-                                  (BW[_GX + c], BW[_GY + c]))
-        BW[_FX + c] += fx
-        BW[_FY + c] += fy
-        BW[_TQ + c] += tq
+        hull_forces(t, (ZS, np.int64(zf + c), _LI), CR, HP[cases[c]], f)
+        _add_hull_loads(f, c, HT, BW)
 
 
 @njit(cache=True, error_model="numpy")
 def _radiation_rates(ysf, zf, kzf, nact, ln, hy):
     """``ż = A_r z + B_r u`` of every lane into the fields at ``kzf``
-    (:func:`hmm_core.compiled.kernels.radiation_rate`; the state in ``ysf`` and ``zf``)."""
-    LN, BW, ZS, AR, BR, HP, cases = ln.LN, ln.BW, ln.ZS, hy.AR, hy.BR, hy.HP, ln.cases
+    (:func:`hmm_core.compiled.kernels.radiation_rate`; ``u`` the hulls' velocities from
+    ``W_0_k``: ``(v_x − ω p_y, v_y + ω p_x, ω)`` at each world point p)."""
+    BW, ZS, AR, BR, HT = ln.BW, ln.ZS, hy.AR, hy.BR, hy.HT
+    u = np.empty(3 * HT.shape[0])
     for c in range(nact):
-        radiation_rate((ZS, np.int64(zf + c), _LI), AR, BR, HP[cases[c]],
-                       (BW[_PC + c], BW[_PS + c]),
-                       (LN[ysf + _3 * _L + c], LN[ysf + U(4) * _L + c], LN[ysf + _5 * _L + c]),
-                       (ZS, np.int64(kzf + c), _LI))
+        for h in range(HT.shape[0]):
+            bk, px, py = _hull_at(h, c, HT, BW)
+            w = BW[bk + _WW + c]
+            u[3 * h] = BW[bk + _WX + c] - w * py
+            u[3 * h + 1] = BW[bk + _WY + c] + w * px
+            u[3 * h + 2] = w
+        radiation_rate((ZS, np.int64(zf + c), _LI), AR, BR, u, (ZS, np.int64(kzf + c), _LI))
 
 
 @njit(inline="always", error_model="numpy")
@@ -701,7 +726,7 @@ def _skew_hj_minus_phi(H, J, F, g):
 
 
 @njit(cache=True, error_model="numpy")
-def _dynamics(ysf, nact, md, ln, AM):
+def _dynamics(ysf, nact, md, ln, hy):
     """Eq. 23: the base acceleration into ``LN[_ACC]`` (closed form, :func:`_solve`; with the
     added mass :func:`_solve_added_mass`)."""
     body, LN, BW = md.body, ln.LN, ln.BW
@@ -750,8 +775,8 @@ def _dynamics(ysf, nact, md, ln, AM):
             LN[_L0 + c] += d0
             LN[_L1 + c] += d1
             LN[_L2 + c] += d2
-    if AM[0] != 0.0:
-        _solve_added_mass(ysf, nact, mt, LN, BW, AM)
+    if hy.AI.shape[0] > 0:
+        _solve_added_mass(ysf, nact, mt, LN, BW, hy)
     else:
         _solve(ysf, nact, mt, LN, BW)
 
@@ -797,41 +822,55 @@ def _solve(ysf, nact, mt, LN, BW):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_added_mass(ysf, nact, mt, LN, BW, AM):
-    """Eq. 23 with the base hull's added mass ``−A∞ a_P`` (``hmm_core.hydrodynamics.cummins.BaseHydro``):
-    with ``a_P = a* + G u``, ``G = [[−p_y, 1, 0], [p_x, 0, 1], [1, 0, 0]]`` (p the world
-    position of P) and ``a* = H*_0_1 [p; 1]``, the system ``B u = l`` becomes
-    ``(B − Gᵀ A∞ G) u = l + Gᵀ A∞ a*``; ``Gᵀ A∞ G − B`` is the mass matrix with the added
-    mass (symmetric positive definite), solved by Cholesky
+def _solve_added_mass(ysf, nact, mt, LN, BW, hy):
+    """Eq. 23 with the hulls' added mass ``−A∞ a`` (``hmm_core.hydrodynamics.cummins.BaseHydro``):
+    each hull's ``a = a* + G u`` (Ẇ_0_1 moves every body: ``H_0_k = H*_0_k + Ẇ_0_1``), rows
+    ``[[−p_y, 1, 0], [p_x, 0, 1], [1, 0, 0]]`` of ``G`` per hull (p its world point), ``a* =
+    (H*_0_k [p; 1], B*_k)``; the system ``B u = l`` becomes ``(B − Gᵀ A∞ G) u = l + Gᵀ A∞ a*``
+    (:func:`hmm_core.compiled.kernels.stacked_mass_terms`); ``Gᵀ A∞ G − B`` is the mass matrix
+    with the added mass (symmetric positive definite), solved by Cholesky
     (:func:`hmm_core.compiled.linalg.cholesky_solve3`). Then the base acceleration as in
-    :func:`_solve`. ``G`` is ``J`` of :func:`hmm_core.compiled.kernels.added_mass_terms`
-    (O = the world origin, ``r = p``) with its columns in the order ``(θ̈, ẍ, ÿ)``, so
-    ``Gᵀ A∞ G`` and ``Gᵀ A∞ a*`` are that function's terms, permuted."""
+    :func:`_solve`, and the hulls' loads ``−A∞ (a* + G u)`` added to their bodies' (the
+    joint torques, :func:`_torques`, read them)."""
+    AI, HT = hy.AI, hy.HT
+    d = AI.shape[0]
+    G = np.empty((d, 3))
+    v = np.empty(d)
+    f = np.empty(d)
     for c in range(nact):
-        cs, sn = BW[_PC + c], BW[_PS + c]
-        px = BW[_OX + c] + cs * AM[1] - sn * AM[2]
-        py = BW[_OY + c] + sn * AM[1] + cs * AM[2]
-        A, Bh, C, Dh = BW[_HA + c], BW[_HB + c], BW[_HC + c], BW[_HD + c]   # H*_0_1
-        a0 = A * px - Bh * py + C
-        a1 = Bh * px + A * py + Dh
-        (m00, m01, m02, m11, m12, m22), (w0, w1, w2) = added_mass_terms(AM, (px, py),
-                                                                         (a0, a1))
+        for h in range(HT.shape[0]):
+            bk, px, py = _hull_at(h, c, HT, BW)
+            A, Bh = BW[bk + _HA + c], BW[bk + _HB + c]               # H*_0_k
+            v[3 * h] = A * px - Bh * py + BW[bk + _HC + c]
+            v[3 * h + 1] = Bh * px + A * py + BW[bk + _HD + c]
+            v[3 * h + 2] = Bh
+            G[3 * h, 0], G[3 * h, 1], G[3 * h, 2] = -py, 1.0, 0.0
+            G[3 * h + 1, 0], G[3 * h + 1, 1], G[3 * h + 1, 2] = px, 0.0, 1.0
+            G[3 * h + 2, 0], G[3 * h + 2, 1], G[3 * h + 2, 2] = 1.0, 0.0, 0.0
+        (m00, m01, m02, m11, m12, m22), (w0, w1, w2) = stacked_mass_terms(AI, G, v)
         # K = Gᵀ A∞ G − B (upper triangle), B = [[−S, M_y, −M_x], [M_y, −m, 0], [−M_x, 0, −m]]
         Mx = LN[_SX + c]
         My = LN[_SY + c]
-        al, ax, ay = cholesky_solve3((LN[_SS + c] + m22, -My + m02, Mx + m12, mt + m00, m01,
-                                      mt + m11),
-                                     (-(LN[_L0 + c] + w2), -(LN[_L1 + c] + w0),
-                                      -(LN[_L2 + c] + w1)))
+        al, ax, ay = cholesky_solve3((LN[_SS + c] + m00, -My + m01, Mx + m02, mt + m11, m12,
+                                      mt + m22),
+                                     (-(LN[_L0 + c] + w0), -(LN[_L1 + c] + w1),
+                                      -(LN[_L2 + c] + w2)))
         LN[_AL + c] = al
         LN[_AX + c] = ax
         LN[_AY + c] = ay
         x = LN[ysf + c]
         y = LN[ysf + _L + c]
+        A, Bh, C, Dh = BW[_HA + c], BW[_HB + c], BW[_HC + c], BW[_HD + c]   # H*_0_1
         B0 = Bh + al
         LN[_ACC + c] = A * x - B0 * y + C + ax
         LN[_ACC + _L + c] = B0 * x + A * y + Dh + ay
         LN[_ACC + _2 * _L + c] = al
+        for a in range(d):
+            acc = 0.0
+            for b in range(d):
+                acc += AI[a, b] * (v[b] + G[b, 0] * al + G[b, 1] * ax + G[b, 2] * ay)
+            f[a] = -acc
+        _add_hull_loads(f, c, HT, BW)
 
 
 @njit(cache=True, error_model="numpy")
@@ -881,7 +920,7 @@ def _deriv(t, at, nact, on, md, ln, hy):
     _loads(at.slot, nact, md, ln)
     if on:
         _hydro(t, at.z, nact, ln, hy)
-    _dynamics(at.y, nact, md, ln, hy.AM)
+    _dynamics(at.y, nact, md, ln, hy)
     if hy.AR.shape[0] > 0:
         _radiation_rates(at.y, at.z, at.kz, nact, ln, hy)
     LN, kf, ysf = ln.LN, at.k, at.y
@@ -1077,7 +1116,7 @@ def _run_chunk(steps, md, cs, hy, st, out, ln, tabs):
     for c in range(nact):
         waves |= LN[_WAV + c] != 0.0
         cyc |= LN[_PROF + c] != 0.0
-        hyd |= hy.HP[cases[c], 9] != 0.0
+        hyd |= hy.HP[cases[c], 1] != 0.0
     on = Switches(cyc, waves, hyd)
     sA, sB, sC = _Z, ns, _2 * ns                      # slots of t, t + h/2, t + h
     tA = np.nan
@@ -1196,7 +1235,7 @@ def run_rows_soa(ch, steps, md, cs, hy, st, out, tabs):
 @njit(cache=True, error_model="numpy")
 def _flags(LN, hy):
     """Lane 0's :data:`Switches` (run-time booleans)."""
-    return Switches(LN[_PROF] != 0.0, LN[_WAV] != 0.0, hy.AR.shape[0] > 0 or hy.HP[0, 9] != 0.0)
+    return Switches(LN[_PROF] != 0.0, LN[_WAV] != 0.0, hy.AR.shape[0] > 0 or hy.HP[0, 1] != 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1274,7 +1313,7 @@ def kinematics_case(t, y, md, cs, ln, hy, states):
 
 
 @njit(cache=True, error_model="numpy")
-def dynamics_case(y, md, ln, AM, force, torque, out):
+def dynamics_case(y, md, ln, hy, force, torque, out):
     """Eq. 23 and the joint torques of one case from given loads (``force`` (n, 2) at the
     COMs, ``torque`` (n,) about them), after :func:`kinematics_case` at the same state."""
     n = md.body.shape[0]
@@ -1282,7 +1321,7 @@ def dynamics_case(y, md, ln, AM, force, torque, out):
     for k in range(n):
         bk = U(k) * U(_FB) * _L
         BW[bk + _FX], BW[bk + _FY], BW[bk + _TQ] = force[k, 0], force[k, 1], torque[k]
-    _dynamics(_Y, _1, md, ln, AM)
+    _dynamics(_Y, _1, md, ln, hy)
     _torques(_1, md, ln, BW)
     for j in range(3):
         out[j] = ln.LN[_ACC + U(j) * _L]
@@ -1364,11 +1403,11 @@ class OneCase:
     (:func:`solve_case`, :func:`step_case`, :func:`kinematics_case`, :func:`dynamics_case`,
     :func:`schedule_case`, :func:`loads_case`) as ``md``, ``cs``, ``ln``, ``hy``."""
 
-    def __init__(self, body, topo, hull, kmax, STG, MJ, PAR, VAL, AM, AR, BR, CR, HP):
+    def __init__(self, body, topo, hull, kmax, STG, MJ, PAR, VAL, AI, HT, AR, BR, CR, HP):
         n = body.shape[0]
         self.md = ModelArrays(body, topo, hull)
         self.cs = CaseArrays(MJ, VAL)
-        self.hy = HydroArrays(AM, AR, BR, CR, HP)
+        self.hy = HydroArrays(AI, HT, AR, BR, CR, HP)
         self.ln = _lanes(n, STG.shape[2], AR.shape[0], kmax, np.zeros(1, dtype=np.int64))
         load_case(PAR, STG, self.ln, AR.shape[0])
 
@@ -1376,7 +1415,7 @@ class OneCase:
     def of(cls, body, topo, hull, kmax, schedule, par, values, hydro=None):
         """The one-case arrays of a model (``Model.packed``, ``kmax``), a schedule (None: no
         joint moves) and a packed case (``par (C_SIZE,)``, ``values (L,)``), with the
-        hydrodynamics ``hydro = (AM, AR, BR, CR, HP)`` (``hmm_core.compiled.batch.pack_hydro``;
+        hydrodynamics ``hydro = (AI, HT, AR, BR, CR, HP)`` (``hmm_core.compiled.batch.pack_hydro``;
         None: none)."""
         n = body.shape[0]
         if schedule is None:
@@ -1385,14 +1424,19 @@ class OneCase:
         else:
             STG, MJ = pack_stages([schedule], n)
         if hydro is None:
-            hydro = (np.zeros(12), np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)),
-                     np.zeros((1, 10)))
+            hydro = no_hydro()
         return cls(body, topo, hull, kmax, STG, MJ,
                    np.ascontiguousarray(par, dtype=float).reshape(1, -1),
                    np.ascontiguousarray(values, dtype=float).reshape(1, -1), *hydro)
 
 
 # ---------------------------------------------------------------------- packing
+def no_hydro():
+    """The hydrodynamic arrays of a case without the option (N = 0 hulls, m = 0 states)."""
+    return (np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
+            np.zeros((0, 0)), np.zeros((1, 2)))
+
+
 def pack_stages(schedules, n: int):
     """``(STG (B, n, M, 3), MJ (n,))``: every case's stages per joint, in schedule order
     (``schedules``: one ``hmm_core.loads.schedule.Schedule`` per case).

@@ -1,8 +1,9 @@
 """Small compiled formulas the batch kernel and the adapters share, written once.
 
 * :func:`wind_at` (and :func:`wind_speed` on a packed case): the total wind speed;
-* :func:`hydro_wrench`, :func:`radiation_rate`: the base hull's radiation memory, BEM wave
-  excitation and radiation-state rates (``hmm_core.hydrodynamics.cummins.BaseHydro``).
+* :func:`stacked_mass_terms`, :func:`hull_forces`, :func:`radiation_rate`: the wet hulls'
+  added mass, radiation memory, BEM wave excitation and radiation-state rates
+  (``hmm_core.hydrodynamics.cummins.BaseHydro``).
 
 The schedule, the common loads, Eq. 23 and the RK4 are the batch kernel's
 (:mod:`hmm_core.compiled.batchkernel`), which every engine calls for the schedule and the loads
@@ -44,83 +45,100 @@ def wind_at(t, on, mean, count, dt, values):
     return mean + ((1.0 - f) * values[i] + f * values[i + 1])
 
 
-# ------------------------------------------------------- the base hull's hydrodynamics
-#: the packed hydrodynamics of a case (``hmm_core.hydrodynamics.cummins.BaseHydro.packed``):
-#: ``[P_x, P_y (body 1's frame), Re F (3), Im F (3), ω, waves on (0/1)]``
-HY_SIZE = 10
+# ------------------------------------------------------- the hulls' hydrodynamics
+#: the packed excitation of a case (``hmm_core.hydrodynamics.cummins.BaseHydro.packed``) for
+#: ``d = 3N`` dofs (N wet hulls): ``[ω, waves on (0/1), Re F (d), Im F (d)]``
+def hy_size(d: int) -> int:
+    """The length of a case's packed excitation for ``d`` dofs."""
+    return 2 + 2 * d
 
 
 @njit(cache=True, error_model="numpy")
-def added_mass_terms(am, r, v):
-    """The base hull's added mass seen from a point O of body 1: ``(Jᵀ A∞ J`` as its upper
-    triangle ``(m00, m01, m02, m11, m12, m22), Jᵀ A∞ [v0, v1, 0])`` with ``J = [[1, 0, −r_y],
-    [0, 1, r_x], [0, 0, 1]]``, ``r = (r_x, r_y) = P − O`` (world axes), ``v = (v0, v1)``;
-    ``am`` is ``BaseHydro.plane`` (``[on, P_x, P_y, A∞ row major]``, A∞ symmetric). ``J``
-    maps O's accelerations ``(ẍ_O, ÿ_O, θ̈)`` to P's: ``a_P = J a_O + [v]`` with ``v`` P's
-    velocity-dependent acceleration. The one form of the added mass in every engine: the
-    adapters take O = body 1's origin (``v = −θ̇² r``), the batch kernel O = the world origin
-    with Eq. 23's unknowns ``(α, a_x, a_y)`` (a permutation of J's columns, ``v = a*``)."""
-    rx, ry = r
-    v0, v1 = v
-    a00, a01, a02 = am[3], am[4], am[5]
-    a10, a11, a12 = am[6], am[7], am[8]
-    a20, a21, a22 = am[9], am[10], am[11]
-    # row 2 of Jᵀ A∞ (rows 0 and 1 are A∞'s): −r_y A∞[0] + r_x A∞[1] + A∞[2]
-    g20 = -ry * a00 + rx * a10 + a20
-    g21 = -ry * a01 + rx * a11 + a21
-    g22 = -ry * a02 + rx * a12 + a22
-    # (Jᵀ A∞) J: columns 0 and 1 stay, column 2 is −r_y col 0 + r_x col 1 + col 2
-    return ((a00, a01, -ry * a00 + rx * a01 + a02, a11, -ry * a10 + rx * a11 + a12,
-             -ry * g20 + rx * g21 + g22),
-            (a00 * v0 + a01 * v1, a10 * v0 + a11 * v1, g20 * v0 + g21 * v1))
+def hull_point(frame, pb):
+    """World position of a hull's reference point ``pb = (P_x, P_y)`` (its body's frame),
+    the body's ``frame = (ox, oy, c, s)``."""
+    ox, oy, c, s = frame
+    return ox + c * pb[0] - s * pb[1], oy + s * pb[0] + c * pb[1]
 
 
 @njit(cache=True, error_model="numpy")
-def hydro_wrench(t, z, CR, hp, frame, com):
-    """The base hull's radiation memory ``−C_r z`` and BEM wave excitation
-    ``Re(F e^{−iωt})`` at its reference point P, as a force on body 1 at its COM ``com =
-    (cx, cy)`` and a torque about it: ``(f_x, f_y, τ)`` (world). ``z = (Z, zo, zs)``: ``z_j =
-    Z[zo + j·zs]`` (a case's full state ``[base, z]`` with ``zo = 6, zs = 1``, or a lane of
-    the batch kernel); body 1's ``frame = (ox, oy, c0, s0)``, origin and rotation; ``hp``
-    (:data:`HY_SIZE`). The one compiled form of
-    ``hmm_core.hydrodynamics.cummins.BaseHydro.wrench``, used by every engine."""
+def stacked_mass_terms(AI, G, v):
+    """The added mass of N hulls seen by three unknowns: ``(Gᵀ A∞ G`` as its upper triangle
+    ``(m00, m01, m02, m11, m12, m22), Gᵀ A∞ v)``. ``AI`` (d, d) is the coupled A∞ of the
+    hulls (d = 3N; block (i, j): the force on hull i per unit acceleration of hull j, each
+    about its reference point, symmetric), ``G`` (d, 3) maps the unknowns to the hulls'
+    accelerations ``a = G u + v``, ``v`` (d,) the rest. The one form of the added mass in
+    every engine: the adapters take the base origin's ``(ẍ, ÿ, θ̈)`` (rows ``[[1, 0, −r_y],
+    [0, 1, r_x], [0, 0, 1]]`` per hull, ``r = P − O``), the batch kernel Eq. 23's ``(α, a_x,
+    a_y)`` (rows ``[[−p_y, 1, 0], [p_x, 0, 1], [1, 0, 0]]``, p the world point)."""
+    d = AI.shape[0]
+    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+    w0 = w1 = w2 = 0.0
+    for a in range(d):
+        # row a of A∞ G and of A∞ v
+        h0 = h1 = h2 = hv = 0.0
+        for b in range(d):
+            x = AI[a, b]
+            h0 += x * G[b, 0]
+            h1 += x * G[b, 1]
+            h2 += x * G[b, 2]
+            hv += x * v[b]
+        g0, g1, g2 = G[a, 0], G[a, 1], G[a, 2]
+        m00 += g0 * h0
+        m01 += g0 * h1
+        m02 += g0 * h2
+        m11 += g1 * h1
+        m12 += g1 * h2
+        m22 += g2 * h2
+        w0 += g0 * hv
+        w1 += g1 * hv
+        w2 += g2 * hv
+    return (m00, m01, m02, m11, m12, m22), (w0, w1, w2)
+
+
+@njit(cache=True, error_model="numpy")
+def hull_forces(t, z, CR, hp, out):
+    """The hulls' radiation memory ``−C_r z`` plus the BEM wave excitation ``Re(F e^{−iωt})``
+    into ``out`` (d,): sway, heave, roll at each hull's reference point (world). ``z = (Z,
+    zo, zs)``: ``z_j = Z[zo + j·zs]`` (a case's full state ``[base, z]`` with ``zo = 6, zs =
+    1``, or a lane of the batch kernel); ``hp`` (:func:`hy_size`). The one compiled form of
+    ``hmm_core.hydrodynamics.cummins.BaseHydro.generalized_force``, used by every engine."""
     Z, zo, zs = z
-    ox, oy, c0, s0 = frame
-    cx, cy = com
+    d = out.shape[0]
     m = CR.shape[1]
-    f0, f1, f2 = 0.0, 0.0, 0.0
-    for j in range(m):
-        zj = Z[zo + j * zs]
-        f0 -= CR[0, j] * zj
-        f1 -= CR[1, j] * zj
-        f2 -= CR[2, j] * zj
-    if hp[9] != 0.0:
-        c, s = math.cos(hp[8] * t), math.sin(hp[8] * t)
+    for i in range(d):
+        f = 0.0
+        for j in range(m):
+            f -= CR[i, j] * Z[zo + j * zs]
+        out[i] = f
+    if hp[1] != 0.0:
+        c, s = math.cos(hp[0] * t), math.sin(hp[0] * t)
         # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
-        f0 += hp[2] * c + hp[5] * s
-        f1 += hp[3] * c + hp[6] * s
-        f2 += hp[4] * c + hp[7] * s
-    px = ox + c0 * hp[0] - s0 * hp[1]
-    py = oy + s0 * hp[0] + c0 * hp[1]
-    return f0, f1, f2 + (px - cx) * f1 - (py - cy) * f0
+        for i in range(d):
+            out[i] += hp[2 + i] * c + hp[2 + d + i] * s
 
 
 @njit(cache=True, error_model="numpy")
-def radiation_rate(z, AR, BR, hp, rot, vel, out):
-    """``ż = A_r z + B_r u`` into ``out = (OUT, oo, os)``: ``OUT[oo + i·os]``, ``u = [ẋ_P,
-    ẏ_P, θ̇]`` of P (world) from the base velocity ``vel = (ẋ, ẏ, θ̇)`` and rotation ``rot =
-    (c0, s0)``; ``z`` as in :func:`hydro_wrench`:
+def wrench_at_com(f, p, com):
+    """A force and moment ``f = (f_x, f_y, m)`` at the point ``p`` as ``(f_x, f_y, τ)`` at a
+    body's COM ``com`` (the torque about it)."""
+    fx, fy, mz = f
+    return fx, fy, mz + (p[0] - com[0]) * fy - (p[1] - com[1]) * fx
+
+
+@njit(cache=True, error_model="numpy")
+def radiation_rate(z, AR, BR, u, out):
+    """``ż = A_r z + B_r u`` into ``out = (OUT, oo, os)``: ``OUT[oo + i·os]``; ``u`` (d,) the
+    hulls' velocities ``[ẋ_P, ẏ_P, θ̇]`` (world, per hull); ``z`` as in :func:`hull_forces`:
     ``hmm_core.hydrodynamics.cummins.BaseHydro.aux_rate``, every engine's."""
     Z, zo, zs = z
-    c0, s0 = rot
-    xd, yd, w = vel
     OUT, oo, os = out
     m = AR.shape[0]
-    rx = c0 * hp[0] - s0 * hp[1]
-    ry = s0 * hp[0] + c0 * hp[1]
-    u0, u1 = xd - w * ry, yd + w * rx
+    d = u.shape[0]
     for i in range(m):
-        acc = BR[i, 0] * u0 + BR[i, 1] * u1 + BR[i, 2] * w
+        acc = 0.0
+        for j in range(d):
+            acc += BR[i, j] * u[j]
         for j in range(m):
             acc += AR[i, j] * Z[zo + j * zs]
         OUT[oo + i * os] = acc

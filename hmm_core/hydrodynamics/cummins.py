@@ -53,10 +53,12 @@ def database(path):
     """The :class:`hmm_core.hydrodynamics.database.HydroDatabase` of a file (read once per process)."""
     from hmm_core.hydrodynamics.database import load_hydro
 
+    from hmm_core.hydrodynamics.database import load_multi
+
     p = Path(path).resolve()
     key = (str(p), p.stat().st_mtime_ns if p.exists() else 0)
     if key not in _DATABASES:
-        _DATABASES[key] = load_hydro(p)
+        _DATABASES[key] = load_multi(p) if p.is_file() and _is_multi(p) else load_hydro(p)
     return _DATABASES[key]
 
 
@@ -279,35 +281,109 @@ def check_hull(db, model, equilibrium) -> None:
                 refuse("submerged section area", f"{a_rec:.4g} m²", f"{a_sub:.4g} m²")
 
 
+def _is_multi(path) -> bool:
+    """True when the NetCDF file at ``path`` is a multi-hull database (its attribute
+    ``dofs``, written by ``validation/hydro_multi.py``)."""
+    from scipy.io import netcdf_file
+
+    try:
+        with netcdf_file(path, "r", mmap=False) as nc:
+            return "dofs" in nc._attributes
+    except Exception:  # noqa: BLE001 - the single-hull reader reports what is wrong
+        return False
+
+
+def _multi_hulls(db, model):
+    """The hulls of a multi-hull database on ``model``: ``(bodies (N,) 0-based, P_body (N, 2)
+    each reference point in its body's frame, q (n,) the database's joint angles, rad)``,
+    from the configuration the database records (its joint angles and floating base state).
+    Refused in one line: a hull body the model lacks or without a hull, a configuration of
+    another model size, or a hull whose draft there is not the database's (1 mm and 1 %)."""
+    from hmm_core.loads.hydrostatics import body_poses
+
+    src = db.source
+    bodies = np.atleast_1d(np.asarray(db.attrs.get("hull_bodies", []), dtype=int)) - 1
+    q_deg = np.atleast_1d(np.asarray(db.attrs.get("joint_angles_deg", []), dtype=float))
+    base = np.atleast_1d(np.asarray(db.attrs.get("base_state", []), dtype=float))
+    cmd = (f"python validation/hydro_multi.py {model.source} --configuration NAME "
+           "--out NEW.nc")
+    if len(q_deg) != model.n or len(base) != 3:
+        raise InputError(src, "joint_angles_deg", f"the joint angles of a model with {model.n} "
+                         f"bodies and a base state (x, y, θ) (compute one with {cmd})",
+                         f"{len(q_deg)} angles")
+    if len(bodies) != db.n or np.any(bodies < 0) or np.any(bodies >= model.n):
+        raise InputError(src, "hull_bodies", f"{db.n} body numbers of model "
+                         f"{Path(str(model.source)).name} (1 … {model.n})",
+                         (bodies + 1).tolist())
+    q = np.radians(q_deg)
+    origin, angle = body_poses(model, base, q)
+    drafts = np.atleast_1d(np.asarray(db.attrs.get("hull_draft", []), dtype=float))
+    P = np.zeros((db.n, 2))
+    for h, k in enumerate(bodies):
+        body = model.bodies[k]
+        if body.hull is None:
+            raise InputError(src, "hull_bodies", f"bodies with a hull in "
+                             f"{Path(str(model.source)).name}", f"body {k + 1} ({body.name})")
+        c, s = math.cos(angle[k]), math.sin(angle[k])
+        d = np.asarray(db.references[h], dtype=float) - origin[k]
+        P[h] = c * d[0] + s * d[1], -s * d[0] + c * d[1]
+        if h < len(drafts) and np.isfinite(drafts[h]):
+            world = origin[k] + np.asarray(body.hull, dtype=float) @ np.array([[c, s], [-s, c]])
+            here = float(-world[:, 1].min())
+            if abs(here - drafts[h]) > max(1e-3, 0.01 * drafts[h]):
+                raise InputError(src, "hydrodynamics.database", "", message=(
+                    f"the database was computed for another model: hull {body.name} has a "
+                    f"draft of {drafts[h]:.4g} m in it and {here:.4g} m in "
+                    f"{model.source} in the same configuration; compute a matching one "
+                    f"with {cmd}"))
+    return bodies, P, q
+
+
 class BaseHydro:
-    """The time-domain hydrodynamics of one system (model + scenario).
+    """The time-domain hydrodynamics of one system (model + scenario): N wet hulls.
+
+    A single-hull database (``validation/hydro.py``) gives the base hull alone (N = 1, body
+    1, about the base COM at the stowed equilibrium); a multi-hull database
+    (``validation/hydro_multi.py``) every wet hull of its configuration, coupled (d = 3N
+    dofs, each hull's sway, heave, roll at its own reference point, a point of its body).
 
     Attributes
     ----------
-    P_body : (2,) the reference point in body 1's frame (m)
-    A_inf : (3, 3) symmetric added mass about P (kg, kg·m, kg·m²), zeros when switched off
-    A_r, B_r, C_r : the radiation state space ((m, m), (m, 3), (3, m)); m = 0 when off
-    omega : rad/s of the BEM wave excitation, ``Fa`` (3,) complex its amplitude (N, N, N·m)
+    hulls : (N,) int, the body (0-based) of each hull
+    P_body : (N, 2) each reference point in its body's frame (m)
+    A_inf : (d, d) symmetric coupled added mass (kg, kg·m, kg·m²), zeros when switched off
+    A_r, B_r, C_r : the radiation state space ((m, m), (m, d), (d, m)); m = 0 when off
+    omega : rad/s of the BEM wave excitation, ``Fa`` (d,) complex its amplitude (N, N, N·m)
         per the scenario's wave (``a = H/2``); None without
+    configuration : the database's configuration name; ``q_config`` (n,) its joint angles
     """
 
     def __init__(self, spec: HydroSpec, model, equilibrium, waves=None):
         db = database(spec.database)
-        if Path(str(model.source)).is_file():   # a model file: its database, its hull's
-            check_hull(db, model, equilibrium)
-        th = equilibrium.theta
-        c, s = math.cos(th), math.sin(th)
-        d = np.asarray(db.reference, dtype=float) - np.array([0.0, equilibrium.y])
-        self.P_body = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
         self.db = db
         self.spec = spec
-        self.A_inf = (0.5 * (db.A_inf + db.A_inf.T) if spec.added_mass else np.zeros((3, 3)))
+        if getattr(db, "dofs", None) is not None:            # several hulls
+            self.hulls, self.P_body, self.q_config = _multi_hulls(db, model)
+            self.configuration = str(db.attrs.get("configuration", "joints"))
+        else:
+            if Path(str(model.source)).is_file():   # a model file: its database, its hull's
+                check_hull(db, model, equilibrium)
+            th = equilibrium.theta
+            c, s = math.cos(th), math.sin(th)
+            d = np.asarray(db.reference, dtype=float) - np.array([0.0, equilibrium.y])
+            self.hulls = np.zeros(1, dtype=int)
+            self.P_body = np.array([[c * d[0] + s * d[1], -s * d[0] + c * d[1]]])
+            self.q_config = np.zeros(model.n)
+            self.configuration = "stowed"
+        dd = 3 * len(self.hulls)
+        self.d = dd
+        self.A_inf = (0.5 * (db.A_inf + db.A_inf.T) if spec.added_mass else np.zeros((dd, dd)))
         if spec.radiation:
             fit = radiation_model(db, spec.fit_tolerance)
             self.A_r, self.B_r, self.C_r = fit.A, fit.B, fit.C
             self.fit = fit
         else:
-            self.A_r, self.B_r, self.C_r = np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0))
+            self.A_r, self.B_r, self.C_r = np.zeros((0, 0)), np.zeros((0, dd)), np.zeros((dd, 0))
             self.fit = None
         self.omega = None
         self.Fa = None
@@ -320,93 +396,157 @@ class BaseHydro:
                                         f"{2 * math.pi / db.omega[-1]:.3g} to "
                                         f"{2 * math.pi / db.omega[0]:.3g} s)", waves.period)
             self.omega = w
-            self.Fa = db.interp(w)[2] * (0.5 * waves.height)
+            self.Fa = _interp_force(db, w) * (0.5 * waves.height)
         self.aux_size = self.A_r.shape[0]
-        # the packed form for the compiled plane solve: [on, P_x, P_y, A∞ (9)]
-        self.plane = np.zeros(12)
-        if spec.added_mass:
-            self.plane[0] = 1.0
-            self.plane[1:3] = self.P_body
-            self.plane[3:] = self.A_inf.ravel()
+        #: the compiled forms: ``hulls_packed (N, 3)`` = [body, P_x, P_y]; ``added (d, d)``
+        #: A∞ ((0, 0) when the added mass is off)
+        self.hulls_packed = np.column_stack((self.hulls.astype(float), self.P_body))
+        self.added = (np.ascontiguousarray(self.A_inf) if spec.added_mass
+                      else np.zeros((0, 0)))
 
     def packed(self, waves_on: bool = True) -> np.ndarray:
-        """The compiled form (``hmm_core.compiled.kernels.hydro_wrench``): ``[P_x, P_y (body 1's frame),
-        Re F (3), Im F (3), ω, waves on]`` (F the wave excitation amplitude; zeros without)."""
-        hp = np.zeros(10)
-        hp[0:2] = self.P_body
+        """The compiled form of the excitation (``hmm_core.compiled.kernels.hull_forces``):
+        ``[ω, waves on, Re F (d), Im F (d)]`` (zeros without)."""
+        hp = np.zeros(2 + 2 * self.d)
         if self.Fa is not None:
-            hp[2:5] = self.Fa.real
-            hp[5:8] = self.Fa.imag
-            hp[8] = self.omega
-            hp[9] = 1.0 if waves_on else 0.0
+            hp[0] = self.omega
+            hp[1] = 1.0 if waves_on else 0.0
+            hp[2:2 + self.d] = self.Fa.real
+            hp[2 + self.d:] = self.Fa.imag
         return hp
 
-    # ------------------------------------------------------------------ kinematics of P
+    # ------------------------------------------------------------------ kinematics of the points
+    def points(self, states) -> np.ndarray:
+        """World positions (N, 2) of the reference points, from body states."""
+        out = np.empty((len(self.hulls), 2))
+        for h, k in enumerate(self.hulls):
+            c, s = math.cos(states.angle[k]), math.sin(states.angle[k])
+            pb = self.P_body[h]
+            out[h] = (states.origin[k][0] + c * pb[0] - s * pb[1],
+                      states.origin[k][1] + s * pb[0] + c * pb[1])
+        return out
+
+    def velocities(self, states) -> np.ndarray:
+        """``u`` (d,): ``[ẋ_P, ẏ_P, θ̇]`` of every hull (world), from body states."""
+        P = self.points(states)
+        u = np.empty(self.d)
+        for h, k in enumerate(self.hulls):
+            w = float(states.omega[k])
+            r = P[h] - states.com[k]
+            u[3 * h:3 * h + 3] = (states.com_vel[k][0] - w * r[1],
+                                  states.com_vel[k][1] + w * r[0], w)
+        return u
+
+    def base_only(self) -> bool:
+        """True when the only hull is body 1's (its velocity follows from the base state)."""
+        return len(self.hulls) == 1 and int(self.hulls[0]) == 0
+
     def point(self, base_state) -> tuple:
-        """World position of P and ``r = P − O`` (O the base frame origin), from a base state."""
+        """A base-only database: the world position of P and ``r = P − O`` (O the base
+        frame origin), from a base state."""
+        if not self.base_only():
+            raise ValueError("the hulls' points need the body states (several hulls)")
         x, y, th = float(base_state[0]), float(base_state[1]), float(base_state[2])
         c, s = math.cos(th), math.sin(th)
-        rx = c * self.P_body[0] - s * self.P_body[1]
-        ry = s * self.P_body[0] + c * self.P_body[1]
+        rx = c * self.P_body[0, 0] - s * self.P_body[0, 1]
+        ry = s * self.P_body[0, 0] + c * self.P_body[0, 1]
         return (x + rx, y + ry), (rx, ry)
 
     def velocity(self, base_state) -> np.ndarray:
-        """``u = [ẋ_P, ẏ_P, θ̇]`` (world axes) of a base state ``[x, y, θ, ẋ, ẏ, θ̇]``."""
+        """``u`` of a base-only database from a base state ``[x, y, θ, ẋ, ẏ, θ̇]``."""
         _, (rx, ry) = self.point(base_state)
         w = float(base_state[5])
         return np.array([base_state[3] - w * ry, base_state[4] + w * rx, w])
 
     # ------------------------------------------------------------------ the loads part
-    def aux_rate(self, base_state, aux) -> np.ndarray:
-        """``ż = A_r z + B_r u``: the radiation states' rates."""
+    def aux_rate(self, base_state, aux, states=None) -> np.ndarray:
+        """``ż = A_r z + B_r u``: the radiation states' rates (``states``: the body states;
+        needed unless the only hull is body 1's)."""
         if self.aux_size == 0:
             return np.zeros(0)
-        return self.A_r @ aux + self.B_r @ self.velocity(base_state)
+        u = self.velocity(base_state) if states is None else self.velocities(states)
+        return self.A_r @ aux + self.B_r @ u
 
     def generalized_force(self, t: float, aux, waves_on: bool = True) -> np.ndarray:
-        """The radiation memory and wave excitation on (sway, heave, roll) at P (N, N, N·m)."""
-        f = np.zeros(3)
+        """The radiation memory and wave excitation (d,) at every hull's reference point."""
+        f = np.zeros(self.d)
         if self.aux_size:
             f -= self.C_r @ aux
         if self.Fa is not None and waves_on:
             f += (self.Fa * np.exp(-1j * self.omega * t)).real
         return f
 
-    def wrench(self, t: float, aux, origin, angle, com, waves_on: bool = True):
-        """``(fx, fy, torque about the COM)`` on body 1 of :meth:`generalized_force`, given
-        body 1's world frame origin, angle and COM (the engine's own kinematics)."""
-        f = self.generalized_force(t, aux, waves_on)
-        c, s = math.cos(angle), math.sin(angle)
-        px = origin[0] + c * self.P_body[0] - s * self.P_body[1]
-        py = origin[1] + s * self.P_body[0] + c * self.P_body[1]
-        tq = f[2] + (px - com[0]) * f[1] - (py - com[1]) * f[0]
-        return f[0], f[1], tq
+    def add_wrenches(self, f, states, force, torque) -> None:
+        """Add the hull loads ``f`` (d,) at the reference points to ``force`` (n, 2) at the
+        COMs and ``torque`` (n,) about them, in place."""
+        P = self.points(states)
+        for h, k in enumerate(self.hulls):
+            fx, fy, m = f[3 * h:3 * h + 3]
+            force[k, 0] += fx
+            force[k, 1] += fy
+            torque[k] += m + (P[h, 0] - states.com[k][0]) * fy - (P[h, 1] - states.com[k][1]) * fx
 
     # ------------------------------------------------------------------ the mass part
-    def added_mass_base(self, base_state):
-        """The added mass in base-origin coordinates ``q_b = (x, y, θ)``: ``(M_add (3, 3),
-        r_add (3,))`` with ``M_add = Jᵀ A∞ J``, ``r_add = −Jᵀ A∞ c``, where
-        ``a_P = J q̈_b + c``, ``J = [[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]``,
-        ``c = −θ̇² [r_x, r_y, 0]``. The hybrid solve becomes
-        ``(M_bb + M_add) q̈_b = Q_b + r_add`` (the generalized force ``−Jᵀ A∞ a_P``)."""
-        _, (rx, ry) = self.point(base_state)
-        w = float(base_state[5])
-        J = np.array([[1.0, 0.0, -ry], [0.0, 1.0, rx], [0.0, 0.0, 1.0]])
-        cvec = np.array([-w * w * rx, -w * w * ry, 0.0])
-        JA = J.T @ self.A_inf
-        return JA @ J, -(JA @ cvec)
+    def chain_terms(self, states, qdd, parents):
+        """For the adapters (base-origin coordinates ``q_b = (x, y, θ)``): ``(G (d, 3), a*
+        (d,))`` with the hulls' accelerations ``a = G q̈_b + a*``: ``G``'s rows per hull
+        ``[[1, 0, −r_y], [0, 1, r_x], [0, 0, 1]]`` (``r = P − O``, O body 1's origin), ``a*``
+        the accelerations when ``q̈_b = 0``: ``Σ_i (α*_i ẑ × s_i − ω_i² s_i)`` over the bodies
+        i from the hull's to body 1, ``s_i`` from body i's origin (its hinge) to the next
+        hinge towards the hull (or to P), ``α*_i`` the prescribed ``Σ q̈`` along the chain."""
+        n = len(parents)
+        alpha = np.zeros(n)
+        for k in range(1, n):
+            alpha[k] = alpha[parents[k]] + qdd[k]
+        P = self.points(states)
+        G = np.zeros((self.d, 3))
+        a = np.zeros(self.d)
+        o1 = states.origin[0]
+        for h, k in enumerate(self.hulls):
+            r = P[h] - o1
+            G[3 * h:3 * h + 3] = [[1.0, 0.0, -r[1]], [0.0, 1.0, r[0]], [0.0, 0.0, 1.0]]
+            x = P[h].copy()
+            i = int(k)
+            while i >= 0:
+                sv = x - states.origin[i]
+                w = float(states.omega[i])
+                a[3 * h] += -alpha[i] * sv[1] - w * w * sv[0]
+                a[3 * h + 1] += alpha[i] * sv[0] - w * w * sv[1]
+                x = np.asarray(states.origin[i], dtype=float)
+                i = int(parents[i]) if i > 0 else -1
+            a[3 * h + 2] = alpha[k]
+        return G, a
 
-    def plane_terms(self, P_world, a_star):
-        """The added mass in the unknowns ``u = (α, a_x, a_y)`` of Eq. 23 (``Ẇ_0_1``):
-        ``(Gᵀ A∞ G, Gᵀ A∞ a*)``, to subtract from Eq. 23's matrix and add to its right
-        side. ``a_P = a* + G u`` with ``a*`` the acceleration of P when ``Ẇ_0_1 = 0``
-        (``H*_0_1 [P; 1]``, and 0 for θ̈) and ``G = [[−P_y, 1, 0], [P_x, 0, 1], [1, 0, 0]]``
-        (P in world coordinates); the wrench ``−A∞ a_P`` at P has the action components
-        ``(c_z, f_x, f_y) = Gᵀ (−A∞ a_P)`` about the world origin."""
-        px, py = float(P_world[0]), float(P_world[1])
-        G = np.array([[-py, 1.0, 0.0], [px, 0.0, 1.0], [1.0, 0.0, 0.0]])
-        GA = G.T @ self.A_inf
-        return GA @ G, GA @ np.asarray(a_star, dtype=float)
+    def joint_moments(self, g, states, parents) -> np.ndarray:
+        """The generalized forces (n − 1,) on the joints 2 … n of hull loads ``g`` (d,) at
+        the reference points: ``Σ_hulls beyond joint j`` of ``g_roll + (P − O_j) × g``."""
+        P = self.points(states)
+        out = np.zeros(len(parents) - 1)
+        for h, k in enumerate(self.hulls):
+            gx, gy, gm = g[3 * h:3 * h + 3]
+            i = int(k)
+            while i > 0:
+                o = states.origin[i]
+                out[i - 1] += gm + (P[h, 0] - o[0]) * gy - (P[h, 1] - o[1]) * gx
+                i = int(parents[i])
+        return out
+
+    def added_mass_adapter(self, states, qdd, parents, force, torque):
+        """The added mass for a Python adapter path: adds ``−A∞ a*`` to the loads (in place)
+        and returns ``(M_add (3, 3), T (n − 1, 3))``: the base block ``Gᵀ A∞ G`` and the
+        joint rows ``τ_j += T a_b`` (the joint moments of ``A∞ G a_b``)."""
+        G, a = self.chain_terms(states, qdd, parents)
+        self.add_wrenches(-(self.A_inf @ a), states, force, torque)
+        AG = self.A_inf @ G
+        T = np.column_stack([self.joint_moments(AG[:, c], states, parents) for c in range(3)])
+        return G.T @ AG, T
+
+
+def _interp_force(db, w):
+    """The excitation (d,) complex of a database at ω (linear in ω on its grid)."""
+    F = np.asarray(db.F)
+    return (np.array([np.interp(w, db.omega, F[:, c].real) for c in range(F.shape[1])])
+            + 1j * np.array([np.interp(w, db.omega, F[:, c].imag) for c in range(F.shape[1])]))
 
 
 def added_mass_of(loads):

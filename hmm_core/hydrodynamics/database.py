@@ -499,3 +499,115 @@ def natural_periods(db: HydroDatabase, M, C) -> dict:
         res["shape"] = v / v[np.argmax(np.abs(v))]
         out[name] = res
     return out
+
+
+# --------------------------------------------------------------------------- several hulls
+@dataclass(frozen=True)
+class MultiHydroDatabase:
+    """Coupled coefficients of N hulls, 3N dofs ``dofs`` (``b<k>_sway`` …), each hull about
+    its own reference point ``references[i]`` (world x, y).
+
+    omega (n,); A, B (n, 3N, 3N); F, F_FK, F_diff (n, 3N) complex; A_inf (3N, 3N);
+    C (3N, 3N) the hulls' buoyancy stiffness (block diagonal)."""
+
+    omega: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    F: np.ndarray
+    F_FK: np.ndarray
+    F_diff: np.ndarray
+    A_inf: np.ndarray
+    C: np.ndarray
+    dofs: tuple
+    hulls: tuple
+    references: np.ndarray
+    mesh_size: float
+    source: str = "<api>"
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.hulls)
+
+    def block(self, X, i, j):
+        """The (hull i, hull j) 3 × 3 block of a (…, 3N, 3N) array."""
+        return X[..., 3 * i:3 * i + 3, 3 * j:3 * j + 3]
+
+
+def load_multi(path) -> MultiHydroDatabase:
+    """Read a multi-hull database (NetCDF3) with SciPy; its data checksum is checked. Every
+    problem is one :class:`InputError` naming the file and the variable."""
+    return read_guarded(Path(path), _load_multi, "multi-hull database",
+                        "validation/hydro_multi.py")
+
+
+def _load_multi(path: Path) -> MultiHydroDatabase:
+    if not path.is_file():
+        raise InputError(path, "<file>", "an existing multi-hull database (.nc)", "not found")
+    from scipy.io import netcdf_file
+    try:
+        nc = netcdf_file(path, "r", mmap=False)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(path, "<file>", f"a NetCDF3 file ({type(exc).__name__})") from None
+    try:
+        v = nc.variables
+        attrs = {k: (a.decode() if isinstance(a, bytes) else np.array(a) if np.ndim(a) else
+                     (a.item() if hasattr(a, "item") else a)) for k, a in nc._attributes.items()}
+        if "dofs" not in attrs:
+            raise InputError(path, "dofs", "a multi-hull database (the attribute 'dofs'; a "
+                             "single-hull database is read by hmm_core.hydrodynamics.database.load_hydro)")
+        stored = attrs.get(CHECKSUM_ATTR)
+        if stored is None or stored != data_checksum({k: var.data for k, var in v.items()}):
+            raise InputError(path, CHECKSUM_ATTR, "the checksum of the file's data", message=(
+                f"its data do not match the checksum it records ({CHECKSUM_ATTR}): the file "
+                "is damaged; compute it again with `python validation/hydro.py MODEL "
+                "--configuration NAME --out FILE`"))
+        for key in ("omega", "added_mass", "radiation_damping", "excitation_force",
+                    "Froude_Krylov_force", "diffraction_force", "hydrostatic_stiffness",
+                    "influenced_dof", "radiating_dof", "complex"):
+            if key not in v:
+                raise InputError(path, key, "a variable of Capytaine's dataset (missing)")
+        dofs = tuple(str(attrs["dofs"]).split(","))
+        infl, rad, cplx = (_text(v[k].data) for k in ("influenced_dof", "radiating_dof",
+                                                      "complex"))
+        try:
+            ii, ir = [infl.index(d) for d in dofs], [rad.index(d) for d in dofs]
+        except ValueError:
+            raise InputError(path, "influenced_dof", f"the dofs {', '.join(dofs)}", infl) from None
+        omega_all = np.array(v["omega"].data, dtype=float)
+
+        def matrix(name, need_omega=True):
+            dims = list(v[name].dimensions)
+            want = (["omega"] if need_omega else []) + ["influenced_dof", "radiating_dof"]
+            if sorted(dims) != sorted(want):
+                raise InputError(path, name, f"dimensions {tuple(want)}", tuple(dims))
+            a = np.transpose(np.array(v[name].data, dtype=float), [dims.index(d) for d in want])
+            return a[..., ii, :][..., :, ir]
+
+        def force(name):
+            dims = list(v[name].dimensions)
+            want = ["complex", "omega", "wave_direction", "influenced_dof"]
+            if sorted(dims) != sorted(want):
+                raise InputError(path, name, f"dimensions {tuple(want)}", tuple(dims))
+            a = np.transpose(np.array(v[name].data, dtype=float), [dims.index(d) for d in want])
+            return (a[cplx.index("re")] + 1j * a[cplx.index("im")])[:, 0, :][:, ii]
+
+        A_all, B_all = matrix("added_mass"), matrix("radiation_damping")
+        F_all, FK_all, FD_all = (force(k) for k in ("excitation_force", "Froude_Krylov_force",
+                                                    "diffraction_force"))
+        C = matrix("hydrostatic_stiffness", need_omega=False)
+    finally:
+        nc.close()
+    inf = np.isinf(omega_all)
+    if inf.sum() != 1:
+        raise InputError(path, "omega", "the grid with one infinite frequency (A∞)")
+    fin = np.flatnonzero(~inf)[np.argsort(omega_all[~inf])]
+    labels = tuple(d.rsplit("_", 1)[0] for d in dofs[::3])
+    refs = np.column_stack([np.atleast_1d(attrs["hull_reference_x"]),
+                            np.atleast_1d(attrs["hull_reference_y"])])
+    return MultiHydroDatabase(omega=omega_all[fin], A=A_all[fin], B=B_all[fin], F=F_all[fin],
+                              F_FK=FK_all[fin], F_diff=FD_all[fin],
+                              A_inf=A_all[np.flatnonzero(inf)[0]], C=C, dofs=dofs,
+                              hulls=labels, references=refs,
+                              mesh_size=float(attrs.get("mesh_size", np.nan)),
+                              source=str(path), attrs=attrs)

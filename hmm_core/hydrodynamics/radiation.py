@@ -212,7 +212,8 @@ class RadiationStateSpace:
     reference point (m/s, m/s, rad/s) and ``F_mem`` (N, N, N·m). The memory
     term is ``−∫ K(t − s) u(s) ds``; ``C exp(A t) B`` is the fitted kernel.
 
-    A : (n, n), B : (n, 3), C : (3, n)
+    A : (n, n), B : (n, d), C : (d, n); d = 3 per hull (3N for N hulls: ``u`` and
+    ``F_mem`` then stack the hulls' sway, heave, roll, each at its own reference point)
     entries : the fitted entries; entries not listed were negligible (§ NEGLIGIBLE)
     tolerance : the error bound the orders were chosen for (fraction of each entry's peak)
     t, K : the kernel samples fitted (s; (m, 3, 3))
@@ -234,7 +235,8 @@ class RadiationStateSpace:
     def kernel(self, t) -> np.ndarray:
         """Fitted kernel ``C exp(A t) B`` at times t, (len(t), 3, 3)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.zeros((len(t), 3, 3))
+        d = self.C.shape[0]
+        out = np.zeros((len(t), d, d))
         for e in self.entries:
             out[:, e.i, e.j] = (_impulse(e.A, e.b, t) @ e.c).real
         return out
@@ -257,15 +259,16 @@ class RadiationStateSpace:
         u = np.asarray(u, dtype=float)
         dt = t[1] - t[0]
         n = self.order
+        d = self.C.shape[0]
         # d/dt [z, u, u̇] with u̇ constant over a step
-        Maug = np.zeros((n + 6, n + 6))
+        Maug = np.zeros((n + 2 * d, n + 2 * d))
         Maug[:n, :n] = self.A
-        Maug[:n, n:n + 3] = self.B
-        Maug[n:n + 3, n + 3:] = np.eye(3)
+        Maug[:n, n:n + d] = self.B
+        Maug[n:n + d, n + d:] = np.eye(d)
         E = linalg.expm(Maug * dt)
-        Ez, Eu, Ed = E[:n, :n], E[:n, n:n + 3], E[:n, n + 3:]
+        Ez, Eu, Ed = E[:n, :n], E[:n, n:n + d], E[:n, n + d:]
         z = np.zeros(n)
-        out = np.zeros((len(t), 3))
+        out = np.zeros((len(t), d))
         for k in range(len(t) - 1):
             du = (u[k + 1] - u[k]) / dt
             z = Ez @ z + Eu @ u[k] + Ed @ du
@@ -291,7 +294,7 @@ def convolution(t, K, u) -> np.ndarray:
     dt = t[1] - t[0]
     K = np.asarray(K, dtype=float)
     u = np.asarray(u, dtype=float)
-    out = np.zeros((len(t), 3))
+    out = np.zeros((len(t), K.shape[1]))
     for n in range(1, len(t)):
         Kr = K[n::-1]                       # K(t_n − s_k), k = 0..n
         w = np.full(n + 1, dt)
@@ -304,7 +307,8 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
                     fit_dt: float | None = None) -> RadiationStateSpace:
     """Fit every entry of K that matters by ERA, with the smallest order meeting the bound.
 
-    t : (m,) uniform times from 0 (s); K : (m, 3, 3) the kernel there.
+    t : (m,) uniform times from 0 (s); K : (m, d, d) the kernel there (d = 3N for N hulls:
+    the coupled kernel, every hull's entries and the couplings between hulls).
     An entry (i, j) matters when ``max|K_ij| ≥ NEGLIGIBLE · sqrt(max|K_ii| max|K_jj|)``;
     the others are left out (their peak is recorded in ``negligible``). For an
     entry that matters, orders 1, 2, … ``max_order`` are tried: ERA on the
@@ -320,9 +324,10 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
     dt = t[1] - t[0]
     step = 1 if fit_dt is None else max(1, int(round(fit_dt / dt)))
     peak = np.max(np.abs(K), axis=0)
+    d = K.shape[1]
     entries, negligible = [], {}
-    for i in range(3):
-        for j in range(i, 3):
+    for i in range(d):
+        for j in range(i, d):
             scale = np.sqrt(peak[i, i] * peak[j, j])
             if scale == 0.0 or max(peak[i, j], peak[j, i]) < NEGLIGIBLE * scale:
                 negligible[(i, j)] = max(peak[i, j], peak[j, i])
@@ -351,7 +356,7 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
             for (p, q) in ([(i, j)] if i == j else [(i, j), (j, i)]):
                 entries.append(EntryFit(p, q, order, pk, err, A, b, c))
     n = sum(e.order for e in entries)
-    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, 3)), np.zeros((3, n))
+    Ar, Br, Cr = np.zeros((n, n)), np.zeros((n, d)), np.zeros((d, n))
     k = 0
     for e in entries:
         sl = slice(k, k + e.order)

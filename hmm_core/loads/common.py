@@ -66,9 +66,10 @@ class Loads:
         ``τ_b`` (s).
     switches : LoadSwitches
     hydro : hmm_core.hydrodynamics.cummins.BaseHydro or None
-        The base hull's time-domain hydrodynamics: its radiation memory and BEM wave
-        excitation are loads on body 1 (:meth:`evaluate` with ``aux``, the radiation
-        states); its added mass is the engines' (``added_mass_base``, ``plane_terms``).
+        The wet hulls' time-domain hydrodynamics: their radiation memory and BEM wave
+        excitation are loads on the hulls' bodies (:meth:`evaluate` with ``aux``, the
+        radiation states); the added mass is the engines' (``BaseHydro.added_mass_adapter``,
+        the in-house Eq. 23).
 
     The auxiliary state vector: ``aux_size`` states (the radiation memory; 0 without
     hydrodynamics) that the integrator carries beside the base state, starting at
@@ -120,11 +121,12 @@ class Loads:
         """The auxiliary states at t = 0 (the radiation memory at rest: zeros)."""
         return np.zeros(self.aux_size)
 
-    def aux_rate(self, base_state, aux) -> np.ndarray:
-        """The auxiliary states' rates at a base state ``[x, y, θ, ẋ, ẏ, θ̇]`` (world)."""
+    def aux_rate(self, base_state, aux, states=None) -> np.ndarray:
+        """The auxiliary states' rates at a base state ``[x, y, θ, ẋ, ẏ, θ̇]`` (world);
+        ``states``: the body states there (needed when a hull other than body 1's is wet)."""
         if self.hydro is None:
             return np.zeros(0)
-        return self.hydro.aux_rate(base_state, aux)
+        return self.hydro.aux_rate(base_state, aux, states)
 
     def _aux(self, aux) -> np.ndarray:
         """``aux`` checked (None: the memory at rest)."""
@@ -133,11 +135,8 @@ class Loads:
         return float_array(aux, (self.aux_size,), "aux", "the loads' auxiliary states")
 
     def _add_hydro(self, t, s: BodyStates, aux, force, torque):
-        fx, fy, tq = self.hydro.wrench(t, self._aux(aux), s.origin[0], s.angle[0], s.com[0],
-                                       waves_on=self.switches.waves)
-        force[0, 0] += fx
-        force[0, 1] += fy
-        torque[0] += tq
+        f = self.hydro.generalized_force(t, self._aux(aux), waves_on=self.switches.waves)
+        self.hydro.add_wrenches(f, s, force, torque)
 
     def wind_speed(self, t: float) -> float:
         """Total wind speed at ``t`` (m/s); 0 with the wind off or absent."""

@@ -140,10 +140,15 @@ def state_rate(engine, loads):
             return np.concatenate((s[3:], a))
         return f
 
+    # the hulls' velocities need the body states: the engine's own kinematics give them
+    # (``aux_rate(t, base_state, aux)``); a base hull alone follows from the base state
+    own = getattr(engine, "aux_rate", None)
+
     def f_aux(t, s):
         b, z = s[:6], s[6:]
         a, _ = acc(t, b, z)
-        return np.concatenate((s[3:6], a, loads.aux_rate(b, z)))
+        return np.concatenate((s[3:6], a, own(t, b, z) if own is not None
+                               else loads.aux_rate(b, z)))
     return f_aux
 
 

@@ -137,19 +137,36 @@ class HMMSolver:
         B = np.column_stack([hm.action_components(hm.skew(-E @ J_tot)) for E in self._E])
         rhs = hm.action_components(lhs)
         hydro = getattr(self.loads, "hydro", None)
-        if hydro is not None and hydro.spec.added_mass:
-            # the added mass −A∞ a_P, linear in u: a_P = H_0_1 [P; 1] = a* + G u
-            P_w = M[0] @ np.array([hydro.P_body[0], hydro.P_body[1], 0.0, 1.0])
-            a_star = Hs[0] @ P_w
-            GAG, GAa = hydro.plane_terms(P_w[:2], [a_star[0], a_star[1], 0.0])
-            B = B - GAG
-            rhs = rhs + GAa
+        added = hydro is not None and hydro.spec.added_mass
+        if added:
+            # the added mass −A∞ a of the hulls, linear in u: each hull's a = H_0_k [P; 1]
+            # (and θ̈_k) = a* + G u, H_0_k = H*_0_k + Ẇ_0_1 (Eq. 6: Ẇ_0_1 moves every body)
+            G = np.zeros((hydro.d, 3))
+            a_star = np.zeros(hydro.d)
+            P_w = []
+            for h, k in enumerate(hydro.hulls):
+                p = M[k] @ np.array([hydro.P_body[h, 0], hydro.P_body[h, 1], 0.0, 1.0])
+                P_w.append(p)
+                a_star[3 * h:3 * h + 2] = (Hs[k] @ p)[:2]
+                a_star[3 * h + 2] = Hs[k][1, 0]
+                G[3 * h:3 * h + 3] = [[-p[1], 1.0, 0.0], [p[0], 0.0, 1.0], [1.0, 0.0, 0.0]]
+            # the wrench −A∞ a at P has the action components (c_z, f_x, f_y) = Gᵀ (−A∞ a)
+            GA = G.T @ hydro.A_inf
+            B = B - GA @ G
+            rhs = rhs + GA @ a_star
         try:
             u = np.linalg.solve(B, rhs)
         except np.linalg.LinAlgError:    # a non-finite or degenerate state: the run stops on it
             u = np.full(3, np.nan)
         Wdot = np.einsum("a,aij->ij", u, self._E)
         H = Hs + Wdot
+        if added:                        # the hulls' added-mass loads, in the torques' Φ
+            f = -(hydro.A_inf @ (a_star + G @ u))
+            for h, k in enumerate(hydro.hulls):
+                fx, fy, mz = f[3 * h:3 * h + 3]
+                p = P_w[h]
+                Phi[k] = Phi[k] + hm.action_matrix(np.array([fx, fy]),
+                                                   mz + p[0] * fy - p[1] * fx)
         # base frame origin acceleration: P̈ = H_0_1 P (Eq. 6)
         P = M[0, :, 3]
         acc = H[0] @ P
@@ -163,6 +180,12 @@ class HMMSolver:
         return Evaluation(M=M, W=W, H=H, H_star=Hs, J=J, Phi=Phi, Wdot_01=Wdot, states=states,
                           force=force, torque=torque, base_acc=base_acc, joint_torques=tau,
                           q=q, qd=qd, qdd=qdd)
+
+    def aux_rate(self, t: float, base_state, aux):
+        """The loads' auxiliary states' rates at ``(t, base_state)`` on this solver's body
+        states (the hulls' velocities)."""
+        states = self.kinematics(t, base_state)[3]
+        return self.loads.aux_rate(base_state, aux, states)
 
     def accelerations(self, t: float, base_state, aux=None):
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m."""
