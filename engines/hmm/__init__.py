@@ -208,6 +208,7 @@ class HMMReferenceEngine:
         self.system = system
         self.solver = HMMSolver(system.model, system.scenario.schedule, system.loads)
         self.accelerations = self.solver.accelerations
+        self.aux_rate = self.solver.aux_rate
 
     def body_states(self, t: float, base_state):
         """The :class:`~hmm_core.loads.common.BodyStates` this solver hands to the loads at ``t``."""

@@ -30,6 +30,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg, special
 
+#: below this fraction of ``sqrt(peak_ii peak_jj)`` an entry's fit bound is that fraction of
+#: the scale, not of its own peak (the deck roll–roll coupling of the spread bay, 7 % of its
+#: scale, has no stable fit within 0.3 % of its own peak up to order 40)
+COUPLING_SCALE = 0.5
 #: entries whose kernel peak is below this fraction of sqrt(peak_ii peak_jj) are not fitted
 NEGLIGIBLE = 0.01
 #: default error bound of the fit: max |K_fit − K| ≤ FIT_TOLERANCE × max |K| per entry (the
@@ -315,7 +319,9 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
     samples decimated to ``fit_dt`` (default: the samples' own step), then the
     output vector c refitted by least squares on all samples; the first order
     whose continuous system is stable and whose max |K_fit − K_ij| over all
-    samples is ≤ ``tolerance`` · max |K_ij| is kept. Symmetric pairs
+    samples is ≤ ``tolerance`` · max(max |K_ij|, :data:`COUPLING_SCALE` · sqrt(max|K_ii|
+    max|K_jj|)) is kept (a weak coupling, below half the scale of its diagonal entries, is
+    bounded by that scale: the memory force it adds is what matters). Symmetric pairs
     (K_ij = K_ji by reciprocity) are fitted once, on their mean, and used for
     both. Raises ValueError when no order up to ``max_order`` meets the bound.
     """
@@ -336,6 +342,7 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
                 continue
             k_ij = 0.5 * (K[:, i, j] + K[:, j, i])
             pk = float(np.max(np.abs(k_ij)))
+            bound = tolerance * max(pk, COUPLING_SCALE * scale)
             best = None
             svd = _hankel_svd(k_ij[::step])
             for order in range(1, max_order + 1):
@@ -346,7 +353,7 @@ def fit_state_space(t, K, *, tolerance: float = FIT_TOLERANCE, max_order: int = 
                 Phi = _impulse(A, b, t).real
                 c, *_ = linalg.lstsq(Phi, k_ij)
                 err = float(np.max(np.abs(Phi @ c - k_ij)))
-                if err <= tolerance * pk:
+                if err <= bound:
                     best = (order, err, A, b, c)
                     break
             if best is None:

@@ -78,8 +78,9 @@ class _NoEquilibrium(Exception):
     """Raised inside the search when it cannot go on (non-finite loads, singular Jacobian)."""
 
 
-def solve_equilibrium(model: Model) -> Equilibrium:
-    """Find ``(y, θ)`` of the stowed system (q = 0) with zero net force and moment.
+def solve_equilibrium(model: Model, q=None) -> Equilibrium:
+    """Find ``(y, θ)`` of the system held with its joints at ``q`` (n,) rad (None: stowed,
+    q = 0) with zero net force and moment.
 
     Raises :class:`InputError` (file = ``model.source``) when the system
     cannot float (its weight exceeds the buoyancy of all hulls submerged) or
@@ -87,22 +88,25 @@ def solve_equilibrium(model: Model) -> Equilibrium:
     or the loads cannot be evaluated at these sizes); the message says where
     the search went.
     """
-    eq = _SOLVED.get(model)
+    key = None if q is None or not np.any(np.asarray(q, dtype=float)) else \
+        tuple(float(v) for v in q)
+    solved = _SOLVED.setdefault(model, {})
+    eq = solved.get(key)
     if eq is None:                       # a Model is immutable: solved once, kept while it lives
         with np.errstate(all="ignore"):
-            eq = _solve_equilibrium(model)
-        _SOLVED[model] = eq
+            eq = _solve_equilibrium(model, None if key is None else np.array(key))
+        solved[key] = eq
     return eq
 
 
 #: the equilibrium of every live model (a batch of a thousand scenarios of one model solves once)
-_SOLVED: "weakref.WeakKeyDictionary[Model, Equilibrium]" = weakref.WeakKeyDictionary()
+_SOLVED: "weakref.WeakKeyDictionary[Model, dict]" = weakref.WeakKeyDictionary()
 
 
-def _solve_equilibrium(model: Model) -> Equilibrium:
+def _solve_equilibrium(model: Model, q=None) -> Equilibrium:
     weight = model.total_mass * model.environment.g
     rho_g = model.environment.rho_water * model.environment.g
-    origin, angle = body_poses(model, (0.0, 0.0, 0.0))
+    origin, angle = body_poses(model, (0.0, 0.0, 0.0), q)
     hulls = [transform(b.hull, origin[b.index], angle[b.index])
              for b in model.bodies if b.hull is not None]
     lengths = [b.length for b in model.bodies if b.hull is not None]
@@ -121,7 +125,7 @@ def _solve_equilibrium(model: Model) -> Equilibrium:
     state = {"y0": None, "y": None, "th": 0.0, "f": math.nan, "m": math.nan}
 
     def load(y, th):
-        f, m, _ = net_static_load(model, (0.0, y, th))
+        f, m, _ = net_static_load(model, (0.0, y, th), q)
         if not (math.isfinite(f) and math.isfinite(m)):
             raise _NoEquilibrium("the loads are not finite numbers on the way")
         state.update(y=y, th=th, f=f, m=m)
@@ -174,14 +178,14 @@ def _solve_equilibrium(model: Model) -> Equilibrium:
     for th0 in [0.0] + [math.radians(s * d) for d in range(10, 90, 10) for s in (1, -1)]:
         try:
             y, th, f, m = attempt(th0)
-            return _describe(model, y, th, f, m)
+            return _describe(model, y, th, f, m, q)
         except _NoEquilibrium as exc:
             if first is None:
                 first = (str(exc), dict(state))
-    raise _no_equilibrium(model, first[0], first[1])
+    raise _no_equilibrium(model, first[0], first[1], q)
 
 
-def _no_equilibrium(model: Model, why: str, state=None) -> InputError:
+def _no_equilibrium(model: Model, why: str, state=None, q=None) -> InputError:
     """The one-line error of an equilibrium search that failed, saying where it went."""
     where = ""
     if state is not None and state.get("y") is not None:
@@ -193,13 +197,21 @@ def _no_equilibrium(model: Model, why: str, state=None) -> InputError:
                  f"{roll:.4g} deg (net force {state['f']:.3g} N, moment "
                  f"{state['m']:.3g} N m)")
     return InputError(model.source, "body[*]", "a floating equilibrium",
-                      message="no floating equilibrium of the stowed system (all joints at 0, "
-                      f"|roll| < 90 deg, searched from 17 starts): {why}{where}; check the masses,"
+                      message=f"no floating equilibrium of the {_held(q)}|roll| < 90 deg, "
+                      f"searched from 17 starts): {why}{where}; check the masses,"
                       " COM, hinge and hull coordinates (units: kg, m)")
 
 
-def _describe(model: Model, y: float, th: float, f: float, m: float) -> Equilibrium:
-    s = static_states(model, (0.0, y, th))
+def _held(q) -> str:
+    """How an equilibrium's configuration is named in messages."""
+    if q is None or not np.any(q):
+        return "stowed system (all joints at 0, "
+    return ("system held with its joints at " + ", ".join(f"{math.degrees(v):.4g}" for v in
+                                                           q[1:]) + " deg (")
+
+
+def _describe(model: Model, y: float, th: float, f: float, m: float, q=None) -> Equilibrium:
+    s = static_states(model, (0.0, y, th), q)
     mass = np.array([b.mass for b in model.bodies])
     y_G = float(mass @ s.com[:, 1] / mass.sum())
     # Areas and waterline segments are weighted by each hull's length, so hulls

@@ -37,19 +37,36 @@ def named_stages(form: str, duration: float) -> list[Stage]:
     return [Stage(j - 1, a * duration, b * duration, np.radians(d)) for j, a, b, d in _NAMED[form]]
 
 
-class Schedule:
-    """``q(t), q̇(t), q̈(t)`` for all ``n`` bodies (entry 0, the base, stays 0)."""
+#: the final angles of the named forms (paper joints 2, 3, 4, degrees): the spread configuration
+SPREAD_DEG = {2: 180.0, 3: -90.0, 4: -90.0}
 
-    def __init__(self, n: int, stages: list[Stage], profile: str = "quintic"):
+
+def held_stages(q_start) -> list[Stage]:
+    """Stages that put each joint at ``q_start[j]`` (rad) before t = 0 and hold it there: a
+    stage from −1 s to 0 s (over at t = 0, so q = q_start, q̇ = q̈ = 0 from then on, in the
+    compiled schedule and in :meth:`Schedule.reference` alike)."""
+    return [Stage(j, -1.0, 0.0, float(v)) for j, v in enumerate(q_start) if j > 0 and v != 0.0]
+
+
+class Schedule:
+    """``q(t), q̇(t), q̈(t)`` for all ``n`` bodies (entry 0, the base, stays 0).
+
+    ``held`` (n,) rad: the angles the joints start at and keep besides the stages (a start
+    other than the stowed one: :func:`held_stages`, the first ``n_held`` of ``stages``)."""
+
+    def __init__(self, n: int, stages: list[Stage], profile: str = "quintic", held=None):
         if profile not in PROFILES:
             raise ValueError(f"unknown profile {profile!r}")
         self.n = n
-        self.stages = list(stages)
+        self.held = np.zeros(n) if held is None else np.asarray(held, dtype=float).copy()
+        pre = held_stages(self.held)
+        self.n_held = len(pre)
+        self.stages = pre + list(stages)
         self.profile = profile
-        self._j = np.array([s.joint for s in stages], dtype=int)
-        self._t0 = np.array([s.start for s in stages], dtype=float)
-        self._dur = np.array([s.end - s.start for s in stages], dtype=float)
-        self._d = np.array([s.delta for s in stages], dtype=float)
+        self._j = np.array([s.joint for s in self.stages], dtype=int)
+        self._t0 = np.array([s.start for s in self.stages], dtype=float)
+        self._dur = np.array([s.end - s.start for s in self.stages], dtype=float)
+        self._d = np.array([s.delta for s in self.stages], dtype=float)
         st = np.zeros((len(self.stages), 4))
         for k, s in enumerate(self.stages):
             st[k] = s.joint, s.start, s.end - s.start, s.delta

@@ -17,7 +17,7 @@ import numpy as np
 
 from hmm_core.problem.errors import SCENARIO_IN_CODE, InputError
 from hmm_core.problem.model import Model
-from hmm_core.loads.schedule import FORMS, PROFILES, Schedule, Stage, named_stages
+from hmm_core.loads.schedule import FORMS, PROFILES, SPREAD_DEG, Schedule, Stage, named_stages
 from hmm_core.problem.tomlio import Table, read_toml, suggest
 
 #: Beaufort number -> upper bound of its speed range (m/s), docs/model.md §5.5.
@@ -25,7 +25,10 @@ BEAUFORT = {0: 0.0, 1: 1.5, 2: 3.3, 3: 5.4, 4: 7.9, 5: 10.7, 6: 13.8, 7: 17.1,
             8: 20.7, 9: 24.4, 10: 28.4, 11: 32.6}
 
 #: the keys of a scenario file, per table (docs/inputs.md documents each; a test checks it)
-SCENARIO_KEYS = ("name", "t_end", "dt", "output_dt", "spreading", "waves", "wind")
+SCENARIO_KEYS = ("name", "t_end", "dt", "output_dt", "start", "start_joints_deg", "spreading",
+                 "waves", "wind")
+#: where a run starts: every joint at 0 (stowed), or held at the named forms' final angles
+STARTS = ("stowed", "spread")
 SPREADING_KEYS = ("form", "duration", "profile", "stage")
 STAGE_KEYS = ("joint", "start", "end", "delta_deg")
 WAVES_KEYS = ("height", "period", "GM", "excitation")
@@ -109,6 +112,9 @@ class Scenario:
     waves: Waves | None = None
     wind: Wind | None = None
     source: str = SCENARIO_IN_CODE
+    #: "stowed", "spread" or "joints" (``start_joints_deg``): the joints' angles at t = 0,
+    #: held for the whole run (``schedule.held``)
+    start: str = "stowed"
 
     @property
     def steps_per_output(self) -> int:
@@ -146,6 +152,24 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
     ft = None if wd is None else wd.table("fluctuating", keys=FLUCTUATING_KEYS)
 
     default_name = Path(str(source)).stem if source != SCENARIO_IN_CODE else "scenario"
+    start = root.string("start", "stowed", choices=STARTS)
+    held = np.zeros(model.n)
+    if root.has("start_joints_deg"):
+        if root.has("start"):
+            raise root.error("start_joints_deg", "either start or start_joints_deg, not both")
+        held[1:] = np.radians(root.vector("start_joints_deg", model.n - 1))
+        start = "joints"
+    elif start == "spread":
+        if model.n < 4:
+            raise root.error("start", "a model with bodies 2, 3, 4 for start = 'spread' (the "
+                             "named forms' final angles; model "
+                             f"{Path(model.source).name} has {model.n} bodies): use "
+                             "start_joints_deg", start)
+        for j, deg in SPREAD_DEG.items():
+            held[j - 1] = math.radians(deg)
+    if start != "stowed" and sp is not None:
+        raise root.error("spreading", f"no [spreading] with start = {start!r} (the joints are "
+                         "held at their start angles for the whole run)")
     name = root.string("name", default_name)
     dt = root.number("dt", 0.005)
     output_dt = root.number("output_dt", 0.05)
@@ -186,7 +210,7 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
                                f"{Path(model.source).name} has {model.n} bodies): use 'custom'",
                                form)
             stages = named_stages(form, duration)
-    schedule = Schedule(model.n, stages, profile)
+    schedule = Schedule(model.n, stages, profile, held=held)
     if form == "none":                       # nothing moves: no spreading to time the run by
         if not root.has("t_end"):
             raise root.error("t_end", "a value (required when nothing moves: without "
@@ -219,7 +243,8 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
         wind = Wind(mean_speed=0.0 if mean is None else mean, fluctuating=fl, beaufort=beaufort,
                     shielding=wd.boolean("shielding", False))
     sc = Scenario(name=name, t_end=t_end, dt=dt, output_dt=output_dt, schedule=schedule,
-                  form=form, duration=duration, waves=waves, wind=wind, source=str(source))
+                  form=form, duration=duration, waves=waves, wind=wind, source=str(source),
+                  start=start)
     check_scenario(sc, model)
     return sc
 
@@ -285,7 +310,7 @@ def check_scenario(sc: Scenario, model: Model) -> None:
     if sc.form not in ("none",) + FORMS:
         raise InputError(path, "spreading.form", "one of " + ", ".join(
             repr(f) for f in ("none",) + FORMS), sc.form)
-    if sc.form == "none" and sch.stages:
+    if sc.form == "none" and len(sch.stages) > sch.n_held:
         raise InputError(path, "spreading.form", "a form that moves joints (the schedule has "
                          f"{len(sch.stages)} stages)", sc.form)
     if sc.form in ("sequential", "synchronous"):
@@ -297,7 +322,7 @@ def check_scenario(sc: Scenario, model: Model) -> None:
         if model.n < 4:
             raise InputError(path, "spreading.form", f"a model with bodies 2, 3, 4 for form "
                              f"{sc.form!r}: use 'custom'", sc.form)
-        if len(sch.stages) != 3:
+        if len(sch.stages) - sch.n_held != 3:
             raise InputError(path, "spreading", f"the three stages of form {sc.form!r} (the "
                              f"schedule has {len(sch.stages)})", sc.form)
         frac = _SHORTEST[sc.form]
@@ -305,7 +330,7 @@ def check_scenario(sc: Scenario, model: Model) -> None:
             raise InputError(path, "spreading.duration", f"a duration whose shortest stage "
                              f"(T*{frac:g} for {sc.form!r}) lasts at least one time step "
                              f"dt = {dt:g} s, i.e. T >= {dt / frac:g} s", float(T))
-    for i, s in enumerate(sch.stages):
+    for i, s in enumerate(sch.stages[sch.n_held:]):
         key = f"spreading.stage[{i}]"
         if not (isinstance(s.joint, (int, np.integer)) and 1 <= s.joint < model.n):
             raise InputError(path, f"{key}.joint", f"a joint of the model (body index 1 to "

@@ -23,8 +23,11 @@ class System:
     ----------
     model : Model
     scenario : Scenario
-    equilibrium : Equilibrium of the stowed system (q = 0)
-    GM : float, m — metacentric height used by the wave torque (scenario override or stowed)
+    equilibrium : Equilibrium at the start: of the stowed system (q = 0), or of the system
+        held at the scenario's start angles (``start = "spread"``, ``start_joints_deg``)
+    stowed_equilibrium : Equilibrium of the stowed system (the single-hull BEM database's)
+    GM : float, m — metacentric height used by the wave torque (scenario override, or of the
+        start equilibrium)
     loads : Loads — the common load interface
     initial_base_state : (6,) ``[x, y, θ, ẋ, ẏ, θ̇]`` of the base frame origin at t = 0
     """
@@ -47,7 +50,12 @@ class System:
         self.model = model
         self.scenario = scenario
         self.limits = limits
-        self.equilibrium: Equilibrium = solve_equilibrium(model)
+        #: the stowed equilibrium (q = 0); a run that starts elsewhere (``scenario.start``)
+        #: starts at rest at the equilibrium of its held joints, ``equilibrium``
+        self.stowed_equilibrium: Equilibrium = solve_equilibrium(model)
+        held = scenario.schedule.held
+        self.equilibrium: Equilibrium = (solve_equilibrium(model, held) if np.any(held)
+                                         else self.stowed_equilibrium)
         env = model.environment
         waves = scenario.waves
         self.GM = self.equilibrium.GM if waves is None or waves.GM is None else waves.GM
@@ -58,7 +66,8 @@ class System:
             from hmm_core.hydrodynamics.cummins import BaseHydro, PeriodOutsideGrid
 
             try:
-                self.hydro = BaseHydro(model.hydrodynamics, model, self.equilibrium, waves)
+                self.hydro = BaseHydro(model.hydrodynamics, model, self.stowed_equilibrium,
+                                       waves)
             except PeriodOutsideGrid as exc:   # (a damaged grid is the database's error)
                 raise InputError(scenario.source, "waves.period", exc.expected,
                                  waves.period) from None
