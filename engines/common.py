@@ -30,7 +30,7 @@ from numba.extending import intrinsic
 from hmm_core.problem import checks
 from hmm_core.hydrodynamics.cummins import added_mass_of
 from hmm_core.compiled import batchkernel as bk
-from hmm_core.compiled.kernels import (hull_forces, hull_point, radiation_rate,
+from hmm_core.compiled.kernels import (band, hull_forces, hull_point, radiation_rate,
                                       stacked_mass_terms, wrench_at_com)
 from hmm_core.compiled.linalg import cholesky_solve3
 from hmm_core.loads.common import Loads
@@ -136,7 +136,7 @@ def i1(tab, s):
 #:                          without the option), d = 3N their dofs
 #: AI          (d, d)       their coupled A∞ ((0, 0) with the added mass off)
 #: HP          (2 + 2d,)    the wave excitation (BaseHydro.packed)
-#: CR AR BR    (d, m) …     the radiation state space (m = 0: none)
+#: CR AR BR    (d, m) …     the radiation state space (m = 0: none; A_r as kernels.band packs it)
 #: PH UH AS GB (N, 2) …     per call: the hulls' points, velocities u (d,), a* (d,), the base
 #: XH GW AL    …              Jacobian rows (d, 3), their loads and a work row (d,), α* (n,)
 #: MAB         (6,)         per call: the base block of the added mass (upper triangle)
@@ -242,15 +242,15 @@ def fill_case(table: Table, system) -> None:
         table.new(S.AI, (0, 0))
         table.new(S.HP, (2,))
         table.new(S.CR, (0, 0))
-        table.new(S.AR, (0, 0))
+        table.new(S.AR, (0, 1))
         table.new(S.BR, (0, 0))
     else:
         table.put(S.HT, np.ascontiguousarray(hydro.hulls_packed, dtype=float))
         table.put(S.AI, np.ascontiguousarray(hydro.added, dtype=float))
         table.put(S.HP, np.ascontiguousarray(hydro.packed(system.loads.switches.waves)))
-        for s, a, shape in ((S.CR, hydro.C_r, (d, m)), (S.AR, hydro.A_r, (m, m)),
-                            (S.BR, hydro.B_r, (m, d))):
+        for s, a, shape in ((S.CR, hydro.C_r, (d, m)), (S.BR, hydro.B_r, (m, d))):
             table.put(s, np.ascontiguousarray(a, dtype=float).reshape(shape))
+        table.put(S.AR, band(hydro.A_r))
     table.new(S.PH, (N, 2))
     for s in (S.UH, S.AS, S.XH, S.GW):
         table.new(s, (d,))

@@ -409,6 +409,26 @@ def parse_tolerances(values: list[str]) -> dict:
     return out
 
 
+def configuration_notes(systems) -> list[str]:
+    """One note per BEM database whose configuration some of the runs leave (the joints move
+    or are held elsewhere): which runs, how far, and what it means (docs/hydro.md)."""
+    by_db: dict = {}
+    for s in systems:
+        if s.configuration_offset is not None:
+            by_db.setdefault(Path(s.hydro.db.source).name, (s.hydro.configuration, []))[1].append(
+                (s.scenario.name, s.configuration_offset))
+    out = []
+    for name, (cfg, runs) in by_db.items():
+        worst = max(o for _, o in runs)
+        shown = ", ".join(n for n, _ in runs[:3]) + (f" and {len(runs) - 3} more"
+                                                     if len(runs) > 3 else "")
+        out.append(f"the BEM database {name} was computed for the {cfg} configuration, but the "
+                   f"joints of {shown} go up to {worst:.0f} deg away from it: its coefficients "
+                   "are used as they are, valid only for small motions about that "
+                   "configuration (docs/hydro.md)")
+    return out
+
+
 def _engine_names(text: str) -> tuple[list[str], list[str]]:
     """The engines asked for, and notes (engines of ``all`` that do not import here)."""
     parts = [e.strip() for e in text.split(",") if e.strip()]
@@ -485,6 +505,7 @@ def make_plan(args) -> Plan:
     from hmm_core.problem.plausibility import plausibility_notes
 
     notes += plausibility_notes(model, systems[0].equilibrium)   # once per model: a unit slip?
+    notes += configuration_notes(systems)
     bem_systems, bem_path = [], None
     if args.bem is not None:
         if args.suite != "paper":
@@ -502,6 +523,7 @@ def make_plan(args) -> Plan:
                 sc = dataclasses.replace(sc, waves=dataclasses.replace(
                     sc.waves, excitation="bem", GM=None))
             bem_systems.append(System(bem_model, sc))
+        notes += configuration_notes(bem_systems)
     tasks = []
     for k, (p, sc) in enumerate(zip(paths, scenarios)):
         steps = sc.t_end / sc.dt

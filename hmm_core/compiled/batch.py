@@ -25,7 +25,7 @@ from hmm_core.compiled import batchkernel
 from hmm_core.problem.checks import float_array
 from hmm_core.problem.errors import InputError
 from hmm_core.reference.integrate import compiled_rows, compiled_stop, runaway_limits
-from hmm_core.compiled.kernels import hy_size
+from hmm_core.compiled.kernels import band, hy_size
 from hmm_core.compiled.layout import C_SIZE, ST_OK
 from hmm_core.loads.common import Loads
 
@@ -68,7 +68,7 @@ def _same_hydro(a, b) -> bool:
 
 
 def pack_hydro(systems):
-    """The hydrodynamics of a batch: ``(AI (d, d), HT (N, 3), AR (m, m), BR (m, d), CR (d, m),
+    """The hydrodynamics of a batch: ``(AI (d, d), HT (N, 3), AR (m, 1 + W), BR (m, d), CR (d, m),
     HP (B, 2 + 2d))`` (``hmm_core.hydrodynamics.cummins.BaseHydro``: the hulls' added mass,
     the hulls, the radiation state space shared by the cases, each case's excitation);
     ``batchkernel.no_hydro()`` without."""
@@ -82,7 +82,7 @@ def pack_hydro(systems):
         HP[b] = s.loads.hydro.packed(s.loads.switches.waves)
     return (np.ascontiguousarray(hydro.added, dtype=float),
             np.ascontiguousarray(hydro.hulls_packed, dtype=float),
-            np.ascontiguousarray(hydro.A_r, dtype=float).reshape(m, m),
+            band(np.asarray(hydro.A_r, dtype=float).reshape(m, m)),
             np.ascontiguousarray(hydro.B_r, dtype=float).reshape(m, d),
             np.ascontiguousarray(hydro.C_r, dtype=float).reshape(d, m), HP)
 

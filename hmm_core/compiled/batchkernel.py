@@ -80,8 +80,8 @@ ModelArrays = namedtuple("ModelArrays", ["body", "topo", "hull"])
 CaseArrays = namedtuple("CaseArrays", ["MJ", "VAL"])
 #: the wet hulls' hydrodynamics (``hmm_core.compiled.batch.pack_hydro``): ``AI (d, d)`` their
 #: coupled A∞ ((0, 0): no added mass), ``HT (N, 3)`` the hulls ``[body, P_x, P_y]`` (d = 3N;
-#: N = 0 without), ``AR (m, m)``, ``BR (m, d)``, ``CR (d, m)`` the radiation state space (m = 0:
-#: none), ``HP (B, 2 + 2d)`` each case's ``BaseHydro.packed``
+#: N = 0 without), ``AR (m, 1 + W)`` (``kernels.band``), ``BR (m, d)``, ``CR (d, m)`` the
+#: radiation state space (m = 0: none), ``HP (B, 2 + 2d)`` each case's ``BaseHydro.packed``
 HydroArrays = namedtuple("HydroArrays", ["AI", "HT", "AR", "BR", "CR", "HP"])
 #: one worker's lane arrays (below: LN, BW, TS, VT, SP, ZS) and the chunk's case indices
 Lanes = namedtuple("Lanes", ["LN", "BW", "TS", "VT", "SP", "ZS", "cases"])
@@ -1433,7 +1433,7 @@ class OneCase:
 # ---------------------------------------------------------------------- packing
 def no_hydro():
     """The hydrodynamic arrays of a case without the option (N = 0 hulls, m = 0 states)."""
-    return (np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((0, 0)), np.zeros((0, 0)),
+    return (np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((0, 1)), np.zeros((0, 0)),
             np.zeros((0, 0)), np.zeros((1, 2)))
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from hmm_core.compiled.layout import C_WIND, C_WIND_DT, C_WIND_MEAN, C_WIND_N
@@ -126,19 +127,42 @@ def wrench_at_com(f, p, com):
     return fx, fy, mz + (p[0] - com[0]) * fy - (p[1] - com[1]) * fx
 
 
+def band(A):
+    """A square matrix by rows as the compiled form of ``A_r`` (block diagonal, one block per
+    fitted kernel entry): ``(m, 1 + W)``, row i ``[first column c_i, A[i, c_i], …, A[i, c_i
+    + W − 1]]`` (zeros past the row's last non-zero), W the widest row; ``(0, 1)`` for m = 0."""
+    import numpy as np
+
+    A = np.asarray(A, dtype=float)
+    m = A.shape[0]
+    if m == 0:
+        return np.zeros((0, 1))
+    nz = A != 0.0
+    lo = np.array([int(np.argmax(r)) if r.any() else i for i, r in enumerate(nz)])
+    hi = np.array([m - int(np.argmax(r[::-1])) if r.any() else i + 1 for i, r in enumerate(nz)])
+    out = np.zeros((m, 1 + int(np.max(hi - lo))))
+    for i in range(m):
+        out[i, 0] = lo[i]
+        out[i, 1:1 + hi[i] - lo[i]] = A[i, lo[i]:hi[i]]
+    return out
+
+
 @njit(cache=True, error_model="numpy")
 def radiation_rate(z, AR, BR, u, out):
-    """``ż = A_r z + B_r u`` into ``out = (OUT, oo, os)``: ``OUT[oo + i·os]``; ``u`` (d,) the
-    hulls' velocities ``[ẋ_P, ẏ_P, θ̇]`` (world, per hull); ``z`` as in :func:`hull_forces`:
+    """``ż = A_r z + B_r u`` into ``out = (OUT, oo, os)``: ``OUT[oo + i·os]``; ``AR`` the rows of
+    ``A_r`` as :func:`band` packs them, ``u`` (d,) the hulls' velocities ``[ẋ_P, ẏ_P, θ̇]``
+    (world, per hull); ``z`` as in :func:`hull_forces`:
     ``hmm_core.hydrodynamics.cummins.BaseHydro.aux_rate``, every engine's."""
     Z, zo, zs = z
     OUT, oo, os = out
     m = AR.shape[0]
+    W = AR.shape[1] - 1
     d = u.shape[0]
     for i in range(m):
         acc = 0.0
         for j in range(d):
             acc += BR[i, j] * u[j]
-        for j in range(m):
-            acc += AR[i, j] * Z[zo + j * zs]
+        c0 = np.int64(AR[i, 0])
+        for k in range(min(W, m - c0)):
+            acc += AR[i, 1 + k] * Z[zo + (c0 + k) * zs]
         OUT[oo + i * os] = acc

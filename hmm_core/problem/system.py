@@ -16,6 +16,21 @@ from hmm_core.problem.tomlio import suggest
 from hmm_core.loads.wind import ARFitError, WindSeries
 
 
+def configuration_offset(schedule, q_config, t_end: float) -> float:
+    """The largest angle (degrees) by which any joint is away from ``q_config`` (rad) during
+    ``[0, t_end]``: at t = 0, at every stage's start and end, and at the run's end (a joint's
+    angle is monotonic within a stage and constant between stages)."""
+    times = {0.0, float(t_end)}
+    for st in schedule.stages:
+        times.update(t for t in (st.start, st.end) if 0.0 <= t <= t_end)
+    worst = 0.0
+    for t in sorted(times):
+        q = schedule.reference(t)[0]
+        worst = max(worst, float(np.max(np.abs(q[1:] - np.asarray(q_config)[1:]),
+                                        initial=0.0)))
+    return float(np.degrees(worst))
+
+
 class System:
     """The problem every engine solves (docs/model.md §2–7).
 
@@ -71,6 +86,13 @@ class System:
             except PeriodOutsideGrid as exc:   # (a damaged grid is the database's error)
                 raise InputError(scenario.source, "waves.period", exc.expected,
                                  waves.period) from None
+        #: how far the run's joints go from the configuration the BEM database was computed
+        #: for (degrees, the largest over the joints and the run), when more than 1°; else None
+        self.configuration_offset = None
+        if self.hydro is not None:
+            off = configuration_offset(scenario.schedule, self.hydro.q_config, scenario.t_end)
+            if off > 1.0:
+                self.configuration_offset = off
         if waves is not None and waves.height > 0.0 and waves.excitation != "bem":
             lam = env.g * waves.period ** 2 / (2.0 * np.pi)
             alpha0 = np.pi * waves.height / lam
