@@ -1,0 +1,303 @@
+"""Every wet hull's hydrodynamics in the time domain (hmm_core.hydrodynamics.cummins, docs/hydro.md,
+"Several hulls in the time domain"): a multi-hull database in ``[hydrodynamics]``.
+
+* the spread bay (``models/paper_4body_spread_bem.toml``, three hulls, 9 dofs): per call, every
+  exact engine gives the same answer held spread in BEM waves and while the joints move;
+  trajectories agree to their tier (slow);
+* the spread start: the joints held at q2 = +180°, q3 = q4 = −90° from t = 0 in both
+  schedules, the bay at rest at its floating equilibrium there, and the joint torques that hold
+  it worked out by hand from the decks' weight and buoyancy;
+* the coupled A∞ of the held (rigid) bay is the rigid-body added mass: ``(M_P + A_P) a_P = M_P
+  a_P⁰`` with ``A_P = Σ_kl T_kᵀ A_kl T_l`` moved by the rigid-body transforms of the database's
+  own reference points (not the engines' chain kinematics);
+* random floating trees with a random choice of wet hulls, coupled by sub-blocks of the spread
+  bay's database: every exact engine agrees per call (property test);
+* a database of another model is refused in one line; a run that leaves the database's
+  configuration says so.
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, note, settings
+from hypothesis import strategies as st
+
+import engines
+from hmm_core import System
+from hmm_core.hydrodynamics import cummins
+from hmm_core.hydrodynamics.cummins import HydroSpec
+from hmm_core.hydrodynamics.database import MultiHydroDatabase, load_multi, transform_matrix
+from hmm_core.loads.hydrostatics import static_states
+from hmm_core.problem.errors import InputError
+from hmm_core.problem.model import load_model
+from hmm_core.problem.scenario import load_scenario_data
+from validation.reporting.agreement import TOLERANCE, compare_frames, tier
+
+from conftest import PAPER, ROOT, examples
+from strategies import build_system, cases, states
+
+SPREAD = ROOT / "models" / "paper_4body_spread_bem.toml"
+DATABASE = ROOT / "models" / "paper_4body.spread.hydro.nc"
+EXACT = ["hmm", "hmm-reference", "pinocchio", "mujoco", "drake"]
+PER_CALL = 1e-12
+
+
+def rel_diff(a, b, floor):
+    if a.size == 0:
+        return 0.0
+    scale = max(float(np.max(np.abs(a))), float(np.max(np.abs(b))), floor)
+    return float(np.max(np.abs(a - b))) / scale
+
+
+def held(model, *, t_end=3.0, waves="bem", height=0.2, period=4.0):
+    data = {"name": "held-spread", "t_end": t_end, "start": "spread"}
+    if waves:
+        data["waves"] = {"height": height, "period": period, "excitation": waves}
+    return load_scenario_data(data, model, "held-spread")
+
+
+def spreading(model, t_end=3.0):
+    T = t_end - 0.5
+    data = {"name": "spreading", "t_end": t_end, "spreading": {"form": "custom", "stage": [
+        {"joint": "deck2", "start": 0.0, "end": 0.5 * T, "delta_deg": 180.0},
+        {"joint": "link3", "start": 0.3 * T, "end": T, "delta_deg": -90.0},
+        {"joint": "deck4", "start": 0.5 * T, "end": T, "delta_deg": -90.0}]},
+        "waves": {"height": 0.3, "period": 5.0, "excitation": "bem"}}
+    return load_scenario_data(data, model, "spreading")
+
+
+@pytest.fixture(scope="module")
+def spread_model():
+    return load_model(SPREAD)
+
+
+def agree_per_call(system, rng, k=4):
+    built = {e: engines.get_engine(e, system) for e in EXACT}
+    m = system.loads.aux_size
+    for _ in range(k):
+        t = float(rng.uniform(0.0, system.scenario.t_end))
+        y = system.initial_base_state.copy()
+        y[:3] += rng.uniform([-0.3, -0.05, -0.05], [0.3, 0.05, 0.05])
+        y[3:] = rng.uniform([-0.3, -0.2, -0.1], [0.3, 0.2, 0.1])
+        z = rng.normal(size=m) * 0.05
+        got = {e: tuple(map(np.asarray, eng.accelerations(t, y, z))) for e, eng in built.items()}
+        for x, w in itertools.combinations(EXACT, 2):
+            ea = rel_diff(got[x][0], got[w][0], 1e-9)
+            et = rel_diff(got[x][1], got[w][1], 1e-6)
+            assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et, t)
+    return built, got
+
+
+def test_the_spread_model_is_the_paper_model_plus_the_table(spread_model):
+    plain = load_model(PAPER)
+    assert spread_model.environment == plain.environment
+    for a, b in zip(plain.bodies, spread_model.bodies, strict=True):
+        for f in dataclasses.fields(a):
+            va, vb = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
+                assert (va is None) == (vb is None) and (va is None or np.array_equal(va, vb))
+            else:
+                assert va == vb, f.name
+    assert spread_model.hydrodynamics.database.resolve() == DATABASE.resolve()
+
+
+def test_the_spread_bay_agrees_per_call_held_and_while_spreading(spread_model):
+    s = System(spread_model, held(spread_model))
+    hy = s.hydro
+    assert list(hy.hulls) == [0, 1, 3] and hy.d == 9 and hy.aux_size > 0 and hy.Fa is not None
+    assert s.configuration_offset is None
+    agree_per_call(s, np.random.default_rng(11))
+    moving = System(spread_model, spreading(spread_model))
+    assert moving.configuration_offset == pytest.approx(180.0)
+    agree_per_call(moving, np.random.default_rng(12))
+
+
+def test_the_decks_hydrodynamics_change_the_joint_torques(spread_model):
+    """Not a no-op on the decks: the coupled added mass and memory move M2–M4, and switching the
+    database for the base-only one changes them too."""
+    s = System(spread_model, held(spread_model))
+    rng = np.random.default_rng(13)
+    y = s.initial_base_state.copy()
+    y[3:] = [0.2, 0.1, 0.05]
+    z = rng.normal(size=s.loads.aux_size) * 0.05
+    plain = dataclasses.replace(spread_model, hydrodynamics=None)
+    s0 = System(plain, held(plain, waves=None))
+    for e in EXACT:
+        _, t1 = engines.get_engine(e, s).accelerations(1.0, y, z)
+        _, t0 = engines.get_engine(e, s0).accelerations(1.0, y)
+        assert np.min(np.abs(t1 - t0)) > 1e2, (e, t1, t0)      # N·m on every joint
+
+
+def test_held_spread_torques_by_hand():
+    """The paper's system held spread at rest (no hydrodynamics): each deck's weight and buoyancy
+    about its hinge. Equilibrium by hand: ρ L B (d_b + 2 d_d) = 40 000 kg with the decks' bottoms
+    0.76 m above the keel (d_d = d_b − 0.76): d_b = (40 000 / (1025 · 13 · 3.3) + 1.52) / 3.
+    Deck 2 (rotated 180° about its hinge at x = −1.65) has its COM and its buoyancy centre at x
+    = −3.30, 1.65 m outboard; deck 4's hinge (link3 at x = 1.21 turned −90°, 0.88 m up it) is
+    at x = 2.09, its COM and buoyancy centre at x = 3.30, 1.21 m outboard; link3's hinge at x =
+    1.21 carries deck 4 at 2.09 m. With W = 6500 g and F = ρ g L · 3.3 d_d, the torques that
+    hold the decks are τ2 = 1.65 (F − W)·(−1)… written out below."""
+    model = load_model(PAPER)
+    s = System(model, held(model, waves=None))
+    rho, g, L = 1025.0, 9.81, 13.0
+    d_b = (40000.0 / (rho * L * 3.3) + 1.52) / 3.0
+    d_d = d_b - 0.76
+    assert -s.equilibrium.y == pytest.approx(d_b, rel=1e-9)
+    assert s.equilibrium.theta == pytest.approx(0.0, abs=1e-12)
+    W, F = 6500.0 * g, rho * g * L * 3.3 * d_d
+    # moment of gravity and buoyancy about each hinge (counter-clockwise +), then τ = −moment
+    tau2 = -((-1.65) * (F - W))
+    tau4 = -(1.21 * (F - W))
+    tau3 = -(2.09 * (F - W))
+    y = s.initial_base_state
+    for e in EXACT + ["mujoco-native", "drake-native"]:
+        acc, tq = engines.get_engine(e, s).accelerations(0.0, y)
+        np.testing.assert_allclose(acc, 0.0, atol=1e-9)
+        np.testing.assert_allclose(tq, [tau2, tau3, tau4], rtol=1e-9, err_msg=e)
+    # the held schedule: spread from t = 0, nothing moving, in both forms
+    for t in (0.0, 0.7, 2.9):
+        for q, qd, qdd in (s.scenario.schedule(t), s.scenario.schedule.reference(t)):
+            np.testing.assert_allclose(np.degrees(q), [0.0, 180.0, -90.0, -90.0], atol=1e-12)
+            assert not np.any(qd) and not np.any(qdd)
+
+
+def test_the_held_bay_stays_at_rest(spread_model):
+    s = System(spread_model, held(spread_model, waves=None))
+    df = engines.simulate(s, "hmm")
+    for c in ("sway", "heave", "roll"):
+        assert np.max(np.abs(df[c].to_numpy())) < 1e-9, c
+
+
+def test_coupled_added_mass_of_the_rigid_bay_closed_form(spread_model):
+    """Held, no waves, no radiation: the bay is one rigid body and the coupled A∞ acts as
+    ``A_P = Σ_kl T_kᵀ A_kl T_l`` about any point P (T_k the rigid transform from P to hull k's
+    reference point). With no roll rate: ``(M_P + A_P) a_P = M_P a_P⁰``."""
+    spec = dataclasses.replace(spread_model.hydrodynamics, radiation=False)
+    with_am = dataclasses.replace(spread_model, hydrodynamics=spec)
+    without = dataclasses.replace(spread_model, hydrodynamics=None)
+    s1 = System(with_am, held(with_am, waves=None))
+    s0 = System(without, held(without, waves=None))
+    db = load_multi(DATABASE)
+    A = 0.5 * (db.A_inf + db.A_inf.T)
+    q = s1.scenario.schedule(0.0)[0]
+    P = np.array([0.0, s1.equilibrium.y])                 # the base origin at rest
+    rng = np.random.default_rng(14)
+    for _ in range(3):
+        y = s1.initial_base_state.copy()
+        y[:2] += rng.uniform([-0.3, -0.02], [0.3, 0.02])
+        y[3:5] = rng.uniform(-0.4, 0.4, 2)
+        Pk = db.references + (y[:2] - s1.initial_base_state[:2])    # θ unchanged: translated
+        Pn = P + (y[:2] - s1.initial_base_state[:2])
+        T = [transform_matrix(p, Pn) for p in Pk]
+        A_P = sum(T[i].T @ A[3 * i:3 * i + 3, 3 * j:3 * j + 3] @ T[j]
+                  for i in range(3) for j in range(3))
+        st_ = static_states(s1.model, (y[0], y[1], y[2]), q)
+        M_P = np.zeros((3, 3))
+        for b in s1.model.bodies:
+            Tb = transform_matrix(st_.com[b.index], Pn)
+            M_P += Tb.T @ np.diag([b.mass, b.mass, b.inertia]) @ Tb
+        for e in EXACT:
+            a1, _ = engines.get_engine(e, s1).accelerations(0.2, y)
+            a0, _ = engines.get_engine(e, s0).accelerations(0.2, y)
+            lhs, rhs = (M_P + A_P) @ a1, M_P @ a0      # a_P = a_O: P is the base origin
+            assert np.max(np.abs(lhs - rhs)) <= 1e-9 * np.max(np.abs(rhs)), (e, lhs, rhs)
+
+
+def test_a_database_of_another_model_is_refused_in_one_line(spread_model):
+    other = dataclasses.replace(spread_model, bodies=tuple(
+        dataclasses.replace(b, hull=None, damping=np.zeros(3)) if b.name == "deck4"
+        else b for b in spread_model.bodies))
+    with pytest.raises(InputError) as ei:
+        System(other, held(other))
+    text = str(ei.value)
+    assert "\n" not in text and "hull_bodies" in text and "deck4" in text
+    shallow = dataclasses.replace(spread_model, bodies=tuple(
+        dataclasses.replace(b, hinge=np.asarray(b.hinge) + [0.0, 0.1]) if b.name == "deck2"
+        else b for b in spread_model.bodies))
+    with pytest.raises(InputError) as ei:
+        System(shallow, held(shallow))
+    assert "draft" in str(ei.value) and "hydro_multi.py" in str(ei.value)
+
+
+# --------------------------------------------------------------------------- random models
+
+def sub_database(bodies, refs, n):
+    """Hulls ``bodies`` (0-based) of an n-body model, coupled by the spread bay's first
+    ``len(bodies)`` hulls' blocks (a principal block of an SPD A∞ is SPD), with their
+    reference points at ``refs`` (world, model at rest at the origin, q = 0)."""
+    db = load_multi(DATABASE)
+    N = len(bodies)
+    d = 3 * N
+    key = f"<spread-bay blocks of {N} hulls>"
+    return dataclasses.replace(
+        db, A=db.A[:, :d, :d], B=db.B[:, :d, :d], F=db.F[:, :d], F_FK=db.F_FK[:, :d],
+        F_diff=db.F_diff[:, :d], A_inf=db.A_inf[:d, :d], C=db.C[:d, :d], dofs=db.dofs[:d],
+        hulls=tuple(f"b{k + 1}" for k in bodies), references=np.asarray(refs, dtype=float),
+        source=key, attrs={"hull_bodies": np.asarray(bodies) + 1,
+                           "joint_angles_deg": np.zeros(n), "base_state": np.zeros(3),
+                           "configuration": "drawn"})
+
+
+@settings(max_examples=examples(15), deadline=None)
+@given(data=st.data())
+def test_random_models_with_several_hulls_agree_per_call(data):
+    """The wet hulls (one to three, any bodies with a hull of a random floating tree: any
+    listing order, massless links) coupled by the spread bay's blocks: the algebra of the
+    coupled option does not depend on the hulls, so every exact engine must agree per call."""
+    case = data.draw(cases(max_bodies=6))
+    wet = [b.index for b in case.model.bodies if b.hull is not None]
+    chosen = data.draw(st.lists(st.sampled_from(wet), min_size=1, max_size=min(3, len(wet)),
+                                unique=True))
+    from hmm_core.loads.hydrostatics import body_poses
+
+    origin, angle = body_poses(case.model, (0.0, 0.0, 0.0))
+    refs = [origin[k] + np.array(data.draw(st.tuples(st.floats(-1.0, 1.0),
+                                                     st.floats(-0.5, 0.5))))
+            for k in chosen]
+    db = sub_database(chosen, refs, case.model.n)
+    original = cummins.database
+    cummins.database = lambda path: db
+    try:
+        _check_random(data, case, chosen)
+    finally:
+        cummins.database = original
+
+
+def _check_random(data, case, chosen):
+    spec = HydroSpec(database=DATABASE, added_mass=data.draw(st.booleans()),
+                     radiation=data.draw(st.booleans()))
+    model = dataclasses.replace(case.model, hydrodynamics=spec)
+    sc = dict(case.scenario)
+    sc["waves"] = {**sc["waves"], "period": data.draw(st.floats(2.0, 12.0)),
+                   "excitation": data.draw(st.sampled_from(["bem", "eq25"]))}
+    case = dataclasses.replace(case, model=model, scenario=sc)
+    system = build_system(case)
+    assume(system is not None)
+    note(case.describe() + f"\nwet hulls {chosen}")
+    assert list(system.hydro.hulls) == chosen
+    built = {e: engines.get_engine(e, system) for e in EXACT}
+    m = system.loads.aux_size
+    for _ in range(2):
+        t, y = data.draw(states(system))
+        z = np.array(data.draw(st.lists(st.floats(-0.1, 0.1), min_size=m, max_size=m)))
+        got = {e: tuple(map(np.asarray, eng.accelerations(t, y, z))) for e, eng in built.items()}
+        for x, w in itertools.combinations(EXACT, 2):
+            ea = rel_diff(got[x][0], got[w][0], 1e-9)
+            et = rel_diff(got[x][1], got[w][1], 1e-6)
+            assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et)
+    assert math.isfinite(float(np.sum(got["hmm"][0])))
+
+
+@pytest.mark.slow
+def test_exact_engines_agree_on_spread_bay_trajectories(spread_model):
+    for sc in (held(spread_model, t_end=2.0), spreading(spread_model, t_end=2.0)):
+        system = System(spread_model, sc)
+        frames = {e: engines.simulate(system, e) for e in EXACT}
+        for x, w in itertools.combinations(EXACT, 2):
+            tol = TOLERANCE[tier(x, w)]
+            for qn, mm in compare_frames(frames[x], frames[w]).items():
+                assert mm["rel_range"] <= tol, (sc.name, x, w, qn, mm)
