@@ -301,3 +301,30 @@ def test_exact_engines_agree_on_spread_bay_trajectories(spread_model):
             tol = TOLERANCE[tier(x, w)]
             for qn, mm in compare_frames(frames[x], frames[w]).items():
                 assert mm["rel_range"] <= tol, (sc.name, x, w, qn, mm)
+
+
+def test_a_subset_of_the_hulls_keeps_the_others_quasi_static():
+    """``hulls = ["base"]`` (models/paper_4body_spread_qs.toml): the base hull's blocks of the
+    coupled database alone; the decks get no hydrodynamic load; every exact engine agrees."""
+    qs = load_model(ROOT / "models" / "paper_4body_spread_qs.toml")
+    assert qs.hydrodynamics.hulls == ("base",)
+    s = System(qs, held(qs))
+    db = load_multi(DATABASE)
+    assert list(s.hydro.hulls) == [0] and s.hydro.d == 3
+    np.testing.assert_allclose(s.hydro.A_inf, 0.5 * (db.A_inf[:3, :3] + db.A_inf[:3, :3].T))
+    np.testing.assert_allclose(s.hydro.Fa, db.F[:, :3][np.argmin(np.abs(db.omega - 2 * math.pi
+                                                                     / 4.0))] * 0.1, rtol=0.05)
+    agree_per_call(s, np.random.default_rng(15), k=2)
+    st_ = engines.get_engine("hmm", s).body_states(1.0, s.initial_base_state)
+    z = np.random.default_rng(16).normal(size=s.loads.aux_size)
+    f, tq = s.loads.evaluate(1.0, st_, z)
+    plain = dataclasses.replace(qs, hydrodynamics=None)
+    f0, tq0 = System(plain, held(plain, waves=None)).loads.evaluate(1.0, st_)
+    np.testing.assert_array_equal(f[1:], f0[1:])          # the decks: hydrostatics alone
+    np.testing.assert_array_equal(tq[1:], tq0[1:])
+    assert np.max(np.abs(f[0] - f0[0])) > 1.0
+    bad = dataclasses.replace(qs, hydrodynamics=dataclasses.replace(qs.hydrodynamics,
+                                                                    hulls=("link3",)))
+    with pytest.raises(InputError) as ei:
+        System(bad, held(bad))
+    assert "hydrodynamics.hulls" in str(ei.value) and "deck2" in str(ei.value)

@@ -25,7 +25,7 @@ from hmm_core.compiled import batchkernel
 from hmm_core.problem.checks import float_array
 from hmm_core.problem.errors import InputError
 from hmm_core.reference.integrate import compiled_rows, compiled_stop, runaway_limits
-from hmm_core.compiled.kernels import band, hy_size
+from hmm_core.compiled.kernels import band
 from hmm_core.compiled.layout import C_SIZE, ST_OK
 from hmm_core.loads.common import Loads
 
@@ -77,9 +77,10 @@ def pack_hydro(systems):
         AI, HT, AR, BR, CR, HP1 = batchkernel.no_hydro()
         return AI, HT, AR, BR, CR, np.zeros((len(systems), HP1.shape[1]))
     d, m = hydro.d, hydro.aux_size
-    HP = np.zeros((len(systems), hy_size(d)))
-    for b, s in enumerate(systems):
-        HP[b] = s.loads.hydro.packed(s.loads.switches.waves)
+    rows = [s.loads.hydro.packed(s.loads.switches.waves) for s in systems]
+    HP = np.zeros((len(systems), max(len(r) for r in rows)))   # padded: K is in column 0
+    for b, r in enumerate(rows):
+        HP[b, :len(r)] = r
     return (np.ascontiguousarray(hydro.added, dtype=float),
             np.ascontiguousarray(hydro.hulls_packed, dtype=float),
             band(np.asarray(hydro.A_r, dtype=float).reshape(m, m)),

@@ -48,10 +48,11 @@ def wind_at(t, on, mean, count, dt, values):
 
 # ------------------------------------------------------- the hulls' hydrodynamics
 #: the packed excitation of a case (``hmm_core.hydrodynamics.cummins.BaseHydro.packed``) for
-#: ``d = 3N`` dofs (N wet hulls): ``[ω, waves on (0/1), Re F (d), Im F (d)]``
-def hy_size(d: int) -> int:
-    """The length of a case's packed excitation for ``d`` dofs."""
-    return 2 + 2 * d
+#: ``d = 3N`` dofs (N wet hulls) and K regular components (1: regular waves; an irregular
+#: sea's): ``[K, waves on (0/1), then per component ω, Re F (d), Im F (d)]``
+def hy_size(d: int, K: int = 1) -> int:
+    """The length of a case's packed excitation for ``d`` dofs and ``K`` components."""
+    return 2 + K * (1 + 2 * d)
 
 
 @njit(cache=True, error_model="numpy")
@@ -113,10 +114,12 @@ def hull_forces(t, z, CR, hp, out):
             f -= CR[i, j] * Z[zo + j * zs]
         out[i] = f
     if hp[1] != 0.0:
-        c, s = math.cos(hp[0] * t), math.sin(hp[0] * t)
-        # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
-        for i in range(d):
-            out[i] += hp[2 + i] * c + hp[2 + d + i] * s
+        for k in range(np.int64(hp[0])):
+            o = 2 + k * (1 + 2 * d)
+            c, s = math.cos(hp[o] * t), math.sin(hp[o] * t)
+            # Re((a + i b)(cos ωt − i sin ωt)) = a cos ωt + b sin ωt
+            for i in range(d):
+                out[i] += hp[o + 1 + i] * c + hp[o + 1 + d + i] * s
 
 
 @njit(cache=True, error_model="numpy")

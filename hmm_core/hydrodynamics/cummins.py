@@ -35,9 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hmm_core.compiled.kernels import hy_size
 from hmm_core.problem.errors import InputError
 
 from hmm_core.hydrodynamics.spec import FIT_TOLERANCE, HydroSpec  # noqa: F401 (re-exported)
+
+
+#: the least share of an irregular sea's spectral area inside a database's grid
+SEA_CAPTURED = 0.9
 
 
 class PeriodOutsideGrid(InputError):
@@ -63,13 +68,14 @@ def database(path):
 
 
 def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
-                    dt: float = 0.02, tail_power: int = 3):
+                    dt: float = 0.02, tail_power: int = 3, tag: str = ""):
     """The radiation state space of a database: K(t) from its symmetrised B(ω) (an ω⁻³
     tail beyond the grid), sampled every ``dt`` to ``t_max`` s, fitted entry by entry within
     ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`). Made once per process."""
     from hmm_core.hydrodynamics import radiation
 
-    key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power))
+    key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power)) + \
+        ((tag,) if tag else ())         # tag: a subset of a database's hulls
     if key not in _FITS:
         full = _fit_key(db, key)
         disk = None if full is None else fit_cache_dir() / f"{full[:32]}.npz"
@@ -339,6 +345,27 @@ def _multi_hulls(db, model):
     return bodies, P, q
 
 
+def _hull_subset(db, model, bodies, names):
+    """The database restricted to the hulls of the bodies ``names`` (``[hydrodynamics]
+    hulls``): their blocks of A, B, A∞, C and F; ``(database, kept (N',) bool)``."""
+    from dataclasses import replace
+
+    want = [model.index_of(nm) for nm in names]
+    missing = [nm for nm, k in zip(names, want) if k not in set(int(b) for b in bodies)]
+    if missing:
+        raise InputError(model.source, "hydrodynamics.hulls", "bodies whose hulls the database "
+                         "holds (" + ", ".join(model.bodies[int(b)].name for b in bodies) + ")",
+                         missing)
+    keep = np.array([int(b) in want for b in bodies])
+    idx = np.concatenate([np.arange(3 * h, 3 * h + 3) for h in np.flatnonzero(keep)])
+    sq = np.ix_(idx, idx)
+    return replace(db, A=db.A[:, idx][:, :, idx], B=db.B[:, idx][:, :, idx],
+                   F=db.F[:, idx], F_FK=db.F_FK[:, idx], F_diff=db.F_diff[:, idx],
+                   A_inf=db.A_inf[sq], C=db.C[sq], dofs=tuple(db.dofs[i] for i in idx),
+                   hulls=tuple(db.hulls[h] for h in np.flatnonzero(keep)),
+                   references=db.references[keep]), keep
+
+
 class BaseHydro:
     """The time-domain hydrodynamics of one system (model + scenario): N wet hulls.
 
@@ -362,9 +389,18 @@ class BaseHydro:
         db = database(spec.database)
         self.db = db
         self.spec = spec
+        tag = ""
         if getattr(db, "dofs", None) is not None:            # several hulls
             self.hulls, self.P_body, self.q_config = _multi_hulls(db, model)
             self.configuration = str(db.attrs.get("configuration", "joints"))
+            if spec.hulls is not None:
+                db, keep = _hull_subset(db, model, self.hulls, spec.hulls)
+                self.hulls, self.P_body = self.hulls[keep], self.P_body[keep]
+                tag = ",".join(spec.hulls)
+        elif spec.hulls is not None and tuple(spec.hulls) != (model.bodies[0].name,):
+            raise InputError(model.source, "hydrodynamics.hulls", "the base alone with a "
+                             "single-hull database (validation/hydro.py: the base hull's)",
+                             list(spec.hulls))
         else:
             if Path(str(model.source)).is_file():   # a model file: its database, its hull's
                 check_hull(db, model, equilibrium)
@@ -379,7 +415,7 @@ class BaseHydro:
         self.d = dd
         self.A_inf = (0.5 * (db.A_inf + db.A_inf.T) if spec.added_mass else np.zeros((dd, dd)))
         if spec.radiation:
-            fit = radiation_model(db, spec.fit_tolerance)
+            fit = radiation_model(db, spec.fit_tolerance, tag=tag)
             self.A_r, self.B_r, self.C_r = fit.A, fit.B, fit.C
             self.fit = fit
         else:
@@ -387,7 +423,27 @@ class BaseHydro:
             self.fit = None
         self.omega = None
         self.Fa = None
+        #: the excitation's components: ω (K,) rad/s and complex amplitudes (K, d); K = 1 in
+        #: regular waves, the sea state's components in an irregular sea, 0 without
+        self.omegas = np.zeros(0)
+        self.amplitudes = np.zeros((0, dd), dtype=complex)
+        #: an irregular sea's share of its spectrum's area inside the database's grid
+        self.sea_captured = None
+        sea = None if waves is None else getattr(waves, "sea_state", lambda: None)()
         if waves is not None and getattr(waves, "excitation", "eq25") == "bem" \
+                and waves.height > 0.0 and sea is not None:
+            w, a, ph, captured = sea.components_in(float(db.omega[0]), float(db.omega[-1]))
+            if captured < SEA_CAPTURED:
+                raise PeriodOutsideGrid(db.source, "omega", "a sea state whose spectrum lies "
+                                        f"in the database's grid ({db.omega[0]:.3g} to "
+                                        f"{db.omega[-1]:.3g} rad/s): at least "
+                                        f"{SEA_CAPTURED:.0%} of its energy, not "
+                                        f"{captured:.1%}", waves.period)
+            self.sea_captured = captured
+            self.omegas = w
+            self.amplitudes = np.array([_interp_force(db, wk) * (ak * np.exp(1j * pk))
+                                        for wk, ak, pk in zip(w, a, ph)]).reshape(-1, dd)
+        elif waves is not None and getattr(waves, "excitation", "eq25") == "bem" \
                 and waves.height > 0.0:
             w = 2.0 * math.pi / waves.period
             if not db.omega[0] <= w <= db.omega[-1]:
@@ -397,6 +453,8 @@ class BaseHydro:
                                         f"{2 * math.pi / db.omega[0]:.3g} s)", waves.period)
             self.omega = w
             self.Fa = _interp_force(db, w) * (0.5 * waves.height)
+            self.omegas = np.array([w])
+            self.amplitudes = self.Fa.reshape(1, dd)
         self.aux_size = self.A_r.shape[0]
         #: the compiled forms: ``hulls_packed (N, 3)`` = [body, P_x, P_y]; ``added (d, d)``
         #: A∞ ((0, 0) when the added mass is off)
@@ -406,13 +464,14 @@ class BaseHydro:
 
     def packed(self, waves_on: bool = True) -> np.ndarray:
         """The compiled form of the excitation (``hmm_core.compiled.kernels.hull_forces``):
-        ``[ω, waves on, Re F (d), Im F (d)]`` (zeros without)."""
-        hp = np.zeros(2 + 2 * self.d)
-        if self.Fa is not None:
-            hp[0] = self.omega
+        ``[K, waves on, then per component ω, Re F (d), Im F (d)]`` (K = 0 without)."""
+        d, K = self.d, len(self.omegas)
+        hp = np.zeros(hy_size(d, max(K, 1)))
+        if K:
+            hp[0] = K
             hp[1] = 1.0 if waves_on else 0.0
-            hp[2:2 + self.d] = self.Fa.real
-            hp[2 + self.d:] = self.Fa.imag
+            rows = np.column_stack((self.omegas, self.amplitudes.real, self.amplitudes.imag))
+            hp[2:2 + K * (1 + 2 * d)] = rows.ravel()
         return hp
 
     # ------------------------------------------------------------------ kinematics of the points
@@ -472,8 +531,8 @@ class BaseHydro:
         f = np.zeros(self.d)
         if self.aux_size:
             f -= self.C_r @ aux
-        if self.Fa is not None and waves_on:
-            f += (self.Fa * np.exp(-1j * self.omega * t)).real
+        if len(self.omegas) and waves_on:
+            f += (np.exp(-1j * self.omegas * t) @ self.amplitudes).real
         return f
 
     def add_wrenches(self, f, states, force, torque) -> None:

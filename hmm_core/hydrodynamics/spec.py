@@ -17,9 +17,12 @@ class HydroSpec:
     added_mass    : A∞ in the engines' mass matrices
     radiation     : the radiation memory (state-space fit of K(t))
     fit_tolerance : the fit's error bound, fraction of each kernel entry's peak
+    hulls         : a multi-hull database's hulls to use, by body name (None: all); the
+                    others keep the quasi-static model (their blocks and couplings dropped)
     """
 
     database: Path
     added_mass: bool = True
     radiation: bool = True
     fit_tolerance: float = FIT_TOLERANCE
+    hulls: tuple | None = None

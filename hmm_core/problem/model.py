@@ -247,7 +247,7 @@ def _pack(model: Model):
 
 #: the keys of a model file, per table (docs/inputs.md documents each; a test checks it)
 MODEL_KEYS = ("environment", "body", "hydrodynamics")
-HYDRODYNAMICS_KEYS = ("database", "added_mass", "radiation", "fit_tolerance")
+HYDRODYNAMICS_KEYS = ("database", "added_mass", "radiation", "fit_tolerance", "hulls")
 ENVIRONMENT_KEYS = ("g", "rho_water", "rho_air")
 BODY_KEYS = ("name", "parent", "hinge", "mass", "com", "inertia", "hull", "length", "damping")
 
@@ -286,10 +286,18 @@ def load_model(path) -> Model:
         except InputError as exc:
             raise ht.error("database", f"a hydrodynamic database file ({exc.message})",
                            ht.raw("database")) from None
+        hulls = None
+        if ht.has("hulls"):
+            raw = ht.raw("hulls")
+            if (not isinstance(raw, list) or not raw or len(set(map(str, raw))) != len(raw)
+                    or any(not isinstance(x, str) or x not in names for x in raw)):
+                raise ht.error("hulls", "a non-empty list of distinct body names of this model "
+                               "(" + ", ".join(names) + ")", raw)
+            hulls = tuple(raw)
         hydro = HydroSpec(database=db, added_mass=ht.boolean("added_mass", True),
                           radiation=ht.boolean("radiation", True),
                           fit_tolerance=ht.number("fit_tolerance", FIT_TOLERANCE, min=0.0,
-                                                  min_open=True, max=0.5))
+                                                  min_open=True, max=0.5), hulls=hulls)
     return Model(tuple(bodies), env, str(path), hydrodynamics=hydro)
 
 

@@ -19,6 +19,7 @@ from hmm_core.problem.errors import SCENARIO_IN_CODE, InputError
 from hmm_core.problem.model import Model
 from hmm_core.loads.schedule import FORMS, PROFILES, SPREAD_DEG, Schedule, Stage, named_stages
 from hmm_core.problem.tomlio import Table, read_toml, suggest
+from hmm_core.loads.seastate import SPECTRA
 
 #: Beaufort number -> upper bound of its speed range (m/s), docs/model.md §5.5.
 BEAUFORT = {0: 0.0, 1: 1.5, 2: 3.3, 3: 5.4, 4: 7.9, 5: 10.7, 6: 13.8, 7: 17.1,
@@ -31,7 +32,8 @@ SCENARIO_KEYS = ("name", "t_end", "dt", "output_dt", "start", "start_joints_deg"
 STARTS = ("stowed", "spread")
 SPREADING_KEYS = ("form", "duration", "profile", "stage")
 STAGE_KEYS = ("joint", "start", "end", "delta_deg")
-WAVES_KEYS = ("height", "period", "GM", "excitation")
+WAVES_KEYS = ("height", "period", "GM", "excitation", "spectrum", "gamma", "seed",
+              "components")
 #: how the waves act: the paper's long-wave roll torque (on the base, or shared by the bodies
 #: in proportion to their weight), or the BEM excitation (docs/hydro.md)
 EXCITATIONS = ("eq25", "eq25-shared", "bem")
@@ -50,6 +52,7 @@ RANGES = {
     "wind.fluctuating.K": (1e-6, 0.1),      # surface drag coefficient (> 0)
     "wind.fluctuating.dt": (1e-3, 60.0),    # s, AR step
     "wind.fluctuating.order": (1, 64),
+    "waves.gamma": (1.0, 10.0),             # JONSWAP's peak enhancement (DNV: 1 to 7)
 }
 
 #: the step count a float time step can count exactly (2**53): no run may exceed it
@@ -67,6 +70,21 @@ class Waves:
     #: the bodies in proportion to their weight (Φ_FWA_i, i = 1…n); "bem": the BEM
     #: excitation of the base hull (sway, heave, roll; needs the model's [hydrodynamics])
     excitation: str = "eq25"
+    #: an irregular sea (``hmm_core.loads.seastate``): "jonswap" or "pierson-moskowitz", with
+    #: ``height`` the significant height H_s and ``period`` the peak period T_p; None: regular
+    spectrum: str | None = None
+    gamma: float = 3.3
+    seed: int = 0
+    components: int = 200
+
+    def sea_state(self):
+        """The :class:`hmm_core.loads.seastate.SeaState` of an irregular sea (None: regular)."""
+        if self.spectrum is None:
+            return None
+        from hmm_core.loads.seastate import SeaState
+
+        return SeaState(self.spectrum, self.height, self.period, self.gamma, self.seed,
+                        self.components)
 
 
 @dataclass(frozen=True)
@@ -224,7 +242,22 @@ def load_scenario_data(data: dict, model: Model, source=SCENARIO_IN_CODE) -> Sce
     if wt is not None:
         waves = Waves(height=wt.number("height"), period=wt.number("period"),
                       GM=wt.number("GM", None),
-                      excitation=wt.string("excitation", "eq25", choices=EXCITATIONS))
+                      excitation=wt.string("excitation", "eq25", choices=EXCITATIONS),
+                      spectrum=wt.string("spectrum", None, choices=SPECTRA),
+                      gamma=wt.number("gamma", 3.3), seed=wt.integer("seed", 0, min=0),
+                      components=wt.integer("components", 200, min=1, max=2000))
+        if waves.spectrum is None:
+            for key in ("gamma", "seed", "components"):
+                if wt.has(key):
+                    raise wt.error(key, "a spectrum for it (waves.spectrum = 'jonswap' or "
+                                   "'pierson-moskowitz'; without one the waves are regular)")
+        elif waves.excitation != "bem":
+            raise wt.error("excitation", "'bem' with a spectrum (an irregular sea is the sum "
+                           "of its components' BEM excitations; Eq. 25 is one regular wave's "
+                           "torque)", waves.excitation)
+        elif waves.spectrum == "pierson-moskowitz" and wt.has("gamma"):
+            raise wt.error("gamma", "no gamma with spectrum = 'pierson-moskowitz' (it is "
+                           "JONSWAP's peak enhancement; gamma = 1 is Pierson-Moskowitz)")
 
     wind = None
     if wd is not None:
@@ -355,6 +388,8 @@ def check_scenario(sc: Scenario, model: Model) -> None:
         _range(path, "waves.period", w.period)
         if w.GM is not None:
             _range(path, "waves.GM", w.GM)
+        if w.spectrum is not None:
+            _range(path, "waves.gamma", w.gamma)
         if w.excitation not in EXCITATIONS:
             raise InputError(path, "waves.excitation", "one of " + ", ".join(map(repr, EXCITATIONS)),
                              w.excitation)
