@@ -165,7 +165,7 @@ def _one_batch(model, scenario, nact):
     bk._loads(*loads)
     none = np.int64(0)
     return {"_kinematics": kin, "_loads": loads, "_edge_sums": (VT, U(4), u, LN),
-            "_dynamics": (bk._Y, u, md, ln, np.zeros(12)),
+            "_dynamics": (bk._Y, u, md, ln, bk.HydroArrays(*bk.no_hydro())),
             "_solve": (bk._Y, u, float(s.model.total_mass), LN, BW),
             "_torques": (u, md, ln, BW),
             "_stage": (u, 0.0025, U(0), ln, none), "_advance": (u, 0.005, ln, none)}

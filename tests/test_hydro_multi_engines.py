@@ -328,3 +328,38 @@ def test_a_subset_of_the_hulls_keeps_the_others_quasi_static():
     with pytest.raises(InputError) as ei:
         System(bad, held(bad))
     assert "hydrodynamics.hulls" in str(ei.value) and "deck2" in str(ei.value)
+
+
+def test_the_held_bay_rides_long_waves_in_the_frequency_domain(spread_model):
+    """The coupled frequency-domain model of the held bay (validation/hydro_multi_timedomain.py)
+    in the longest waves of the grid (62.8 s): the bay rides the wave (heave amplitude = wave
+    amplitude, roll = the wave slope k a, within 3 %), and the joint torques nearly vanish: each
+    deck's Froude–Krylov pressure balances the change of its buoyancy as it rides the wave,
+    ρ g A_wp a at the deck's centre, 1.65 m (M2), 2.09 m (M3), 1.21 m (M4) from the hinge; what
+    is left is below 1.5 % of that moment (the mesh's pressure against our exact clipping)."""
+    from validation.hydro_multi_timedomain import FrequencyModel
+
+    fd = FrequencyModel(spread_model)
+    w, a = 0.1, 1.0
+    r = fd.response(w, a)
+    Xc = fd.T_com @ r["X"]
+    assert abs(Xc[1]) == pytest.approx(a, rel=0.03)
+    assert abs(r["X"][2]) == pytest.approx(w * w / 9.81 * a, rel=0.03)
+    buoyancy = 1025.0 * 9.81 * 3.3 * 13.0 * a
+    for tau, arm in zip(r["torques"], (1.65, 2.09, 1.21)):
+        assert abs(tau) < 0.015 * buoyancy * arm, (tau, buoyancy * arm)
+
+
+@pytest.mark.slow
+def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_model):
+    """docs/hydro/report-spread-td.md at 4 and 10 s: the time domain equals its own
+    frequency-domain model (the fit's radiation) to 0.1 % in every motion and torque, and the
+    database's frequency domain within 2.6 % in motion and 4 % in M2–M4 (the deck entries of
+    the database, computed to 5 rad/s, bound it: docs/hydro.md)."""
+    from validation.hydro_multi_timedomain import QUANTITIES, run_check
+
+    check = run_check(spread_model, periods=(4.0, 10.0))
+    for r in check["rows"]:
+        assert max(r["rest_part"].values()) <= 1e-3, (r["period"], r["rest_part"])
+        assert max(r["error"][q] for q in QUANTITIES) <= 0.026, (r["period"], r["error"])
+        assert max(r["error"].values()) <= 0.04, (r["period"], r["error"])

@@ -71,7 +71,8 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
                     dt: float = 0.02, tail_power: int = 3, tag: str = ""):
     """The radiation state space of a database: K(t) from its symmetrised B(ω) (an ω⁻³
     tail beyond the grid), sampled every ``dt`` to ``t_max`` s, fitted entry by entry within
-    ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`). Made once per process."""
+    ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`); ``tag`` names a
+    subset of a database's hulls. Made once per process."""
     from hmm_core.hydrodynamics import radiation
 
     key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power)) + \

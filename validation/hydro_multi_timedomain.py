@@ -1,0 +1,326 @@
+"""The spread bay in the time domain against the coupled frequency domain (docs/hydro.md,
+"Several hulls in the time domain").
+
+The bay held spread (``start = "spread"``) is one rigid body with three wet hulls. Its linear
+frequency-domain model, from the multi-hull database alone (A(ω), B(ω), F(ω) of every hull
+and every coupling, not the time domain's fit):
+
+* the motion ``X`` of the base frame origin O (sway, heave, roll):
+  ``[−ω² (M_O + A_O) − iω (B_O + B_v) + C_O] X = F_O a``, ``A_O = Σ_kl T_kᵀ A_kl T_l`` (T_k the
+  rigid map from O's velocities to hull k's reference point's), ``F_O = Σ_k T_kᵀ F_k``, M_O the
+  bodies' rigid mass, C_O our exact hydrostatics' stiffness at the spread pose (central
+  differences), B_v the model's linear hull damping;
+* every hull's motion ``T_k X``;
+* the joint torques from the subtree beyond each joint as a free body about its hinge O_j:
+  ``τ_j = Σ_b [r_b × m_b a_b + I_b α] − (K_j X − iω D_j X + Σ_{k beyond j} arm_k (F_k a + (ω²
+  A_kl + iω B_kl) T_l X))``, K_j and D_j the hinge moment of the subtree's static loads
+  (gravity, buoyancy) and hull damping per unit displacement and velocity (central
+  differences of our own loads), ``arm_k`` the moment about O_j of a force at P_k.
+
+The result rows' sway and heave are the base COM's (``T_com X``), roll the base angle's.
+The time domain: engine ``hmm`` from rest at the floating equilibrium in regular BEM waves of
+small height, the first harmonic fitted over the last whole periods (``fit_sinusoid`` of
+``hydro_timedomain``, sway with a drifting mean). The error is ``|TD − FD| / max(|FD|,
+floor)``, floor 1 % of the quantity's largest FD amplitude over the periods.
+
+    python validation/hydro_multi_timedomain.py models/paper_4body_spread_bem.toml
+        [--periods 3,4,5,6,8,10,12] [--height 0.05] [--report docs/hydro] [--quiet]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+DEFAULT_PERIODS = (3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0)
+DEFAULT_HEIGHT = 0.05
+QUANTITIES = ("sway", "heave", "roll")
+
+
+def held_system(model, period: float | None, height: float, t_end: float, dt: float = 0.005,
+                waves_on: bool = True):
+    from hmm_core import System
+    from hmm_core.problem.scenario import load_scenario_data
+
+    data = {"name": f"spread-rao-{period}", "t_end": t_end, "dt": dt, "output_dt": dt * 4,
+            "start": "spread"}
+    if waves_on:
+        data["waves"] = {"height": height, "period": period, "excitation": "bem"}
+    return System(model, load_scenario_data(data, model, data["name"]))
+
+
+class FrequencyModel:
+    """The held bay's linear model about its base origin O (module docstring)."""
+
+    def __init__(self, model, step: float = 1e-6):
+        from hmm_core import System
+        from hmm_core.hydrodynamics.database import load_multi, transform_matrix
+        from hmm_core.loads.common import BodyStates, LoadSwitches, Loads
+        from hmm_core.loads.hydrostatics import static_states
+
+        rest = held_system(model, None, 0.0, 1.0, waves_on=False)
+        self.model = model
+        self.db = load_multi(model.hydrodynamics.database)
+        self.q = rest.scenario.schedule(0.0)[0]
+        eq = rest.equilibrium
+        self.pose = np.array([0.0, eq.y, eq.theta])
+        s0 = static_states(model, self.pose, self.q)
+        self.O = s0.origin[0].copy()
+        T = transform_matrix
+        self.T_hull = [T(p, self.O) for p in self.db.references]
+        self.T_com = T(s0.com[0], self.O)
+        self.hull_body = np.asarray(rest.hydro.hulls)
+        M = np.zeros((3, 3))
+        for b in model.bodies:
+            Tb = T(s0.com[b.index], self.O)
+            M += Tb.T @ np.diag([b.mass, b.mass, b.inertia]) @ Tb
+        self.M = M
+        self.subtrees = [model.subtree(j) for j in range(1, model.n)]
+        static = Loads(model, switches=LoadSwitches(damping=False, waves=False, wind=False))
+        damp = Loads(model, switches=LoadSwitches(gravity=False, hydrostatics=False,
+                                                  damping=True, waves=False, wind=False))
+
+        def moments(loads, states):
+            """Base generalized force about O, and each joint's hinge moment of its subtree."""
+            f, tq = loads.evaluate(0.0, states)
+            o = states.origin
+            gen = np.array([f[:, 0].sum(), f[:, 1].sum(), float(np.sum(
+                tq + (states.com[:, 0] - o[0, 0]) * f[:, 1]
+                - (states.com[:, 1] - o[0, 1]) * f[:, 0]))])
+            joint = np.array([sum(tq[b] + (states.com[b, 0] - o[j, 0]) * f[b, 1]
+                                  - (states.com[b, 1] - o[j, 1]) * f[b, 0] for b in sub)
+                              for j, sub in zip(range(1, model.n), self.subtrees)])
+            return gen, joint
+
+        def displaced(u):
+            return static_states(model, self.pose + u, self.q)
+
+        C = np.zeros((3, 3))
+        K = np.zeros((model.n - 1, 3))
+        D = np.zeros((model.n - 1, 3))
+        Bv = np.zeros((3, 3))
+        for c in range(3):
+            e = np.zeros(3)
+            e[c] = step
+            gp, jp = moments(static, displaced(e))
+            gm, jm = moments(static, displaced(-e))
+            C[:, c] = -(gp - gm) / (2 * step)
+            K[:, c] = (jp - jm) / (2 * step)
+            v = np.zeros(3)
+            v[c] = 1.0
+            com_vel = np.array([(T(s0.com[b.index], self.O) @ v)[:2] for b in model.bodies])
+            st = BodyStates(s0.origin, s0.angle, s0.com, com_vel, np.full(model.n, v[2]))
+            gd, jd = moments(damp, st)
+            Bv[:, c] = -gd
+            D[:, c] = jd
+        self.C, self.K, self.D, self.Bv = 0.5 * (C + C.T), K, D, Bv
+        self.s0 = s0
+        self.rho_g = model.environment.rho_water * model.environment.g
+
+    def collapse(self, X):
+        """``Σ_kl T_kᵀ X_kl T_l`` of a (…, 3N, 3N) array."""
+        N = len(self.T_hull)
+        out = np.zeros(X.shape[:-2] + (3, 3), dtype=X.dtype)
+        for k in range(N):
+            for m in range(N):
+                out += self.T_hull[k].T @ X[..., 3 * k:3 * k + 3, 3 * m:3 * m + 3] @ self.T_hull[m]
+        return out
+
+    def response(self, omega: float, a: float, fit=None) -> dict:
+        """``{"X": (3,), "hulls": (N, 3), "torques": (n − 1,)}`` complex amplitudes (m, rad,
+        N·m) in a regular wave of amplitude ``a`` at ``omega``; ``fit``: a radiation state
+        space whose A(ω), B(ω) replace the database's (``A∞ − Im K̂/ω``, ``Re K̂``: the time
+        domain's own radiation, to tell the fit's share of a difference from the rest)."""
+        A, B, F = _interp(self.db, omega)
+        A = 0.5 * (A + A.T)
+        B = 0.5 * (B + B.T)
+        if fit is not None:
+            Kh = fit.frequency_response([omega])[0]
+            A = 0.5 * (self.db.A_inf + self.db.A_inf.T) - Kh.imag / omega
+            B = Kh.real
+        FO = sum(self.T_hull[k].T @ F[3 * k:3 * k + 3] for k in range(len(self.T_hull))) * a
+        Z = -omega ** 2 * (self.M + self.collapse(A)) - 1j * omega * (self.collapse(B)
+                                                                      + self.Bv) + self.C
+        X = np.linalg.solve(Z, FO)
+        hulls = np.array([Tk @ X for Tk in self.T_hull])
+        # joint torques: the subtree as a free body about its hinge
+        s0, model = self.s0, self.model
+        from hmm_core.hydrodynamics.database import transform_matrix as T
+        tau = np.zeros(model.n - 1, dtype=complex)
+        hyd = np.array([F[3 * k:3 * k + 3] * a for k in range(len(self.T_hull))], dtype=complex)
+        for k in range(len(self.T_hull)):
+            for m in range(len(self.T_hull)):
+                blk = np.s_[3 * k:3 * k + 3, 3 * m:3 * m + 3]
+                hyd[k] += (omega ** 2 * A[blk] + 1j * omega * B[blk]) @ (self.T_hull[m] @ X)
+        for j, sub in zip(range(1, model.n), self.subtrees):
+            o = s0.origin[j]
+            inertial = 0.0
+            for b in sub:
+                body = model.bodies[b]
+                acc = -omega ** 2 * (T(s0.com[b], self.O) @ X)
+                r = s0.com[b] - o
+                inertial += body.mass * (r[0] * acc[1] - r[1] * acc[0]) + body.inertia * acc[2]
+            ext = self.K[j - 1] @ X + self.D[j - 1] @ (-1j * omega * X)
+            for k, bk in enumerate(self.hull_body):
+                if bk in sub:
+                    p = self.db.references[k]
+                    fx, fy, mz = hyd[k]
+                    ext += mz + (p[0] - o[0]) * fy - (p[1] - o[1]) * fx
+            tau[j - 1] = inertial - ext
+        return {"X": X, "hulls": hulls, "torques": tau}
+
+
+def _interp(db, w):
+    """``(A, B, F)`` of a multi-hull database at ω, linear on its grid."""
+    def lin(Y):
+        flat = Y.reshape(len(db.omega), -1)
+        out = np.array([np.interp(w, db.omega, flat[:, c].real)
+                        + (1j * np.interp(w, db.omega, flat[:, c].imag)
+                           if np.iscomplexobj(flat) else 0.0) for c in range(flat.shape[1])])
+        return out.reshape(Y.shape[1:])
+    return lin(db.A), lin(db.B), lin(db.F)
+
+
+def td_case(model, period: float, height: float, periods_run: int = 40, fit_periods: int = 10,
+            dt: float = 0.005) -> dict:
+    """The time domain's first harmonics (complex, ``exp(−iωt)``): base sway, heave (m), roll
+    (rad) of the base frame origin, and M2 … Mn (N·m)."""
+    from engines import simulate
+    from validation.hydro_timedomain import fit_sinusoid
+
+    t_end = periods_run * period
+    system = held_system(model, period, height, t_end, dt)
+    df = simulate(system, "hmm")
+    w = 2.0 * math.pi / period
+    t = df["t"].to_numpy()
+    keep = t >= t_end - fit_periods * period - 1e-9
+    out, res = {}, {}
+    y0 = system.initial_base_state
+    series = {"sway": df["sway"].to_numpy(), "heave": df["heave"].to_numpy(),
+              "roll": np.radians(df["roll"].to_numpy())}
+    for j in range(2, model.n + 1):
+        series[f"M{j}"] = df[f"M{j}"].to_numpy() * 1e3
+    for q, y in series.items():
+        fit = fit_sinusoid(t[keep], y[keep], w, trend=2 if q == "sway" else 0)
+        out[q], res[q] = fit["Y"], fit["residual"]              # Re(Y e^{−iωt})
+    del y0
+    return {"period": period, "td": out, "residual": res}
+
+
+def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
+              progress=None) -> dict:
+    from hmm_core.hydrodynamics.cummins import radiation_model
+
+    fd = FrequencyModel(model)
+    fit = radiation_model(fd.db, model.hydrodynamics.fit_tolerance)
+    rows = []
+
+    def named(r):
+        Xc = fd.T_com @ r["X"]                 # the result rows' sway, heave: of the base COM
+        f = {"sway": Xc[0], "heave": Xc[1], "roll": r["X"][2]}
+        for j in range(2, model.n + 1):
+            f[f"M{j}"] = r["torques"][j - 2]
+        return f
+
+    for i, T in enumerate(periods):
+        w = 2.0 * math.pi / T
+        r = fd.response(w, 0.5 * height)
+        td = td_case(model, T, height)
+        rows.append({"period": T, "fd": named(r), "fd_fit": named(fd.response(
+            w, 0.5 * height, fit)), "td": td["td"], "residual": td["residual"],
+            "hulls": r["hulls"]})
+        if progress is not None:
+            progress(i + 1, len(periods), T)
+    qs = list(rows[0]["fd"])
+    peak = {q: max(abs(r["fd"][q]) for r in rows) for q in qs}
+    for r in rows:
+        scale = {q: max(abs(r["fd"][q]), 0.01 * peak[q]) for q in qs}
+        r["error"] = {q: abs(r["td"][q] - r["fd"][q]) / scale[q] for q in qs}
+        # its parts: the radiation fit (FD with the fit's A, B against the database's) and the
+        # rest (time stepping, nonlinear hydrostatics and kinematics: TD against that FD)
+        r["fit_part"] = {q: abs(r["fd_fit"][q] - r["fd"][q]) / scale[q] for q in qs}
+        r["rest_part"] = {q: abs(r["td"][q] - r["fd_fit"][q]) / scale[q] for q in qs}
+    return {"rows": rows, "quantities": qs, "height": height, "fd": fd}
+
+
+def section_markdown(check: dict) -> str:
+    qs = check["quantities"]
+    units = {"sway": ("mm", 1e3), "heave": ("mm", 1e3), "roll": ("deg", 180 / math.pi)}
+    lines = ["# The spread bay: time domain against the coupled frequency domain", "",
+             f"Held spread, regular BEM beam waves of height {check['height']:g} m; engine hmm "
+             "from rest, first harmonic of the last 10 of 40 periods; the frequency domain from "
+             "the multi-hull database alone (`validation/hydro_multi_timedomain.py`). Amplitudes "
+             "per wave: TD / FD, and the error (of the larger of |FD| and 1 % of the "
+             "quantity's largest FD amplitude). The last column splits the worst error: "
+             "*radiation*, the frequency domain with the time domain's own radiation (the "
+             "state-space fit's A(ω), B(ω)) against the database's; *rest*, the time domain "
+             "against that frequency domain (time stepping, nonlinear hydrostatics and "
+             "kinematics, the coupled added mass and joint torques of the engine).", ""]
+    head = ["T (s)"] + [f"{q} ({units.get(q, ('kN·m', 1e-3))[0]})" for q in qs] + ["worst"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in check["rows"]:
+        cells = [f"{r['period']:g}"]
+        for q in qs:
+            u, s = units.get(q, ("kN·m", 1e-3))
+            cells.append(f"{abs(r['td'][q]) * s:.4g} / {abs(r['fd'][q]) * s:.4g} "
+                         f"({100 * r['error'][q]:.2f} %)")
+        cells.append(f"{100 * max(r['error'].values()):.2f} % (radiation "
+                     f"{100 * max(r['fit_part'].values()):.2f} %, rest "
+                     f"{100 * max(r['rest_part'].values()):.2f} %)")
+        lines.append("| " + " | ".join(cells) + " |")
+    worst = max(max(r["error"].values()) for r in check["rows"])
+    rest = max(max(r["rest_part"].values()) for r in check["rows"])
+    motion = max(r["error"][q] for r in check["rows"] for q in QUANTITIES)
+    lines += ["", f"Worst error over every period and quantity: {100 * worst:.2f} % "
+              f"(motions {100 * motion:.2f} %); of the time domain against its own "
+              f"frequency-domain model: {100 * rest:.3f} %.", ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="validation/hydro_multi_timedomain.py",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("model", help="a model whose [hydrodynamics] names a multi-hull database")
+    ap.add_argument("--periods", default=",".join(f"{p:g}" for p in DEFAULT_PERIODS))
+    ap.add_argument("--height", type=float, default=DEFAULT_HEIGHT)
+    ap.add_argument("--report", default=None, help="folder: write report-spread-td.md there")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    from hmm_core.problem.errors import InputError
+    from hmm_core.problem.model import load_model
+
+    try:
+        model = load_model(args.model)
+        if model.hydrodynamics is None:
+            raise InputError(args.model, "hydrodynamics", "a [hydrodynamics] table naming a "
+                             "multi-hull database")
+        periods = [float(p) for p in args.periods.split(",") if p.strip()]
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError:
+        print(f"error: --periods: expected numbers separated by commas, got {args.periods!r}",
+              file=sys.stderr)
+        return 2
+    say = (lambda i, n, T: None) if args.quiet else (
+        lambda i, n, T: print(f"[{i}/{n}] T = {T:g} s", file=sys.stderr, flush=True))
+    check = run_check(model, periods, args.height, progress=say)
+    text = section_markdown(check)
+    if args.report:
+        out = Path(args.report)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report-spread-td.md").write_text(text)
+        print(f"wrote {out / 'report-spread-td.md'}")
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
