@@ -352,7 +352,7 @@ def test_the_held_bay_rides_long_waves_in_the_frequency_domain(spread_model):
 
 @pytest.mark.slow
 def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_model):
-    """docs/hydro/report-spread-td.md at 4 and 10 s: the time domain equals its own
+    """docs/hydro/report-spread-td.md at 4 and 10 s, and the free decays: the time domain equals its own
     frequency-domain model (the fit's radiation) to 0.1 % in every motion and torque, and the
     database's frequency domain within 2.6 % in motion and 4 % in M2–M4 (the deck entries of
     the database, computed to 5 rad/s, bound it: docs/hydro.md)."""
@@ -363,3 +363,7 @@ def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_
         assert max(r["rest_part"].values()) <= 1e-3, (r["period"], r["rest_part"])
         assert max(r["error"][q] for q in QUANTITIES) <= 0.026, (r["period"], r["error"])
         assert max(r["error"].values()) <= 0.04, (r["period"], r["error"])
+    # free decays: the damped periods of the coupled frequency domain's own decay within 2 %
+    for d, r in check["decays"].items():
+        assert r["td"]["T_d"] == pytest.approx(r["fd"]["T_d"], rel=0.02), d
+        assert r["td"]["zeta"] == pytest.approx(r["fd"]["zeta"], abs=0.03), d

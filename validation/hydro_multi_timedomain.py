@@ -176,6 +176,77 @@ class FrequencyModel:
         return {"X": X, "hulls": hulls, "torques": tau}
 
 
+def natural_periods(fd: FrequencyModel) -> dict:
+    """The held bay's undamped natural periods in heave and roll (s): ``C v = ω² (M_O +
+    A_O(ω)) v`` with A_O at each mode's own frequency (fixed point on ω; sway has no
+    stiffness). A mode is named by the dof its shape moves most (heave: y, roll: θ scaled by
+    the half beam, 4.95 m)."""
+    out = {}
+    for dof, name in ((1, "heave"), (2, "roll")):
+        w = 1.0
+        for _ in range(60):
+            A, _, _ = _interp(fd.db, float(np.clip(w, fd.db.omega[0], fd.db.omega[-1])))
+            Mt = fd.M + fd.collapse(0.5 * (A + A.T))
+            lam, V = np.linalg.eig(np.linalg.solve(Mt, fd.C))
+            lam, V = lam.real, V.real
+            ok = lam > 1e-9
+            weight = np.abs(V) * np.array([[1.0], [1.0], [4.95]])
+            k = [i for i in np.argsort(-weight[dof]) if ok[i]][0]
+            w_new = math.sqrt(lam[k])
+            if abs(w_new - w) < 1e-10:
+                break
+            w = w_new
+        out[name] = 2.0 * math.pi / w
+    return out
+
+
+def collapsed(fd: FrequencyModel):
+    """The held bay's coefficients about its base origin as one rigid body's database
+    (``hmm_core.hydrodynamics.database.HydroDatabase``): ``A_O(ω)``, ``B_O(ω)``, ``F_O(ω)``."""
+    from dataclasses import replace as _r  # noqa: F401
+    from hmm_core.hydrodynamics.database import HydroDatabase
+
+    db = fd.db
+    A = fd.collapse(0.5 * (db.A + np.transpose(db.A, (0, 2, 1))))
+    B = fd.collapse(0.5 * (db.B + np.transpose(db.B, (0, 2, 1))))
+    F = sum(db.F[:, 3 * k:3 * k + 3] @ fd.T_hull[k] for k in range(len(fd.T_hull)))
+    env = fd.model.environment
+    return HydroDatabase(omega=db.omega, A=A, B=B, F=F, F_FK=F * 0, F_diff=F * 0,
+                         A_inf=fd.collapse(0.5 * (db.A_inf + db.A_inf.T)), C=fd.C,
+                         reference=fd.O.copy(), system_com=fd.O.copy(),
+                         total_mass=fd.model.total_mass, rho=env.rho_water, g=env.g,
+                         water_depth=math.inf, wave_direction=math.pi / 2, draft=math.nan,
+                         mesh_size=db.mesh_size, length=math.nan, source=db.source)
+
+
+def decay_case(model, dof: str, offset: float, t_end: float = 40.0, dt: float = 0.005,
+               fd: FrequencyModel | None = None) -> dict:
+    """A free decay of the held bay from rest, ``offset`` m of heave or rad of roll of the
+    base origin, no waves, in the time domain (engine hmm) and in the coupled frequency
+    domain (``hydro_timedomain.fd_free_decay`` on the collapsed coefficients): each one's
+    damped period and damping ratio (``hydro_timedomain.decay_analysis``)."""
+    from types import SimpleNamespace
+
+    from engines import simulate
+    from validation.hydro_timedomain import decay_analysis, fd_free_decay
+
+    system = held_system(model, None, 0.0, t_end, dt, waves_on=False)
+    y0 = system.initial_base_state.copy()
+    k = 1 if dof == "heave" else 2
+    y0[k] += offset
+    df = simulate(system, "hmm", initial_state=np.concatenate((y0, np.zeros(
+        system.loads.aux_size))))
+    t = df["t"].to_numpy()
+    x = df["heave"].to_numpy() if dof == "heave" else np.radians(df["roll"].to_numpy())
+    x = x - x[-int(len(x) / 10):].mean()              # about the final mean (second order)
+    fd = FrequencyModel(model) if fd is None else fd
+    x0 = np.zeros(3)
+    x0[k] = offset
+    lin = SimpleNamespace(db=collapsed(fd), M=fd.M, C=fd.C, Bv=fd.Bv)
+    xf = fd_free_decay(lin, x0, t)[:, k]
+    return {"td": decay_analysis(t, x), "fd": decay_analysis(t, xf)}
+
+
 def _interp(db, w):
     """``(A, B, F)`` of a multi-hull database at ω, linear on its grid."""
     def lin(Y):
@@ -237,6 +308,9 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
             "hulls": r["hulls"]})
         if progress is not None:
             progress(i + 1, len(periods), T)
+    natural = natural_periods(fd)
+    decays = {d: decay_case(model, d, off, fd=fd) for d, off in (("heave", 0.01),
+                                                                 ("roll", math.radians(0.2)))}
     qs = list(rows[0]["fd"])
     peak = {q: max(abs(r["fd"][q]) for r in rows) for q in qs}
     for r in rows:
@@ -246,7 +320,8 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
         # rest (time stepping, nonlinear hydrostatics and kinematics: TD against that FD)
         r["fit_part"] = {q: abs(r["fd_fit"][q] - r["fd"][q]) / scale[q] for q in qs}
         r["rest_part"] = {q: abs(r["td"][q] - r["fd_fit"][q]) / scale[q] for q in qs}
-    return {"rows": rows, "quantities": qs, "height": height, "fd": fd}
+    return {"rows": rows, "quantities": qs, "height": height, "fd": fd, "natural": natural,
+            "decays": decays}
 
 
 def section_markdown(check: dict) -> str:
@@ -280,6 +355,23 @@ def section_markdown(check: dict) -> str:
     lines += ["", f"Worst error over every period and quantity: {100 * worst:.2f} % "
               f"(motions {100 * motion:.2f} %); of the time domain against its own "
               f"frequency-domain model: {100 * rest:.3f} %.", ""]
+    if check.get("decays"):
+        lines += ["## Free decays against the coupled natural periods", "",
+                  "From rest, 10 mm of heave or 0.2° of roll of the base origin, no waves: the "
+                  "time domain (engine hmm) against the coupled frequency domain's own free "
+                  "decay (the step response of `Z(ω)⁻¹` of the collapsed coefficients, "
+                  "`hydro_timedomain.fd_free_decay`); the damped period T_d from the zero "
+                  "crossings, ζ from the logarithmic decrement. The undamped natural period "
+                  "(`C v = ω² (M_O + A_O(ω)) v`, A at the mode's own frequency) for reference: "
+                  "the decays are heavily damped, so it is not their period.", "",
+                  "| dof | T_d TD (s) | T_d FD (s) | difference | ζ TD | ζ FD | natural "
+                  "period (s) |", "|---|---|---|---|---|---|---|"]
+        for d, r in check["decays"].items():
+            a, b = r["td"], r["fd"]
+            lines.append(f"| {d} | {a['T_d']:.4g} | {b['T_d']:.4g} | "
+                         f"{100 * (a['T_d'] / b['T_d'] - 1):+.2f} % | {a['zeta']:.3f} | "
+                         f"{b['zeta']:.3f} | {check['natural'][d]:.4g} |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
