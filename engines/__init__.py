@@ -17,11 +17,12 @@ The engine contract. An engine is an object built from a
    ``accelerations(t, base_state, aux=None)`` takes them and hands them to
    ``system.loads.evaluate(t, BodyStates, aux)`` (None: at rest); the integrator
    carries them beside the base state (``hmm_core.reference.integrate.state_rate``). With
-   the option, the base hull's **added mass** A∞ enters the base block of the
-   engine's own mass matrix (``system.loads.hydro.added_mass_base`` in base-origin
-   coordinates on the adapters' Python paths, on their lean ones the compiled
-   ``hmm_core.compiled.kernels.added_mass_terms`` (through ``engines.common.base_solve``),
-   which the in-house Eq. 23 uses too, from the packed ``BaseHydro.plane``). An engine that cannot
+   the option, the wet hulls' **added mass** A∞ enters the base block of the engine's own
+   mass matrix and the hulls' loads (``system.loads.hydro.added_mass_adapter`` in
+   base-origin coordinates on the adapters' Python paths; on their lean ones
+   ``engines.common`` on the compiled ``hmm_core.compiled.kernels.stacked_mass_terms``, which
+   the in-house Eq. 23 uses too, from the packed ``BaseHydro.added`` and
+   ``BaseHydro.hulls_packed``). An engine that cannot
    carry an option exactly refuses it when built, with a one-line
    ``hmm_core.problem.errors.NotApplicable`` (reports mark it n/a).
 5. Optionally ``simulate(progress=None) -> hmm_core.Result`` when the engine

@@ -1,32 +1,31 @@
-"""Hydrodynamics of the base hull in the time domain: Cummins' equation from a BEM database.
+"""The wet hulls' hydrodynamics in the time domain: Cummins' equation from a BEM database.
 
-With a ``[hydrodynamics]`` table in the model (docs/inputs.md), the base hull
-(body 1) gets, besides the exact nonlinear hydrostatics of docs/model.md §5:
+With a ``[hydrodynamics]`` table in the model (docs/inputs.md), the hulls of its database
+(the base hull alone, or every wet hull of a configuration, coupled) get, besides the exact
+nonlinear hydrostatics of docs/model.md §5, per hull k at its reference point P_k (a point of
+its body) in world axes:
 
-* the **infinite-frequency added mass** A∞: a force ``−A∞ a_P`` on body 1,
-  ``a_P = [ẍ_P, ÿ_P, θ̈]`` the acceleration of the reference point P (a point
-  of body 1: the base COM at the stowed equilibrium) in world axes. It
-  depends on the acceleration, so it is not a load: every engine adds it to
-  the base block of its own mass matrix in the hybrid solve
-  (:meth:`BaseHydro.added_mass_base` for base-origin coordinates, which
-  Pinocchio, MuJoCo and Drake use; :meth:`BaseHydro.plane_terms` for the
-  unknowns of the in-house Eq. 23, which ``hmm_core.compiled.batchkernel`` also
-  implements compiled);
-* the **radiation memory** ``−∫ K(t − s) u(s) ds`` with ``u = [ẋ_P, ẏ_P, θ̇]``,
-  through the stable state-space fit of K(t) (``hmm_core.hydrodynamics.radiation``):
+* the **infinite-frequency added mass** A∞ (3N × 3N): the loads ``−A∞ a`` with ``a`` the
+  hulls' accelerations ``[ẍ_P, ÿ_P, θ̈]``. They depend on the acceleration, so they are not
+  loads: every engine adds ``Gᵀ A∞ G`` to its base block (``a = G q̈_b + a*``) and ``−A∞
+  a*`` to the hulls' loads (:meth:`BaseHydro.added_mass_adapter` for the adapters' base-origin
+  coordinates; the in-house Eq. 23 with its own G and a*, compiled in
+  ``hmm_core.compiled.batchkernel`` and plain in ``hmm_core.reference.solver``);
+* the **radiation memory** ``−∫ K(t − s) u(s) ds`` with ``u`` the hulls' velocities,
+  through the stable state-space fit of the coupled K(t) (``hmm_core.hydrodynamics.radiation``):
   states ``z`` with ``ż = A_r z + B_r u``, force ``−C_r z``. The states are an
   **auxiliary state vector owned by the loads**: the integrator carries them
   beside the base state (``Loads.aux_size``, ``Loads.aux_rate``) and every
   engine hands them to the loads (``Loads.evaluate(t, states, aux)``);
-* with ``waves.excitation = "bem"`` in the scenario, the **wave excitation**
-  of a regular beam sea of height H and period τ,
-  ``F(t) = Re(F(ω) (H/2) e^{−iωt})``, ω = 2π/τ, Froude–Krylov plus diffraction
-  (instead of the paper's Eq. 25 torque).
+* with ``waves.excitation = "bem"`` in the scenario, the **wave excitation** of a regular
+  beam sea of height H and period τ, ``F(t) = Re(F(ω) (H/2) e^{−iωt})``, ω = 2π/τ, or of
+  an irregular sea (the sum over its components), Froude–Krylov plus diffraction (instead
+  of the paper's Eq. 25 torque).
 
-All three act on body 1 at P in world axes, as linear seakeeping does (small
-motions about the stowed equilibrium): with large roll during spreading they
-are the linear model's answer, not an exact one. The decks keep the
-quasi-static model (docs/hydro.md says what that leaves out).
+All act as linear seakeeping does (small motions about the database's configuration): with
+large motions, or while the joints move, they are the linear model's answer, not an exact
+one. Hulls outside the database keep the quasi-static model (docs/hydro.md says what that
+leaves out).
 """
 from __future__ import annotations
 
