@@ -39,18 +39,10 @@ from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import PAPER, ROOT, examples
 from strategies import build_system, cases, states
+from test_hydro_engines import EXACT, PER_CALL, rel_diff  # the single hull's tiers
 
 SPREAD = ROOT / "models" / "paper_4body_spread_bem.toml"
 DATABASE = ROOT / "models" / "paper_4body.spread.hydro.nc"
-EXACT = ["hmm", "hmm-reference", "pinocchio", "mujoco", "drake"]
-PER_CALL = 1e-12
-
-
-def rel_diff(a, b, floor):
-    if a.size == 0:
-        return 0.0
-    scale = max(float(np.max(np.abs(a))), float(np.max(np.abs(b))), floor)
-    return float(np.max(np.abs(a - b))) / scale
 
 
 def held(model, *, t_end=3.0, waves="bem", height=0.2, period=4.0):
@@ -85,11 +77,16 @@ def agree_per_call(system, rng, k=4):
         y[3:] = rng.uniform([-0.3, -0.2, -0.1], [0.3, 0.2, 0.1])
         z = rng.normal(size=m) * 0.05
         got = {e: tuple(map(np.asarray, eng.accelerations(t, y, z))) for e, eng in built.items()}
-        for x, w in itertools.combinations(EXACT, 2):
-            ea = rel_diff(got[x][0], got[w][0], 1e-9)
-            et = rel_diff(got[x][1], got[w][1], 1e-6)
-            assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et, t)
+        assert_agree(got, t)
     return built, got
+
+
+def assert_agree(got, t):
+    """Every pair of engines' ``(base_acc, torques)`` within :data:`PER_CALL`."""
+    for x, w in itertools.combinations(EXACT, 2):
+        ea = rel_diff(got[x][0], got[w][0], 1e-9)
+        et = rel_diff(got[x][1], got[w][1], 1e-6)
+        assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et, t)
 
 
 def test_the_spread_model_is_the_paper_model_plus_the_table(spread_model):
@@ -285,10 +282,7 @@ def _check_random(data, case, chosen):
         t, y = data.draw(states(system))
         z = np.array(data.draw(st.lists(st.floats(-0.1, 0.1), min_size=m, max_size=m)))
         got = {e: tuple(map(np.asarray, eng.accelerations(t, y, z))) for e, eng in built.items()}
-        for x, w in itertools.combinations(EXACT, 2):
-            ea = rel_diff(got[x][0], got[w][0], 1e-9)
-            et = rel_diff(got[x][1], got[w][1], 1e-6)
-            assert ea <= PER_CALL and et <= PER_CALL, (x, w, ea, et)
+        assert_agree(got, t)
     assert math.isfinite(float(np.sum(got["hmm"][0])))
 
 
