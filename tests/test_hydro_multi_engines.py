@@ -346,7 +346,7 @@ def test_the_held_bay_rides_long_waves_in_the_frequency_domain(spread_model):
 
 @pytest.mark.slow
 def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_model):
-    """docs/hydro/report-spread-td.md at 4 and 10 s, and the free decays: the time domain equals its own
+    """docs/hydro/report-paper_4body_spread_bem-td.md at 4 and 10 s, and the free decays: the time domain equals its own
     frequency-domain model (the fit's radiation) to 0.1 % in every motion and torque, and the
     database's frequency domain within 2.6 % in motion and 4 % in M2–M4 (the deck entries of
     the database, computed to 5 rad/s, bound it: docs/hydro.md)."""
@@ -361,3 +361,23 @@ def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_
     for d, r in check["decays"].items():
         assert r["td"]["T_d"] == pytest.approx(r["fd"]["T_d"], rel=0.02), d
         assert r["td"]["zeta"] == pytest.approx(r["fd"]["zeta"], abs=0.03), d
+
+
+def test_the_gap_model_is_the_paper_model_with_its_decks_moved_out():
+    """models/paper_4body_gap.toml: each deck's hull and COM 0.5 m further along the deck (the
+    rest as paper_4body.toml); spread, 0.5 m of open water between the base and each deck;
+    paper_4body_gap_bem.toml is it plus its database, and every exact engine agrees per call
+    on it (hulls apart: the gap resonance's coefficients)."""
+    plain, gap = load_model(PAPER), load_model(ROOT / "models" / "paper_4body_gap.toml")
+    bem = load_model(ROOT / "models" / "paper_4body_gap_bem.toml")
+    for a, b, c in zip(plain.bodies, gap.bodies, bem.bodies, strict=True):
+        assert b.mass == a.mass and b.inertia == a.inertia and np.array_equal(b.hinge, a.hinge)
+        assert np.array_equal(c.com, b.com) and (c.hull is None) == (b.hull is None)
+        shift = {"deck2": 0.5, "deck4": -0.5}.get(a.name, 0.0)
+        np.testing.assert_allclose(b.com, a.com + [shift, 0.0])
+        if a.hull is not None:
+            np.testing.assert_allclose(b.hull, a.hull + [shift, 0.0])
+    s = System(bem, held(bem))
+    P = s.hydro.points(engines.get_engine("hmm", s).body_states(0.0, s.initial_base_state))
+    np.testing.assert_allclose(np.abs(P[1:, 0]), 3.8, atol=1e-9)     # the decks' centres
+    agree_per_call(s, np.random.default_rng(17), k=2)

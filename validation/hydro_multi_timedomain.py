@@ -25,6 +25,8 @@ floor)``, floor 1 % of the quantity's largest FD amplitude over the periods.
 
     python validation/hydro_multi_timedomain.py models/paper_4body_spread_bem.toml
         [--periods 3,4,5,6,8,10,12] [--height 0.05] [--report docs/hydro] [--quiet]
+
+writes ``report-<model file's stem>-td.md``.
 """
 from __future__ import annotations
 
@@ -309,8 +311,12 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
         if progress is not None:
             progress(i + 1, len(periods), T)
     natural = natural_periods(fd)
-    decays = {d: decay_case(model, d, off, fd=fd) for d, off in (("heave", 0.01),
-                                                                 ("roll", math.radians(0.2)))}
+    decays = {}
+    for d, off in (("heave", 0.01), ("roll", math.radians(0.2))):
+        try:
+            decays[d] = decay_case(model, d, off, fd=fd)
+        except ValueError as exc:      # too damped to count periods: said in the report
+            decays[d] = {"why": str(exc)}
     qs = list(rows[0]["fd"])
     peak = {q: max(abs(r["fd"][q]) for r in rows) for q in qs}
     for r in rows:
@@ -321,13 +327,13 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
         r["fit_part"] = {q: abs(r["fd_fit"][q] - r["fd"][q]) / scale[q] for q in qs}
         r["rest_part"] = {q: abs(r["td"][q] - r["fd_fit"][q]) / scale[q] for q in qs}
     return {"rows": rows, "quantities": qs, "height": height, "fd": fd, "natural": natural,
-            "decays": decays}
+            "decays": decays, "title": f"The held spread bay of {Path(str(model.source)).name}"}
 
 
 def section_markdown(check: dict) -> str:
     qs = check["quantities"]
     units = {"sway": ("mm", 1e3), "heave": ("mm", 1e3), "roll": ("deg", 180 / math.pi)}
-    lines = ["# The spread bay: time domain against the coupled frequency domain", "",
+    lines = [f"# {check['title']}: time domain against the coupled frequency domain", "",
              f"Held spread, regular BEM beam waves of height {check['height']:g} m; engine hmm "
              "from rest, first harmonic of the last 10 of 40 periods; the frequency domain from "
              "the multi-hull database alone (`validation/hydro_multi_timedomain.py`). Amplitudes "
@@ -367,6 +373,10 @@ def section_markdown(check: dict) -> str:
                   "| dof | T_d TD (s) | T_d FD (s) | difference | ζ TD | ζ FD | natural "
                   "period (s) |", "|---|---|---|---|---|---|---|"]
         for d, r in check["decays"].items():
+            if "why" in r:
+                lines.append(f"| {d} | — | — | — | — | — | {check['natural'][d]:.4g} |")
+                lines.append(f"|  | ({r['why']}) | | | | | |")
+                continue
             a, b = r["td"], r["fd"]
             lines.append(f"| {d} | {a['T_d']:.4g} | {b['T_d']:.4g} | "
                          f"{100 * (a['T_d'] / b['T_d'] - 1):+.2f} % | {a['zeta']:.3f} | "
@@ -381,7 +391,8 @@ def main(argv=None) -> int:
     ap.add_argument("model", help="a model whose [hydrodynamics] names a multi-hull database")
     ap.add_argument("--periods", default=",".join(f"{p:g}" for p in DEFAULT_PERIODS))
     ap.add_argument("--height", type=float, default=DEFAULT_HEIGHT)
-    ap.add_argument("--report", default=None, help="folder: write report-spread-td.md there")
+    ap.add_argument("--report", default=None,
+                    help="folder: write report-<model file's stem>-td.md there")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     from hmm_core.problem.errors import InputError
@@ -407,8 +418,9 @@ def main(argv=None) -> int:
     if args.report:
         out = Path(args.report)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "report-spread-td.md").write_text(text)
-        print(f"wrote {out / 'report-spread-td.md'}")
+        name = f"report-{Path(args.model).stem}-td.md"
+        (out / name).write_text(text)
+        print(f"wrote {out / name}")
     else:
         print(text)
     return 0
