@@ -80,8 +80,10 @@ class ReportContext:
 
 
 def spreading_interval(scenario) -> tuple[float, float] | None:
-    """``(start, end)`` of a scenario's joint motion (s), or None when nothing moves."""
-    st = list(getattr(scenario.schedule, "stages", None) or [])
+    """``(start, end)`` of a scenario's joint motion (s), or None when nothing moves (the
+    stages that hold the joints at a start other than the stowed one end before t = 0)."""
+    sch = scenario.schedule
+    st = list(getattr(sch, "stages", None) or [])[getattr(sch, "n_held", 0):]
     if not st:
         return None
     return (float(min(s.start for s in st)), float(max(s.end for s in st)))
