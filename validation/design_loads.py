@@ -124,11 +124,13 @@ def figure(table, torques, path: Path, static=None) -> None:
             ax.axhline(abs(static[q]), color="k", ls="--", lw=1,
                        label="calm water (static)")
         ax.grid(axis="y", alpha=0.3)
-    np.atleast_1d(axes)[0].legend(loc="upper left")
+    handles, labels_ = np.atleast_1d(axes)[0].get_legend_handles_labels()
+    fig.legend(handles, labels_, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 0.955),
+               frameon=False)
     np.atleast_1d(axes)[-1].set_xticks(x, labels, fontsize=7)
     fig.suptitle("Peak joint torques of the held spread bay in irregular beam seas (P99 over "
                  "seeds)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
