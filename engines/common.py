@@ -28,7 +28,6 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 
 from hmm_core.problem import checks
-from hmm_core.hydrodynamics.cummins import added_mass_of
 from hmm_core.compiled import batchkernel as bk
 from hmm_core.compiled.kernels import (band, hull_forces, hull_point, radiation_rate,
                                       stacked_mass_terms, wrench_at_com)

@@ -30,7 +30,7 @@ import engines
 from hmm_core import System
 from hmm_core.hydrodynamics import cummins
 from hmm_core.hydrodynamics.cummins import HydroSpec
-from hmm_core.hydrodynamics.database import MultiHydroDatabase, load_multi, transform_matrix
+from hmm_core.hydrodynamics.database import load_multi, transform_matrix
 from hmm_core.loads.hydrostatics import static_states
 from hmm_core.problem.errors import InputError
 from hmm_core.problem.model import load_model

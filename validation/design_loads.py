@@ -31,7 +31,7 @@ GROUP = ("waves.height", "waves.period")
 PERCENTILES = (95, 99)
 
 
-def percentile_table(frames: dict, torques) -> "pandas.DataFrame":
+def percentile_table(frames: dict, torques):
     """One row per sea state (and ``all``): per spec and torque the P95 and P99 of |peak|
     over the ok cases, and the ratios coupled ÷ quasi-static."""
     import numpy as np
@@ -150,7 +150,6 @@ def main(argv=None) -> int:
     out = Path(args.out).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     from validation import sweep
-    from hmm_core.problem.errors import InputError
 
     frames = {}
     for spec in SPECS:

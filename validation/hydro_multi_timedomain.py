@@ -61,7 +61,6 @@ class FrequencyModel:
     """The held bay's linear model about its base origin O (module docstring)."""
 
     def __init__(self, model, step: float = 1e-6):
-        from hmm_core import System
         from hmm_core.hydrodynamics.database import load_multi, transform_matrix
         from hmm_core.loads.common import BodyStates, LoadSwitches, Loads
         from hmm_core.loads.hydrostatics import static_states
@@ -123,7 +122,6 @@ class FrequencyModel:
             D[:, c] = jd
         self.C, self.K, self.D, self.Bv = 0.5 * (C + C.T), K, D, Bv
         self.s0 = s0
-        self.rho_g = model.environment.rho_water * model.environment.g
 
     def collapse(self, X):
         """``Σ_kl T_kᵀ X_kl T_l`` of a (…, 3N, 3N) array."""
@@ -205,7 +203,6 @@ def natural_periods(fd: FrequencyModel) -> dict:
 def collapsed(fd: FrequencyModel):
     """The held bay's coefficients about its base origin as one rigid body's database
     (``hmm_core.hydrodynamics.database.HydroDatabase``): ``A_O(ω)``, ``B_O(ω)``, ``F_O(ω)``."""
-    from dataclasses import replace as _r  # noqa: F401
     from hmm_core.hydrodynamics.database import HydroDatabase
 
     db = fd.db
@@ -274,7 +271,6 @@ def td_case(model, period: float, height: float, periods_run: int = 40, fit_peri
     t = df["t"].to_numpy()
     keep = t >= t_end - fit_periods * period - 1e-9
     out, res = {}, {}
-    y0 = system.initial_base_state
     series = {"sway": df["sway"].to_numpy(), "heave": df["heave"].to_numpy(),
               "roll": np.radians(df["roll"].to_numpy())}
     for j in range(2, model.n + 1):
@@ -282,7 +278,6 @@ def td_case(model, period: float, height: float, periods_run: int = 40, fit_peri
     for q, y in series.items():
         fit = fit_sinusoid(t[keep], y[keep], w, trend=2 if q == "sway" else 0)
         out[q], res[q] = fit["Y"], fit["residual"]              # Re(Y e^{−iωt})
-    del y0
     return {"period": period, "td": out, "residual": res}
 
 

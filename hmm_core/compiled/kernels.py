@@ -134,8 +134,6 @@ def band(A):
     """A square matrix by rows as the compiled form of ``A_r`` (block diagonal, one block per
     fitted kernel entry): ``(m, 1 + W)``, row i ``[first column c_i, A[i, c_i], …, A[i, c_i
     + W − 1]]`` (zeros past the row's last non-zero), W the widest row; ``(0, 1)`` for m = 0."""
-    import numpy as np
-
     A = np.asarray(A, dtype=float)
     m = A.shape[0]
     if m == 0:
