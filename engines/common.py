@@ -471,6 +471,26 @@ def base_solve(Mbb, b, tab, out):
     out[0], out[1], out[2] = cholesky_solve3((m00, m01, m02, m11, m12, m22), b)
 
 
+@njit(cache=True, error_model="numpy")
+def state_fits(t, y, tab):
+    """The public call's check, made inside its first compiled call: ``y`` has the full
+    state's length ``6 + m`` (m radiation states, the AR slot's rows) and ``t`` is finite.
+    False: the adapter checks the inputs in Python instead (:func:`checked_state`,
+    ``checks.time``), which either converts them or raises the one-line error."""
+    return y.shape[0] == 6 + tab[_CS.AR, 1] and math.isfinite(t)
+
+
+def one_signature(fn, *args) -> None:
+    """Compile (or load from the cache) the dispatcher ``fn`` for ``args`` (a float, writable
+    C arrays), then forbid it any other: a call with another type (a read-only, strided or
+    int array, a numpy scalar) raises ``TypeError`` at the call instead of compiling a new
+    kernel, and the adapter takes its checked path. This is what lets a public call hand the
+    caller's state straight to compiled code."""
+    if not fn.signatures:
+        fn(*args)
+    fn.disable_compile()
+
+
 def checked_state(buffer, base_state, aux):
     """The full state ``[base (6), aux (m)]`` of a public call, checked once: the base state
     alone when ``buffer`` has no room for auxiliary states (m = 0), else copied into

@@ -173,18 +173,39 @@ def test_every_engine_refuses_a_time_that_is_not_a_real_number(short_system, nam
         assert np.allclose(eng.accelerations(t, y)[0], ref, rtol=1e-12, atol=1e-12)
 
 
-def test_odd_state_arrays_give_the_same_answer_without_recompiling(short_system):
-    """A read-only, non-contiguous, list or tuple state: copied at the door, one kernel."""
-    eng = engines.get_engine("hmm", short_system)
-    y = short_system.initial_base_state.copy()
-    ref = eng.accelerations(0.5, y)[0]
+#: the engines whose public call hands the caller's state straight to a compiled call, and
+#: that call (one signature, compiling disabled: any other type takes the checked path)
+FAST_ENTRY = {"hmm": ("engines.hmm", "_solve"), "pinocchio": ("engines.pinocchio", "_configure"),
+              "mujoco": ("engines.mujoco", "_solve_direct")}
+
+
+@pytest.mark.parametrize("name", sorted(FAST_ENTRY))
+def test_odd_state_arrays_give_the_same_answer_without_recompiling(short_system, name):
+    """A read-only, non-contiguous, list or tuple state, an int state, a state with one
+    entry too many or too few: the same answer as the plain array (copied at the door) or the
+    one-line error, and still one kernel."""
+    import importlib
+    eng = engines.get_engine(name, short_system)
+    y = short_system.initial_base_state.copy() + np.array([0.1, 0.05, 0.02, 0.1, -0.1, 0.05])
+    ref_a, ref_t = eng.accelerations(0.5, y)
     ro = y.copy()
     ro.setflags(write=False)
     strided = np.repeat(y, 2)[::2]
     for s in (ro, strided, y.tolist(), tuple(y)):
-        assert np.array_equal(eng.accelerations(0.5, s)[0], ref)
-    from engines.hmm import _solve
-    assert len(_solve.signatures) == 1, _solve.signatures     # no second compilation
+        a, tq = eng.accelerations(0.5, s)
+        assert np.array_equal(a, ref_a) and np.array_equal(tq, ref_t)
+    ints = np.array([0, 0, 0, 1, 0, 0])
+    assert np.array_equal(eng.accelerations(0.5, ints)[0],
+                          eng.accelerations(0.5, ints.astype(float))[0])
+    for bad in (np.append(y, 0.0), y[:5].copy()):
+        with pytest.raises(ValueError, match=r"^base_state: expected a real array of shape"):
+            eng.accelerations(0.5, bad)
+    module, fn = FAST_ENTRY[name]
+    kernel = getattr(importlib.import_module(module), fn)
+    assert len(kernel.signatures) == 1, kernel.signatures     # no second compilation
+    # the answers are fresh arrays each call, not views of a buffer the next call rewrites
+    a2, _ = eng.accelerations(1.5, y)
+    assert not np.shares_memory(a2, ref_a) and np.array_equal(eng.accelerations(0.5, y)[0], ref_a)
 
 
 # ------------------------------------------------------------------------ the database

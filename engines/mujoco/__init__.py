@@ -52,7 +52,8 @@ from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
                             case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
-                            lean_loads, moment_about, on_branch, slots, hull_joint_torques)
+                            lean_loads, moment_about, on_branch, one_signature, slots,
+                            state_fits, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -310,6 +311,9 @@ class MuJoCoEngine:
         if self.lean:
             self._tab = self._table(d, self._M)       # keeps every array of the table alive
             self._rows = self._tab.rows
+            if self.direct:                           # the public call's fast path
+                one_signature(_solve_direct, 0.0, self._y, self._rows,
+                              np.zeros(self._nout), 0)
         else:
             self.accelerations = self._accelerations_general
             self.rate_into = None
@@ -503,13 +507,18 @@ class MuJoCoEngine:
 
         The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
         around ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_fwdAcceleration``, ``mj_fullM``)."""
-        y = checked_state(self._y, base_state, aux)
-        t = checks.time(t)
         out = np.empty(self._nout)
         if self.direct:                            # one compiled call, MuJoCo's C inside
-            _solve_direct(t, y, self._rows, out, 0)
-        else:
-            self._evaluate(t, y, out, 0)
+            # a float t and a writable float64 state of the full length go straight in
+            # (the length and t's finiteness are checked there: engines.common.state_fits)
+            try:
+                if aux is None and type(t) is float and _solve_direct(t, base_state,
+                                                                      self._rows, out, 0):
+                    return out[:3], out[3:]
+            except TypeError:                  # not a writable float64 C array
+                pass
+        y = checked_state(self._y, base_state, aux)
+        self._evaluate(checks.time(t), y, out, 0)
         return out[:3], out[3:]
 
     def _evaluate(self, t, y, out, rate):
@@ -854,8 +863,11 @@ def _mj_states_into(mjd, root_com, qpos, mi, chain_qpos, st):
 @njit(cache=True, error_model="numpy")
 def _configure(t, y, tab):
     """The schedule at ``t``; ``qpos``, ``qvel`` from the base state ``y[:6]`` and the
-    prescribed joints; ``qfrc_applied = 0``."""
+    prescribed joints; ``qfrc_applied = 0``. False, and nothing done, unless ``y`` has the
+    full state's length and ``t`` is finite (:func:`engines.common.state_fits`)."""
     S = MjSlot
+    if not state_fits(t, y, tab):
+        return False
     case_schedule(t, tab)
     qs, qds = f1(tab, S.QS), f1(tab, S.QDS)
     qpos, qvel, src = f1(tab, S.QPOS), f1(tab, S.QVEL), i1(tab, S.SRC)
@@ -866,6 +878,7 @@ def _configure(t, y, tab):
         qpos[3 + i] = qs[src[i]]
         qvel[3 + i] = qds[src[i]]
     f1(tab, S.QAPPLIED)[:] = 0.0
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -1109,15 +1122,18 @@ def _after_step(ts, tab, reset):
 def _solve_direct(t, y, tab, out, rate):
     """One whole solve in one compiled call: :func:`_configure`, MuJoCo's ``mj_fwdPosition``
     and ``mj_fwdVelocity`` (C, through the table's CFN and CPTR), the states and loads into
-    ``xfrc_applied``, ``mj_fwdAcceleration`` and ``mj_fullM``, then :func:`_hybrid`."""
+    ``xfrc_applied``, ``mj_fwdAcceleration`` and ``mj_fullM``, then :func:`_hybrid`. False,
+    and nothing computed, when :func:`_configure` refuses ``(t, y)``."""
     fn, p = i1(tab, MjSlot.CFN), i1(tab, MjSlot.CPTR)
-    _configure(t, y, tab)
+    if not _configure(t, y, tab):
+        return False
     c_call2(fn[0], p[0], p[1])
     c_call2(fn[1], p[0], p[1])
     _states_loads_xfrc(t, y, tab)
     c_call2(fn[2], p[0], p[1])
     c_call3(fn[3], p[0], p[1], p[2])
     _hybrid(y, tab, out, rate)
+    return True
 
 
 @njit(cache=True, error_model="numpy")

@@ -67,7 +67,8 @@ from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
                             chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
-                            i1, lean_loads, moment_about, slots, hull_joint_torques)
+                            i1, lean_loads, moment_about, one_signature, slots,
+                            state_fits, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then
 #: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
@@ -249,6 +250,7 @@ class PinocchioEngine:
         tab.put(S.COMB, np.ascontiguousarray(self._com_flat))
         self._tab = tab
         self._rows = tab.rows
+        one_signature(_configure, 0.0, self._y, self._rows)   # the public call's fast path
 
     # -- kinematics -------------------------------------------------------------------------
     def _configuration(self, t, base_state):
@@ -348,13 +350,22 @@ class PinocchioEngine:
         """``(base_acc (3,), joint_torques (n−1,))`` in m/s², rad/s² and N·m; ``aux``: the
         loads' auxiliary states (the base hull's radiation memory; None: at rest).
 
-        The inputs are checked here, once; then :meth:`_evaluate` (three compiled calls
-        around Pinocchio's ``forwardKinematics``, ``crba`` and ``rnea``)."""
-        y = checked_state(self._y, base_state, aux)
-        t = checks.time(t)
+        Three compiled calls around Pinocchio's ``forwardKinematics``, ``crba`` and ``rnea``
+        (:meth:`_evaluate`, inlined). The inputs are checked once: a float ``t`` and a
+        writable float64 state of the full length go straight to the first compiled call,
+        which checks the length and ``t``'s finiteness (:func:`engines.common.state_fits`);
+        anything else is checked and converted here first (the same one-line errors)."""
+        rows = self._rows
+        y = base_state
+        try:
+            ok = aux is None and type(t) is float and _configure(t, y, rows)
+        except TypeError:                 # not a writable float64 C array: checked below
+            ok = False
+        if not ok:
+            y = checked_state(self._y, base_state, aux)
+            _configure(checks.time(t), y, rows)
         out = np.empty(self._nout)
-        pm, pd, rows, q = self.pmodel, self.pdata, self._rows, self._q   # _evaluate, inlined
-        _configure(t, y, rows)
+        pm, pd, q = self.pmodel, self.pdata, self._q
         _fk(pm, pd, q, self._v)
         _loads_to_fext(t, y, rows)
         _crba(pm, pd, q)
@@ -402,8 +413,11 @@ class PinocchioEngine:
 @njit(cache=True, error_model="numpy")
 def _configure(t, y, tab):
     """The schedule at ``t``; Pinocchio's ``q, v`` and ``a`` (base part 0, joints
-    prescribed) from the base state ``y[:6]``."""
+    prescribed) from the base state ``y[:6]``. False, and nothing done, unless ``y`` has the
+    full state's length and ``t`` is finite (:func:`engines.common.state_fits`)."""
     S = PinSlot
+    if not state_fits(t, y, tab):
+        return False
     case_schedule(t, tab)
     qs, qds, qdds = f1(tab, S.QS), f1(tab, S.QDS), f1(tab, S.QDDS)
     q, v, a = f1(tab, S.Q), f1(tab, S.V), f1(tab, S.A)
@@ -417,6 +431,7 @@ def _configure(t, y, tab):
         q[3 + i] = qs[k]
         v[3 + i] = qds[k]
         a[3 + i] = qdds[k]
+    return True
 
 
 @njit(cache=True, error_model="numpy")
