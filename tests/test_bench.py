@@ -97,6 +97,17 @@ def test_add_ratios_and_summarize():
 
 
 @pytest.mark.slow
+def test_paired_ratio_is_the_median_of_the_rounds_ratios():
+    """Round 2 ran in a slow phase (both batches twice as long): the paired ratio is the
+    median of [2.4, 2.3, 2.3] = 2.3, where the ratio of the medians (2.4 / 1) is not."""
+    call = {"round_s": [2.4e-6, 4.6e-6, 2.3e-6]}
+    native = {"round_s": [1.0e-6, 2.0e-6, 1.0e-6]}
+    assert bench.paired_ratio(call, native) == pytest.approx(2.3, rel=1e-12)
+    assert np.median(call["round_s"]) / np.median(native["round_s"]) == pytest.approx(2.4)
+    assert math.isnan(bench.paired_ratio(call, {"round_s": [1e-6, 2e-6]}))   # other rounds
+    assert math.isnan(bench.paired_ratio(call, {}))                           # not timed
+
+
 def test_interleaved_rotates_the_order_and_isolates_failures():
     calls = []
 

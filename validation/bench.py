@@ -626,8 +626,20 @@ def _time_rows(names, pre, batches, rounds, bar) -> list:
             r.update(status="error", note=errors[n])
         elif n in batches:
             r.update(summarize(samples[n]))
+            r["round_s"] = list(samples[n])     # per round, for paired ratios (not in the CSV)
         rows.append(r)
     return rows
+
+
+def paired_ratio(a: dict, b: dict) -> float:
+    """The median over the rounds of ``a``'s time ÷ ``b``'s time in the same round (two rows
+    of one interleaved timing): on a shared machine a slow phase hits both batches of a
+    round alike, so the ratio holds where each median alone moves. NaN unless both rows
+    were timed in the same rounds."""
+    ra, rb = a.get("round_s"), b.get("round_s")
+    if not ra or not rb or len(ra) != len(rb):
+        return math.nan
+    return float(np.median(np.asarray(ra) / np.asarray(rb)))
 
 
 def run_engines_section(opts: Options) -> SectionResult:
@@ -749,7 +761,8 @@ def remainder_rows(rows, names, detail) -> list:
 
 def breakdown_markdown(rows, names) -> str:
     """Per engine: the call, its native calls, the shared loads, the adapter's remainder, and
-    the call ÷ its native calls (the lean target: at most 2.5 for an established engine)."""
+    the call ÷ its native calls, the median of the rounds' ratios (:func:`paired_ratio`; the
+    lean target: at most 2.5 for an established engine)."""
     by = {(r["engine"], r["measure"]): r for r in rows}
     body = []
     for n in names:
@@ -760,8 +773,9 @@ def breakdown_markdown(rows, names) -> str:
                   and math.isfinite(r["median_s"]))
             cells.append(fmt_time(r["median_s"]) if ok else (r["status"] if r else "—"))
         a, nat = by.get((n, "accelerations")), by.get((n, "native"))
-        ratio = (f"{a['median_s'] / nat['median_s']:.2f}" if a and nat and a["status"] == "ok"
-                 and nat["status"] == "ok" else "—")
+        q = (paired_ratio(a, nat) if a and nat and a["status"] == "ok" and nat["status"] == "ok"
+             else math.nan)
+        ratio = f"{q:.2f}" if math.isfinite(q) else "—"
         body.append([n] + cells + [ratio])
     return _md_table(["engine", "accelerations() call", "native calls alone",
                       "native calls from compiled code", "shared loads alone",
