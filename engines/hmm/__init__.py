@@ -36,6 +36,8 @@ from engines.common import Table, checked_state, f1, f2, i1, slots
 #: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
 #: one-case arrays (``batchkernel.OneCase``) and Y, the full state's buffer (its length is
 #: the one :func:`_solve` accepts).
+_empty = np.empty        # bound once: the public call's one allocation
+
 HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y"))
 
 
@@ -126,8 +128,8 @@ class HMMEngine:
         finiteness checked there, in compiled code); anything else, and the radiation
         states, are checked here first (:func:`engines.common.checked_state`,
         :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors)."""
-        out = np.empty(self._nout)
-        if aux is None and self._lean and type(t) is float:
+        out = _empty(self._nout)
+        if aux is None and type(t) is float:   # with radiation states the length differs
             try:
                 if _solve(t, base_state, self._rows, out):
                     return out[:3], out[3:]
