@@ -491,12 +491,43 @@ def one_signature(fn, *args) -> None:
     fn.disable_compile()
 
 
+@njit(cache=True, error_model="numpy")
+def fill_state(base, aux, y, rest):
+    """``y[:6] = base``, ``y[6:] = aux`` (``rest``: zeros, the memory at rest; ``aux`` not
+    read), in one compiled call; False, and ``y`` untouched, unless ``base`` has 6 entries
+    and ``aux`` the m = ``len(y) − 6`` of ``y``'s rest. The fast path of
+    :func:`checked_state` (one signature: :func:`prepare_fill_state`)."""
+    m = y.shape[0] - 6
+    if base.shape[0] != 6 or (not rest and aux.shape[0] != m):
+        return False
+    for i in range(6):
+        y[i] = base[i]
+    for i in range(m):
+        y[6 + i] = 0.0 if rest else aux[i]
+    return True
+
+
+def prepare_fill_state() -> None:
+    """:func:`fill_state` compiled (or loaded) for writable float64 arrays and a bool, and
+    for nothing else (:func:`one_signature`): an engine with radiation states calls this
+    once."""
+    z = np.zeros(6)
+    one_signature(fill_state, z, z, np.zeros(7), True)
+
+
 def checked_state(buffer, base_state, aux):
     """The full state ``[base (6), aux (m)]`` of a public call, checked once: the base state
     alone when ``buffer`` has no room for auxiliary states (m = 0), else copied into
-    ``buffer`` (6 + m,) with ``aux`` (None: the memory at rest)."""
+    ``buffer`` (6 + m,) with ``aux`` (None: the memory at rest). Writable float64 arrays of
+    the right lengths are copied by one compiled call (:func:`fill_state`); anything else is
+    converted and checked here (the one-line errors of ``hmm_core.problem.checks``)."""
     if buffer.shape[0] == 6:
         return checks.base_state(base_state)
+    try:
+        if fill_state(base_state, base_state if aux is None else aux, buffer, aux is None):
+            return buffer
+    except TypeError:             # not writable float64 C arrays: converted below
+        pass
     buffer[:6] = checks.base_state(base_state)
     buffer[6:] = 0.0 if aux is None else checks.float_array(
         aux, (buffer.shape[0] - 6,), "aux", "the loads' auxiliary states")

@@ -119,8 +119,9 @@ from hmm_core.compiled.batchkernel import BodyArrays
 from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
-                            chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
-                            i1, lean_loads, moment_about, slots, hull_joint_torques)
+                            chain_angle, checked_state, prepare_fill_state, f1, f2, fill_case,
+                            frame_state_into, i1, lean_loads, moment_about, slots,
+                            hull_joint_torques)
 
 __all__ = ["DrakeEngine", "DrakeNativeEngine", "build_plant", "Plant", "INTEGRATORS",
            "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY", "default_rotor_inertia"]
@@ -307,6 +308,8 @@ class DrakeEngine:
         self._buf_states = BodyStates(origin=self._origin, angle=self._angle, com=self._comw,
                                       com_vel=self._com_vel, omega=self._omega)
         self._m = int(getattr(self.loads, "aux_size", 0))
+        if self._m:                  # radiation states: their compiled copy-in
+            prepare_fill_state()
         self._y = np.zeros(6 + self._m)
         self._nout = n + 2
         #: the built-in loads: compiled calls on one table around the Drake calls

@@ -30,7 +30,7 @@ from hmm_core.loads.schedule import Schedule
 from hmm_core.reference.solver import HMMSolver
 from numba import njit
 
-from engines.common import Table, checked_state, f1, f2, i1, slots
+from engines.common import Table, checked_state, prepare_fill_state, f1, f2, i1, slots
 
 #: The table of the compiled per-call solve (engines.common): the shared slots (BODY, TOPO,
 #: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
@@ -89,6 +89,8 @@ class HMMEngine:
         self._one = one = bk.OneCase(self.body, self.topo, self.hull, system.model.kmax, STG,
                                      MJ, PAR, VAL, AI, HT, AR, BR, CR, HP)
         self._m = AR.shape[0]
+        if self._m:                  # radiation states: their compiled copy-in
+            prepare_fill_state()
         self._nout = 3 + n - 1
         if self.fused or self.fused_hydro:
             # one table, one compiled call per accelerations(): the arguments of the solve
@@ -129,7 +131,7 @@ class HMMEngine:
         states, are checked here first (:func:`engines.common.checked_state`,
         :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors)."""
         out = _empty(self._nout)
-        if aux is None and type(t) is float:   # with radiation states the length differs
+        if aux is None and self._lean and type(t) is float:
             try:
                 if _solve(t, base_state, self._rows, out):
                     return out[:3], out[3:]

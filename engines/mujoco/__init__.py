@@ -51,9 +51,9 @@ from hmm_core.compiled.layout import B_CX, B_CY, B_HX, B_HY
 from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, c_call2, c_call3, case_aux_rate, case_loads,
-                            case_schedule, checked_state, f1, f2, f2i, fill_case, i1,
-                            lean_loads, moment_about, on_branch, one_signature, slots,
-                            state_fits, hull_joint_torques)
+                            case_schedule, checked_state, prepare_fill_state, f1, f2, f2i,
+                            fill_case, i1, lean_loads, moment_about, on_branch, one_signature,
+                            slots, state_fits, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then MuJoCo's own
 #: ``d.qpos``, ``d.qvel`` (nv,), ``d.xmat`` (nbody, 9), ``d.xpos``, ``d.xipos`` (nbody, 3),
@@ -303,6 +303,8 @@ class MuJoCoEngine:
         #: the compiled calls for the built-in loads (loads of one's own: the general path)
         self.lean = lean_loads(system)
         self._m = int(getattr(system.loads, "aux_size", 0))
+        if self._m:                  # radiation states: their compiled copy-in
+            prepare_fill_state()
         self._y = np.zeros(6 + self._m)
         self._nout = n + 2
         #: the four native calls made from the compiled call itself (MuJoCo's C entry

@@ -66,9 +66,9 @@ from hmm_core.compiled.linalg import solve_spd3
 from hmm_core.loads.common import BodyStates
 
 from engines.common import (Table, base_solve, case_aux_rate, case_loads, case_schedule,
-                            chain_angle, checked_state, f1, f2, fill_case, frame_state_into,
-                            i1, lean_loads, moment_about, one_signature, slots,
-                            state_fits, hull_joint_torques)
+                            chain_angle, checked_state, prepare_fill_state, f1, f2, fill_case,
+                            frame_state_into, i1, lean_loads, moment_about, one_signature,
+                            slots, state_fits, hull_joint_torques)
 
 #: The table of the compiled calls (engines.common): the shared slots, then
 #: OMI (J, 12) ``data.oMi`` storage (rotation column-major, translation) per joint id,
@@ -201,6 +201,8 @@ class PinocchioEngine:
         #: the built-in loads: one compiled call computes them from Pinocchio's own poses
         self.lean = lean_loads(system)
         self._m = int(getattr(system.loads, "aux_size", 0))
+        if self._m:                  # radiation states: their compiled copy-in
+            prepare_fill_state()
         self._y = np.zeros(6 + self._m)
         self._nout = n + 2
         if self.lean:

@@ -922,16 +922,17 @@ def _torques(nact, md, ln, BWc):
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)
-def _deriv(t, at, nact, on, md, ln, hy):
+def _deriv(t, at, nact, on, md, ln, hy, rates):
     """One solve at ``t`` and the fields ``at`` (:data:`Fields`: the base state, the
     radiation states, where the slope ``[ẋ, ẏ, θ̇, ẍ, ÿ, θ̈]`` and ``ż`` go, the time slot).
-    ``on``: some lane has hydrodynamic loads (radiation or BEM excitation)."""
+    ``on``: some lane has hydrodynamic loads (radiation or BEM excitation); ``rates``: the
+    radiation states' rates ``ż`` too (a step needs them, one call's answer does not)."""
     _kinematics(at.y, at.slot, nact, md, ln, ln.BW)
     _loads(at.slot, nact, md, ln)
     if on:
         _hydro(t, at.z, nact, ln, hy)
     _dynamics(at.y, nact, md, ln, hy)
-    if hy.AR.shape[0] > 0:
+    if rates and hy.AR.shape[0] > 0:
         _radiation_rates(at.y, at.z, at.kz, nact, ln, hy)
     LN, kf, ysf = ln.LN, at.k, at.y
     for c in range(nact):
@@ -947,7 +948,7 @@ def _deriv(t, at, nact, on, md, ln, hy):
 def _deriv_stage(t, at, nact, on, md, ln, hy):
     """:func:`_deriv` as one call: the RK4 stages and the batch loop call this (one copy of
     the inlined solve per kernel instead of one per call site)."""
-    _deriv(t, at, nact, on, md, ln, hy)
+    _deriv(t, at, nact, on, md, ln, hy, True)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1280,7 +1281,7 @@ def solve_case(t, y, md, cs, ln, hy, out):
     cyc, waves, hyd = _flags(ln.LN, hy)
     _put_state(y, ln, m)
     _times(t, _Z, _1, cyc, waves, cs, ln)
-    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, hyd, md, ln, hy)
+    _deriv(t, Fields(_Y, _zf(U(0), m), _KK, _zf(U(3), m), _Z), _1, hyd, md, ln, hy, False)
     _torques(_1, md, ln, ln.BW)
     for j in range(3):
         out[j] = ln.LN[_ACC + U(j) * _L]
