@@ -357,12 +357,16 @@ class EngineBench:
     run_system : the System of the whole-scenario measure
     points : list of ``(t, base_state (6,))`` along a trajectory of ``system``
     options : :class:`Options`
+    hydro_system : the same scenario on the model's ``[hydrodynamics]`` variant (the paper
+        model's ``paper_4body_bem.toml``), whose call the ``hydro`` part times; None: not
+        measured
     """
 
     system: System
     run_system: System
     points: list
     options: Options
+    hydro_system: System | None = None
 
 
 @dataclass(frozen=True)
@@ -412,9 +416,31 @@ def _prepare_accelerations(bench: EngineBench, name, eng):
             parts["native_c"] = _repeat_call(compiled, len(pts), bench.options.batch_s)
     parts["loads"] = _repeat_call(shared_loads_call(bench.system, pts[len(pts) // 2]),
                                   len(pts), bench.options.batch_s)
+    parts["hydro"] = _hydro_part(bench, name, pts)
     if name == "hmm" and getattr(eng, "_lean", False):
         parts.update(hmm_parts(eng, pts, bench.options.batch_s))
     return parts
+
+
+def _hydro_part(bench: EngineBench, name, pts):
+    """The same calls on the ``[hydrodynamics]`` variant of the model (its radiation states
+    at rest, ``aux`` None: the cost does not depend on their values), on an instance of its
+    own warmed up here; n/a without a variant or where the engine refuses the option."""
+    if bench.hydro_system is None:
+        return NotApplicable("no [hydrodynamics] variant of this model to measure")
+    try:
+        eng = engines.get_engine(name, bench.hydro_system)
+    except EngineNotApplicable as exc:
+        return NotApplicable(str(exc))
+    acc = eng.accelerations
+    for t, y in pts[:20]:
+        acc(t, y)
+
+    def one_pass():
+        for t, y in pts:
+            acc(t, y)
+        return len(pts)
+    return repeated(one_pass, bench.options.batch_s)
 
 
 def hmm_parts(eng, pts, target_s: float) -> dict:
@@ -498,7 +524,7 @@ def shared_loads_call(system, point):
 #: the parts of the accelerations() call in bench.csv's ``measure`` column: the whole call,
 #: the engine's raw native calls alone (``engine.native_calls()``), the shared compiled loads
 #: alone, and the remainder (call − native − loads: the adapter's own glue)
-PARTS = ("accelerations", "native", "native_c", "loads", "remainder")
+PARTS = ("accelerations", "native", "native_c", "loads", "remainder", "hydro")
 #: engine hmm's own parts of the call (:func:`hmm_parts`; a table of their own, not charted)
 HMM_PARTS = ("direct", "solve", "entry")
 
@@ -642,6 +668,14 @@ def paired_ratio(a: dict, b: dict) -> float:
     return float(np.median(np.asarray(ra) / np.asarray(rb)))
 
 
+def _hydro_variant(opts: Options) -> System | None:
+    """The per-call scenario on the paper model's ``[hydrodynamics]`` variant
+    (``models/paper_4body_bem.toml``) when the per-call model is the paper's; else None."""
+    if Path(opts.model).resolve() != Path(PAPER_MODEL).resolve():
+        return None
+    return System.from_files(Path(PAPER_MODEL).with_name("paper_4body_bem.toml"), opts.scenario)
+
+
 def run_engines_section(opts: Options) -> SectionResult:
     """The side-by-side table: every measure of :data:`MEASURES` for every engine."""
     system = System.from_files(opts.model, opts.scenario)
@@ -654,7 +688,7 @@ def run_engines_section(opts: Options) -> SectionResult:
         points = [(0.0, np.array(system.initial_base_state, float))]
     else:
         points = trajectory_points(system, opts.points, traj_engine, opts.traj_dt)
-    bench = EngineBench(system, run_system, points, opts)
+    bench = EngineBench(system, run_system, points, opts, _hydro_variant(opts))
     inst, build_errors = _build_and_warm(names, system, points, opts.warmup_calls,
                                          opts.warmup_t_end)
     rows = []
@@ -720,6 +754,7 @@ def run_engines_section(opts: Options) -> SectionResult:
 
 PART_LABELS = {"native": "native calls alone", "native_c": "native calls from compiled code",
                "loads": "shared loads alone", "remainder": "adapter remainder",
+               "hydro": "the call with [hydrodynamics]",
                "direct": "hmm: compiled call from Python", "solve": "hmm: solve alone",
                "entry": "hmm: compiled call entry alone"}
 PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.native_calls), "
@@ -727,6 +762,9 @@ PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.n
                 "native_c": "; the same C calls made from one compiled call, as the adapter "
                             "makes them (engine.native_calls(compiled=True))",
                 "loads": "; engines.common.case_loads at the middle point, one dispatch",
+                "hydro": "; the same calls on the model's [hydrodynamics] variant "
+                         "(paper_4body_bem.toml: the base hull's added mass, radiation states "
+                         "and BEM excitation), an instance of its own",
                 "remainder": "; accelerations() − native (from compiled code where the "
                              "adapter calls the C entry points) − loads (medians)",
                 "direct": "; engines.hmm._solve(t, y, table, out) called from Python on a "
@@ -760,9 +798,10 @@ def remainder_rows(rows, names, detail) -> list:
 
 
 def breakdown_markdown(rows, names) -> str:
-    """Per engine: the call, its native calls, the shared loads, the adapter's remainder, and
-    the call ÷ its native calls, the median of the rounds' ratios (:func:`paired_ratio`; the
-    lean target: at most 2.5 for an established engine)."""
+    """Per engine: the call, its native calls, the shared loads, the adapter's remainder, the
+    call with the ``[hydrodynamics]`` option, then the call ÷ its native calls and the call with
+    the option ÷ the plain call, each the median of the rounds' ratios (:func:`paired_ratio`;
+    the lean targets: at most 2.5 and 2 for an established engine)."""
     by = {(r["engine"], r["measure"]): r for r in rows}
     body = []
     for n in names:
@@ -776,10 +815,14 @@ def breakdown_markdown(rows, names) -> str:
         q = (paired_ratio(a, nat) if a and nat and a["status"] == "ok" and nat["status"] == "ok"
              else math.nan)
         ratio = f"{q:.2f}" if math.isfinite(q) else "—"
-        body.append([n] + cells + [ratio])
+        h = by.get((n, "hydro"))
+        qh = (paired_ratio(h, a) if a and h and a["status"] == "ok" and h["status"] == "ok"
+              else math.nan)
+        body.append([n] + cells + [ratio, f"{qh:.2f}" if math.isfinite(qh) else "—"])
     return _md_table(["engine", "accelerations() call", "native calls alone",
                       "native calls from compiled code", "shared loads alone",
-                      "adapter remainder", "call ÷ native"], body)
+                      "adapter remainder", "call with [hydrodynamics]", "call ÷ native",
+                      "[hydrodynamics] ÷ plain call"], body)
 
 
 def hmm_markdown(rows) -> str:
