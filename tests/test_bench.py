@@ -147,7 +147,7 @@ def test_quick_run_writes_consistent_tables(tmp_path):
     df = pd.read_csv(out / "bench.csv", keep_default_na=False, na_values=[""])
     assert list(df.columns) == bench.BENCH_COLUMNS
     measures = [m.key for m in bench.MEASURES]
-    parts = ["native", "loads", "remainder"]        # of the accelerations() call, every engine
+    parts = ["native", "loads", "remainder", "hydro"]   # of the accelerations() call, every engine
     with_c = set(df[df.measure == "native_c"].engine)   # native calls from compiled code
     assert with_c <= {"mujoco", "mujoco-native"}
     own = [("hmm", m) for m in bench.HMM_PARTS] if "hmm" in AVAILABLE else []  # hmm's split
@@ -171,6 +171,9 @@ def test_quick_run_writes_consistent_tables(tmp_path):
             assert row["native"].status == "n/a", e
         if e in ("pinocchio", "mujoco", "mujoco-native", "drake", "drake-native"):
             assert row["native"].status == "ok", e
+        # the same calls with the [hydrodynamics] option: measured wherever the engine takes
+        # it; the native steppers refuse it (n/a, with the refusal as the note)
+        assert row["hydro"].status == ("n/a" if e.endswith("-native") else "ok"), e
     df = df[df.status != "derived"]
     for m, g in df.groupby("measure"):
         ok = g[g.status == "ok"]
