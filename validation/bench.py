@@ -445,44 +445,44 @@ def _hydro_part(bench: EngineBench, name, pts):
 
 def hmm_parts(eng, pts, target_s: float) -> dict:
     """Engine hmm's call split where its time goes (docs/solver.md): the compiled solve
-    called from Python on a preallocated answer (``direct``: the compiled call's entry and
-    the solve), the same solves in one compiled loop (``solve``: the solve alone), and a
-    compiled call that does nothing with the same four arguments (``entry``). The two
+    called from Python (``direct``: the compiled call's entry and the solve), the same
+    solves in one compiled loop (``solve``: the solve alone), and a compiled call that does
+    nothing with the same three arguments (``entry``). The two
     helpers compile here, before any timing, and are not cached (the benchmark's own)."""
     from numba import njit
 
     from engines.hmm import _solve
 
     @njit
-    def solve_loop(ts, Y, rows, out):
+    def solve_loop(ts, Y, rows):
         k = 0
         for i in range(ts.shape[0]):
-            k += _solve(ts[i], Y[i], rows, out)
+            k += _solve(ts[i], Y[i], rows)
         return k
 
     @njit
-    def entry(t, y, rows, out):
+    def entry(t, y, rows):
         return y.shape[0] == rows[0, 1]
 
     ts = np.array([float(t) for t, _ in pts])
     Y = np.ascontiguousarray([np.asarray(y, dtype=float)[:6] for _, y in pts])
-    rows, out = eng._rows, np.empty(eng._nout)
-    solve_loop(ts, Y, rows, out)
-    entry(0.0, Y[0], rows, out)
+    rows = eng._rows
+    solve_loop(ts, Y, rows)
+    entry(0.0, Y[0], rows)
     ys = list(Y)
 
     def direct():
         for t, y in zip(ts.tolist(), ys):
-            _solve(t, y, rows, out)
+            _solve(t, y, rows)
         return len(ys)
 
     def loop():
-        return solve_loop(ts, Y, rows, out)
+        return solve_loop(ts, Y, rows)
 
     def noop():
         y = ys[0]
         for _ in range(len(ys)):
-            entry(0.5, y, rows, out)
+            entry(0.5, y, rows)
         return len(ys)
     return {"direct": repeated(direct, target_s), "solve": repeated(loop, target_s),
             "entry": repeated(noop, target_s)}
@@ -767,11 +767,11 @@ PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.n
                          "and BEM excitation), an instance of its own",
                 "remainder": "; accelerations() − native (from compiled code where the "
                              "adapter calls the C entry points) − loads (medians)",
-                "direct": "; engines.hmm._solve(t, y, table, out) called from Python on a "
-                          "preallocated answer (no checks, no views)",
+                "direct": "; engines.hmm._solve(t, y, table) called from Python (no "
+                          "checks, no copies of the answer)",
                 "solve": "; the same solves in one compiled loop over the points (no call "
                          "entry)",
-                "entry": "; a compiled call with _solve's four arguments that does nothing "
+                "entry": "; a compiled call with _solve's three arguments that does nothing "
                          "(numba's dispatch: type checks and unboxing)"}
 
 
@@ -836,9 +836,9 @@ def hmm_markdown(rows) -> str:
              fmt_time(s), f"{s / a:.0%}"],
             ["the compiled call's entry (direct call − solve)", fmt_time(d - s),
              f"{(d - s) / a:.0%}"],
-            ["(measured alone: a compiled call with the same four arguments that does "
+            ["(measured alone: a compiled call with the same three arguments that does "
              "nothing, numba's dispatch)", fmt_time(e), f"{e / a:.0%}"],
-            ["the Python side: the answer and its two views, the method (call − direct)",
+            ["the Python side: the two copies of the answer, the method (call − direct)",
              fmt_time(a - d), f"{(a - d) / a:.0%}"],
             ["accelerations(), the whole call", fmt_time(a), "100%"]]
     return _md_table(["engine hmm, one call", "median", "share"], body)

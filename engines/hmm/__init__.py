@@ -34,11 +34,9 @@ from engines.common import Table, checked_state, prepare_fill_state, f1, f2, i1,
 
 #: The table of the compiled per-call solve (engines.common): the shared slots (BODY, TOPO,
 #: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
-#: one-case arrays (``batchkernel.OneCase``) and Y, the full state's buffer (its length is
-#: the one :func:`_solve` accepts).
-_empty = np.empty        # bound once: the public call's one allocation
-
-HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y"))
+#: one-case arrays (``batchkernel.OneCase``), Y, the full state's buffer (its length is
+#: the one :func:`_solve` accepts), and OUT, where the solve writes ``[base_acc, τ]``.
+HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y", "OUT"))
 
 
 class HMMEngine:
@@ -109,11 +107,14 @@ class HMMEngine:
             self._rows = t.rows
             self._y = np.zeros(6 + self._m)
             t.put(S.Y, self._y)
+            # the answer's buffer and its two views, made once: each call returns copies
+            out = t.new(S.OUT, (self._nout,))
+            self._acc_v, self._tau_v = out[:3], out[3:]
             #: no radiation states: the public call can hand the caller's state straight to
             #: the compiled call (:func:`_solve`, which checks its length there)
             self._lean = self._m == 0
             if not _solve.signatures:
-                _solve(0.0, self._y, self._rows, np.zeros(self._nout))
+                _solve(0.0, self._y, self._rows)
                 # one signature (a float, writable C arrays): any other type raises TypeError
                 # at the call instead of compiling a new kernel, and is checked in Python
                 _solve.disable_compile()
@@ -129,17 +130,19 @@ class HMMEngine:
         ``t`` is a float and the state a writable float64 array (its length and ``t``'s
         finiteness checked there, in compiled code); anything else, and the radiation
         states, are checked here first (:func:`engines.common.checked_state`,
-        :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors)."""
-        out = _empty(self._nout)
+        :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors).
+        The answer is written into the table's OUT slot and handed back as copies of its two
+        views (fresh arrays: two copies cost less than a new array, its two views and a fourth
+        argument to the compiled call)."""
         if aux is None and self._lean and type(t) is float:
             try:
-                if _solve(t, base_state, self._rows, out):
-                    return out[:3], out[3:]
+                if _solve(t, base_state, self._rows):
+                    return self._acc_v.copy(), self._tau_v.copy()
             except TypeError:         # not a writable float64 C array: checked below
                 pass
         y = checked_state(self._y, base_state, aux)
-        _solve(checks.time(t), y, self._rows, out)
-        return out[:3], out[3:]
+        _solve(checks.time(t), y, self._rows)
+        return self._acc_v.copy(), self._tau_v.copy()
 
     def _states(self, t: float, base_state) -> BodyStates:
         n = self.model.n
@@ -220,10 +223,10 @@ class HMMReferenceEngine:
 
 
 @njit(cache=True, error_model="numpy")
-def _solve(t, y, tab, out):
+def _solve(t, y, tab):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
     ``hmm_core.compiled.batchkernel.solve_case`` (``y`` the full state ``[base, radiation states]``;
-    without the hydrodynamics there are none). False, and nothing computed, unless ``y`` has
+    without the hydrodynamics there are none) into the OUT slot. False, and nothing computed, unless ``y`` has
     the full state's length and ``t`` is finite (the public call's check, made here). One
     signature only (compiling is disabled after the first call, see
     ``HMMEngine.__init__``): a read-only or non-contiguous array raises ``TypeError`` at
@@ -237,5 +240,5 @@ def _solve(t, y, tab, out):
                   f1(tab, S.ZS), i1(tab, S.CASES))
     hy = bk.HydroArrays(f2(tab, S.AI1), f2(tab, S.HT1), f2(tab, S.AR1), f2(tab, S.BR1),
                         f2(tab, S.CR1), f2(tab, S.HP2))
-    bk.solve_case(t, y, md, cs, ln, hy, out)
+    bk.solve_case(t, y, md, cs, ln, hy, f1(tab, S.OUT))
     return True
