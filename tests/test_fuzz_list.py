@@ -203,6 +203,19 @@ def test_odd_state_arrays_give_the_same_answer_without_recompiling(short_system,
     module, fn = FAST_ENTRY[name]
     kernel = getattr(importlib.import_module(module), fn)
     assert len(kernel.signatures) == 1, kernel.signatures     # no second compilation
+    # a time of another type is converted once at the door: every compiled call of the
+    # engine gets the same float (no kernel compiles for an int, float32 or 0-d array t)
+    from numba.core.registry import CPUDispatcher
+    mods = [importlib.import_module(m) for m in (module, "engines.common",
+                                                 "hmm_core.compiled.batchkernel")]
+    kernels = {(m.__name__, k): v for m in mods for k, v in vars(m).items()
+               if isinstance(v, CPUDispatcher)}
+    before = {k: len(v.signatures) for k, v in kernels.items()}
+    for t in (1, np.float32(0.5), np.array(0.5), np.float64(0.5)):
+        a, tq = eng.accelerations(t, y)
+        assert np.array_equal(a, eng.accelerations(float(t), y)[0])
+    grown = [k for k, v in kernels.items() if len(v.signatures) != before[k]]
+    assert not grown, grown
     # the answers are fresh arrays each call, not views of a buffer the next call rewrites
     a2, _ = eng.accelerations(1.5, y)
     assert not np.shares_memory(a2, ref_a) and np.array_equal(eng.accelerations(0.5, y)[0], ref_a)

@@ -74,13 +74,16 @@ def bem_system(bem_model):
     return System(bem_model, scenario(bem_model))
 
 
-def random_states(system, rng, k=4):
+def random_states(system, rng, k=4, offset=(0.5, 0.2, 0.2), speed=(0.5, 0.3, 0.2)):
+    """``k`` draws ``(t, y, z)``: ``y`` the initial state moved by up to ``offset`` (m, m,
+    rad) at speeds up to ``speed`` (m/s, m/s, rad/s)."""
     m = system.loads.aux_size
+    off, v = np.asarray(offset), np.asarray(speed)
     for _ in range(k):
         t = float(rng.uniform(0.0, system.scenario.t_end))
         y = system.initial_base_state.copy()
-        y[:3] += rng.uniform([-0.5, -0.2, -0.2], [0.5, 0.2, 0.2])
-        y[3:] = rng.uniform([-0.5, -0.3, -0.2], [0.5, 0.3, 0.2])
+        y[:3] += rng.uniform(-off, off)
+        y[3:] = rng.uniform(-v, v)
         # radiation states of the size a motion of this speed builds up
         z = rng.normal(size=m) * 0.05
         yield t, y, z

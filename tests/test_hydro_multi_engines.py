@@ -39,7 +39,7 @@ from validation.reporting.agreement import TOLERANCE, compare_frames, tier
 
 from conftest import PAPER, ROOT, examples
 from strategies import build_system, cases, states
-from test_hydro_engines import EXACT, PER_CALL, rel_diff  # the single hull's tiers
+from test_hydro_engines import EXACT, PER_CALL, random_states, rel_diff  # the single hull's
 
 SPREAD = ROOT / "models" / "paper_4body_spread_bem.toml"
 DATABASE = ROOT / "models" / "paper_4body.spread.hydro.nc"
@@ -69,13 +69,8 @@ def spread_model():
 
 def agree_per_call(system, rng, k=4):
     built = {e: engines.get_engine(e, system) for e in EXACT}
-    m = system.loads.aux_size
-    for _ in range(k):
-        t = float(rng.uniform(0.0, system.scenario.t_end))
-        y = system.initial_base_state.copy()
-        y[:3] += rng.uniform([-0.3, -0.05, -0.05], [0.3, 0.05, 0.05])
-        y[3:] = rng.uniform([-0.3, -0.2, -0.1], [0.3, 0.2, 0.1])
-        z = rng.normal(size=m) * 0.05
+    for t, y, z in random_states(system, rng, k, offset=(0.3, 0.05, 0.05),
+                                 speed=(0.3, 0.2, 0.1)):
         got = {e: tuple(map(np.asarray, eng.accelerations(t, y, z))) for e, eng in built.items()}
         assert_agree(got, t)
     return built, got

@@ -225,9 +225,10 @@ class HMMReferenceEngine:
 @njit(cache=True, error_model="numpy")
 def _solve(t, y, tab):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
-    ``hmm_core.compiled.batchkernel.solve_case`` (``y`` the full state ``[base, radiation states]``;
-    without the hydrodynamics there are none) into the OUT slot. False, and nothing computed, unless ``y`` has
-    the full state's length and ``t`` is finite (the public call's check, made here). One
+    ``hmm_core.compiled.batchkernel.solve_case`` (``y`` the full state ``[base, radiation
+    states]``; without the hydrodynamics there are none) into the OUT slot. False, and
+    nothing computed, unless ``y`` has the full state's length and ``t`` is finite (the
+    public call's check, made here). One
     signature only (compiling is disabled after the first call, see
     ``HMMEngine.__init__``): a read-only or non-contiguous array raises ``TypeError`` at
     the call instead of compiling anew."""

@@ -365,7 +365,8 @@ class PinocchioEngine:
             ok = False
         if not ok:
             y = checked_state(self._y, base_state, aux)
-            _configure(checks.time(t), y, rows)
+            t = checks.time(t)            # the later compiled calls take this float too
+            _configure(t, y, rows)
         out = np.empty(self._nout)
         pm, pd, q = self.pmodel, self.pdata, self._q
         _fk(pm, pd, q, self._v)
