@@ -300,7 +300,9 @@ def test_a_subset_of_the_hulls_keeps_the_others_quasi_static():
     s = System(qs, held(qs))
     db = load_multi(DATABASE)
     assert list(s.hydro.hulls) == [0] and s.hydro.d == 3
-    np.testing.assert_allclose(s.hydro.A_inf, 0.5 * (db.A_inf[:3, :3] + db.A_inf[:3, :3].T))
+    np.testing.assert_allclose(s.hydro.A_inf_database,
+                               0.5 * (db.A_inf[:3, :3] + db.A_inf[:3, :3].T))
+    np.testing.assert_allclose(s.hydro.A_inf, s.hydro.A_inf_database + s.hydro.A_shift)
     np.testing.assert_allclose(s.hydro.Fa, db.F[:, :3][np.argmin(np.abs(db.omega - 2 * math.pi
                                                                      / 4.0))] * 0.1, rtol=0.05)
     agree_per_call(s, np.random.default_rng(15), k=2)
@@ -341,17 +343,19 @@ def test_the_held_bay_rides_long_waves_in_the_frequency_domain(spread_model):
 
 @pytest.mark.slow
 def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_model):
-    """docs/hydro/report-paper_4body_spread_bem-td.md at 4 and 10 s, and the free decays: the time domain equals its own
-    frequency-domain model (the fit's radiation) to 0.1 % in every motion and torque, and the
-    database's frequency domain within 2.6 % in motion and 4 % in M2–M4 (the deck entries of
-    the database, computed to 5 rad/s, bound it: docs/hydro.md)."""
-    from validation.hydro_multi_timedomain import QUANTITIES, run_check
+    """docs/hydro/report-paper_4body_spread_bem-td.md at 4 and 10 s, and the free decays: the
+    time domain equals its own frequency-domain model (the fit's radiation) to 0.1 % in every
+    motion and torque, and the database's frequency domain within 2 % in every motion and in
+    M2–M4 (0.3 % at 4 s and 10 s with A∞ shifted to the database's band; 2.3 % and 3.2 %
+    without: docs/hydro.md, "A∞ of the time domain"). The report's shift is the engines'."""
+    from validation.hydro_multi_timedomain import run_check
 
     check = run_check(spread_model, periods=(4.0, 10.0))
     for r in check["rows"]:
         assert max(r["rest_part"].values()) <= 1e-3, (r["period"], r["rest_part"])
-        assert max(r["error"][q] for q in QUANTITIES) <= 0.026, (r["period"], r["error"])
-        assert max(r["error"].values()) <= 0.04, (r["period"], r["error"])
+        assert max(r["error"].values()) <= 0.02, (r["period"], r["error"])
+    np.testing.assert_array_equal(check["A_shift"], System(spread_model, held(
+        spread_model)).hydro.A_shift)
     # free decays: the damped periods of the coupled frequency domain's own decay within 2 %
     for d, r in check["decays"].items():
         assert r["td"]["T_d"] == pytest.approx(r["fd"]["T_d"], rel=0.02), d

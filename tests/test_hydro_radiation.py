@@ -77,6 +77,48 @@ def test_era_recovers_an_exact_state_space_kernel():
     assert sorted(np.round(np.linalg.eigvals(A).real, 6)) == [-1.1, -1.1, -0.4, -0.4]
 
 
+def test_added_mass_shift_recovers_a_known_offset_of_a_inf():
+    """K(t) = k e^{−αt} (order 1, exact) has ``K̂(ω) = k (α + iω)/(α² + ω²)``, so its added
+    mass is ``A(ω) = A∞ − k/(α² + ω²)`` (Ogilvie). A database whose A∞ is off by δ from the
+    A∞ that its A(ω) and this kernel imply gets the shift δ back, to round-off; a narrow
+    resonance on fewer than half the grid's points (the gap bay's piston mode) does not move
+    the median."""
+    k, alpha, delta = 2.0e4, 0.8, np.array([[350.0, -40.0], [-40.0, 90.0]])
+    e = R.EntryFit(0, 0, 1, k, 0.0, np.array([[-alpha]]), np.array([1.0]), np.array([k]))
+    e2 = R.EntryFit(1, 1, 1, k, 0.0, np.array([[-alpha]]), np.array([1.0]), np.array([0.5 * k]))
+    fit = R.RadiationStateSpace(A=np.diag([-alpha, -alpha]), B=np.eye(2),
+                                C=np.diag([k, 0.5 * k]), entries=[e, e2])
+    w = np.linspace(0.2, 5.0, 41)
+    A_true = np.array([[6.0e3, 800.0], [800.0, 2.0e3]])
+    A = np.zeros((len(w), 2, 2)) + A_true
+    A[:, 0, 0] -= k / (alpha ** 2 + w ** 2)
+    A[:, 1, 1] -= 0.5 * k / (alpha ** 2 + w ** 2)
+    np.testing.assert_allclose(R.added_mass_shift(fit, w, A, A_true - delta), delta,
+                               rtol=1e-9, atol=1e-9)
+    A[15:30, 0, 0] += 3.0e3 * np.exp(-((w[15:30] - 2.7) / 0.3) ** 2)   # 15 of 41 points
+    np.testing.assert_allclose(R.added_mass_shift(fit, w, A, A_true - delta)[0, 0],
+                               delta[0, 0], rtol=1e-9)
+
+
+def test_frequency_response_by_entries_equals_the_full_solve():
+    # the block-diagonal model answered entry by entry is the full −C (A + iωI)⁻¹ B
+    rng = np.random.default_rng(3)
+    ents, blocks = [], []
+    for i, j, n in ((0, 0, 2), (0, 1, 3), (1, 0, 3), (1, 1, 1)):
+        A = -np.diag(rng.uniform(0.3, 2.0, n)) + 0.1 * np.triu(rng.normal(size=(n, n)), 1)
+        ents.append(R.EntryFit(i, j, n, 1.0, 0.0, A, rng.normal(size=n), rng.normal(size=n)))
+    N = sum(e.order for e in ents)
+    Ar, Br, Cr, o = np.zeros((N, N)), np.zeros((N, 2)), np.zeros((2, N)), 0
+    for e in ents:
+        sl = slice(o, o + e.order)
+        Ar[sl, sl], Br[sl, e.j], Cr[e.i, sl] = e.A, e.b, e.c
+        o += e.order
+    w = np.array([0.3, 1.1, 4.0])
+    by_entry = R.RadiationStateSpace(A=Ar, B=Br, C=Cr, entries=ents).frequency_response(w)
+    full = R.RadiationStateSpace(A=Ar, B=Br, C=Cr).frequency_response(w)
+    np.testing.assert_allclose(by_entry, full, rtol=1e-12, atol=1e-14)
+
+
 # --------------------------------------------------------------------------- the shipped database
 
 @pytest.fixture(scope="module")

@@ -135,14 +135,16 @@ class FrequencyModel:
     def response(self, omega: float, a: float, fit=None) -> dict:
         """``{"X": (3,), "hulls": (N, 3), "torques": (n − 1,)}`` complex amplitudes (m, rad,
         N·m) in a regular wave of amplitude ``a`` at ``omega``; ``fit``: a radiation state
-        space whose A(ω), B(ω) replace the database's (``A∞ − Im K̂/ω``, ``Re K̂``: the time
-        domain's own radiation, to tell the fit's share of a difference from the rest)."""
+        space whose A(ω), B(ω) replace the database's (``A∞ + A_shift − Im K̂/ω``, ``Re K̂``:
+        the time domain's own radiation, to tell the fit's share of a difference from the
+        rest)."""
         A, B, F = _interp(self.db, omega)
         A = 0.5 * (A + A.T)
         B = 0.5 * (B + B.T)
         if fit is not None:
             Kh = fit.frequency_response([omega])[0]
-            A = 0.5 * (self.db.A_inf + self.db.A_inf.T) - Kh.imag / omega
+            A = (0.5 * (self.db.A_inf + self.db.A_inf.T) + _shift(fit, len(A))
+                 - Kh.imag / omega)
             B = Kh.real
         FO = sum(self.T_hull[k].T @ F[3 * k:3 * k + 3] for k in range(len(self.T_hull))) * a
         Z = -omega ** 2 * (self.M + self.collapse(A)) - 1j * omega * (self.collapse(B)
@@ -174,6 +176,11 @@ class FrequencyModel:
                     ext += mz + (p[0] - o[0]) * fy - (p[1] - o[1]) * fx
             tau[j - 1] = inertial - ext
         return {"X": X, "hulls": hulls, "torques": tau}
+
+
+def _shift(fit, d: int) -> np.ndarray:
+    """A fit's shift of A∞ (``RadiationStateSpace.A_shift``; zeros when it has none)."""
+    return np.zeros((d, d)) if fit.A_shift is None else fit.A_shift
 
 
 def natural_periods(fd: FrequencyModel) -> dict:
@@ -322,7 +329,10 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
         r["fit_part"] = {q: abs(r["fd_fit"][q] - r["fd"][q]) / scale[q] for q in qs}
         r["rest_part"] = {q: abs(r["td"][q] - r["fd_fit"][q]) / scale[q] for q in qs}
     return {"rows": rows, "quantities": qs, "height": height, "fd": fd, "natural": natural,
-            "decays": decays, "title": f"The held spread bay of {Path(str(model.source)).name}"}
+            "decays": decays, "title": f"The held spread bay of {Path(str(model.source)).name}",
+            "A_inf": 0.5 * (fd.db.A_inf + fd.db.A_inf.T),
+            "A_shift": _shift(fit, len(fd.db.A_inf)),
+            "hulls": [model.bodies[int(b)].name for b in fd.hull_body]}
 
 
 def section_markdown(check: dict) -> str:
@@ -356,6 +366,20 @@ def section_markdown(check: dict) -> str:
     lines += ["", f"Worst error over every period and quantity: {100 * worst:.2f} % "
               f"(motions {100 * motion:.2f} %); of the time domain against its own "
               f"frequency-domain model: {100 * rest:.3f} %.", ""]
+    if check.get("A_shift") is not None:
+        A0, S = check["A_inf"], check["A_shift"]
+        lines += ["## A∞ of the time domain", "",
+                  "The database's A∞ (its infinite-frequency solve) plus the shift that makes "
+                  "the fit's added mass `A∞ + shift − Im K̂(ω)/ω` the database's A(ω) on its "
+                  "grid (the median over the grid, `radiation.added_mass_shift`; docs/hydro.md, "
+                  "\"A∞ of the time domain\"): the diagonal, per hull (kg; kg·m² in roll).", "",
+                  "| hull | dof | A∞ of the database | shift | shift / A∞ |", "|---|---|---|---|---|"]
+        for k, name in enumerate(check["hulls"]):
+            for c, dof in enumerate(("sway", "heave", "roll")):
+                i = 3 * k + c
+                lines.append(f"| {name} | {dof} | {A0[i, i]:.4g} | {S[i, i]:+.4g} | "
+                             f"{100 * S[i, i] / A0[i, i]:+.2f} % |")
+        lines.append("")
     if check.get("decays"):
         lines += ["## Free decays against the coupled natural periods", "",
                   "From rest, 10 mm of heave or 0.2° of roll of the base origin, no waves: the "

@@ -678,8 +678,9 @@ def rao_rows(lin: LinearModel, runs, tight_tolerance: float = 0.003) -> list[dic
         tight = radiation_model(lin.db, tight_tolerance)
         H = np.array([-(tight.C @ np.linalg.solve(tight.A + 1j * wk * np.eye(tight.order),
                                                   tight.B)) for wk in w])
-        Xt = lin._solve(w, np.broadcast_to(lin.hydro.A_inf, (len(w), 3, 3)), H,
-                        lin.db.interp(w)[2])
+        A_t = lin.hydro.A_inf - lin.hydro.A_shift + (0.0 if tight.A_shift is None
+                                                      else tight.A_shift)
+        Xt = lin._solve(w, np.broadcast_to(A_t, (len(w), 3, 3)), H, lin.db.interp(w)[2])
     except InputError:
         Xt = np.full_like(X, np.nan)
     floor = FLOOR_FRACTION * np.max(np.abs(X) * a[:, None], axis=0)

@@ -70,8 +70,10 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
                     dt: float = 0.02, tail_power: int = 3, tag: str = ""):
     """The radiation state space of a database: K(t) from its symmetrised B(ω) (an ω⁻³
     tail beyond the grid), sampled every ``dt`` to ``t_max`` s, fitted entry by entry within
-    ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`); ``tag`` names a
-    subset of a database's hulls. Made once per process."""
+    ``tolerance`` (:func:`hmm_core.hydrodynamics.radiation.fit_state_space`), and the shift
+    of A∞ that makes the fit's A(ω) the database's (``fit.A_shift``,
+    :func:`~hmm_core.hydrodynamics.radiation.added_mass_shift`); ``tag`` names a subset of a
+    database's hulls. Made once per process."""
     from hmm_core.hydrodynamics import radiation
 
     key = (db.source, float(tolerance), float(t_max), float(dt), int(tail_power)) + \
@@ -89,6 +91,9 @@ def radiation_model(db, tolerance: float = FIT_TOLERANCE, t_max: float = 30.0,
             except ValueError as exc:
                 raise InputError(db.source, "radiation", f"a kernel that a stable state space "
                                  f"fits within {tolerance:g} of its peak ({exc})") from None
+            fit.A_shift = radiation.added_mass_shift(
+                fit, db.omega, 0.5 * (db.A + np.transpose(db.A, (0, 2, 1))),
+                0.5 * (db.A_inf + db.A_inf.T))
             _write_fit(disk, fit, full)
         _FITS[key] = fit
     return _FITS[key]
@@ -104,7 +109,7 @@ def fit_cache_dir() -> Path:
 
 
 #: the format of a cached fit; a change of it (or of the fitting code) makes a new key
-FIT_CACHE_FORMAT = "radiation-fit/npz/1"
+FIT_CACHE_FORMAT = "radiation-fit/npz/2"
 
 
 def _fit_key(db, key) -> str | None:
@@ -142,7 +147,8 @@ def _fit_arrays(fit) -> dict:
            "entry_peak_error": np.array([[e.peak, e.error] for e in entries],
                                         dtype=float).reshape(-1, 2),
            "negligible_ij": np.array([k for k, _ in neg], dtype=np.int64).reshape(-1, 2),
-           "negligible_peak": np.array([v for _, v in neg], dtype=float)}
+           "negligible_peak": np.array([v for _, v in neg], dtype=float),
+           "A_shift": (np.zeros((0, 0)) if fit.A_shift is None else fit.A_shift)}
     for n, e in enumerate(entries):
         out[f"entry{n}_A"], out[f"entry{n}_b"], out[f"entry{n}_c"] = e.A, e.b, e.c
     return {k: np.asarray(v, order="C") for k, v in out.items()}
@@ -169,9 +175,10 @@ def _fit_from_arrays(z: dict):
                for n, ((i, j, o), (pk, er)) in enumerate(zip(ijo, pe))]
     neg = {(int(i), int(j)): float(v) for (i, j), v in zip(z["negligible_ij"],
                                                             z["negligible_peak"])}
+    shift = z["A_shift"]
     return RadiationStateSpace(A=z["A"], B=z["B"], C=z["C"], entries=entries,
                                tolerance=float(z["tolerance"]), t=z["t"], K=z["K"],
-                               negligible=neg)
+                               negligible=neg, A_shift=shift if shift.size else None)
 
 
 def _read_fit(path, full_key=None, note=None):
@@ -378,7 +385,9 @@ class BaseHydro:
     ----------
     hulls : (N,) int, the body (0-based) of each hull
     P_body : (N, 2) each reference point in its body's frame (m)
-    A_inf : (d, d) symmetric coupled added mass (kg, kg·m, kg·m²), zeros when switched off
+    A_inf : (d, d) symmetric coupled added mass (kg, kg·m, kg·m²) the engines use: the
+        database's, plus the radiation fit's ``A_shift`` (docs/hydro.md, "A∞ of the time
+        domain"); zeros when switched off
     A_r, B_r, C_r : the radiation state space ((m, m), (m, d), (d, m)); m = 0 when off
     omega : rad/s of the BEM wave excitation, ``Fa`` (d,) complex its amplitude (N, N, N·m)
         per the scenario's wave (``a = H/2``); None without
@@ -413,14 +422,21 @@ class BaseHydro:
             self.configuration = "stowed"
         dd = 3 * len(self.hulls)
         self.d = dd
-        self.A_inf = (0.5 * (db.A_inf + db.A_inf.T) if spec.added_mass else np.zeros((dd, dd)))
+        #: the database's A∞ (symmetrised) and the shift the radiation fit adds to it
+        #: (``radiation_model``; zeros without the radiation memory or the added mass)
+        self.A_inf_database = 0.5 * (db.A_inf + db.A_inf.T)
+        self.A_shift = np.zeros((dd, dd))
         if spec.radiation:
             fit = radiation_model(db, spec.fit_tolerance, tag=tag)
             self.A_r, self.B_r, self.C_r = fit.A, fit.B, fit.C
             self.fit = fit
+            if spec.added_mass and fit.A_shift is not None:
+                self.A_shift = np.array(fit.A_shift, dtype=float)
         else:
             self.A_r, self.B_r, self.C_r = np.zeros((0, 0)), np.zeros((0, dd)), np.zeros((dd, 0))
             self.fit = None
+        self.A_inf = (self.A_inf_database + self.A_shift if spec.added_mass
+                      else np.zeros((dd, dd)))
         self.omega = None
         self.Fa = None
         #: the excitation's components: ω (K,) rad/s and complex amplitudes (K, d); K = 1 in

@@ -221,6 +221,9 @@ class RadiationStateSpace:
     entries : the fitted entries; entries not listed were negligible (§ NEGLIGIBLE)
     tolerance : the error bound the orders were chosen for (fraction of each entry's peak)
     t, K : the kernel samples fitted (s; (m, 3, 3))
+    A_shift : (d, d) the added mass the time domain adds to the database's A∞ so that
+        ``A∞ + A_shift − Im K̂_fit(ω)/ω`` is the database's A(ω) on its grid
+        (:func:`added_mass_shift`); None: not computed (no database A(ω) given)
     """
 
     A: np.ndarray
@@ -231,6 +234,7 @@ class RadiationStateSpace:
     t: np.ndarray | None = None
     K: np.ndarray | None = None
     negligible: dict = field(default_factory=dict)
+    A_shift: np.ndarray | None = None
 
     @property
     def order(self) -> int:
@@ -280,13 +284,41 @@ class RadiationStateSpace:
         return out
 
     def frequency_response(self, omega) -> np.ndarray:
-        """``∫₀^∞ K_fit(t) e^{iωt} dt = −C (A + iω I)⁻¹ B`` (len(ω), 3, 3).
+        """``∫₀^∞ K_fit(t) e^{iωt} dt = −C (A + iω I)⁻¹ B`` (len(ω), d, d).
 
-        Its real part is the fit's B(ω), its imaginary part ``ω (A∞ − A(ω))``.
-        """
+        Its real part is the fit's B(ω), its imaginary part ``ω (A∞ − A(ω))``. Computed
+        entry by entry (the model is block-diagonal, one block per fitted entry)."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
-        eye = np.eye(self.order)
-        return np.array([-(self.C @ linalg.solve(self.A + 1j * wk * eye, self.B)) for wk in w])
+        d = self.C.shape[0]
+        out = np.zeros((len(w), d, d), dtype=complex)
+        if not self.entries and self.order:            # a bare (A, B, C): the full solve
+            eye = np.eye(self.order)
+            return np.array([-(self.C @ linalg.solve(self.A + 1j * wk * eye, self.B))
+                             for wk in w])
+        for e in self.entries:
+            eye = np.eye(e.order)
+            out[:, e.i, e.j] = [-(e.c @ linalg.solve(e.A + 1j * wk * eye, e.b)) for wk in w]
+        return out
+
+
+def added_mass_shift(fit, omega, A, A_inf) -> np.ndarray:
+    """The constant added mass that makes a fit's A(ω) the database's on its grid.
+
+    The time domain's added mass at ω is ``A∞ − Im K̂_fit(ω)/ω`` (Ogilvie). With A∞ from
+    the BEM's infinite-frequency solve and K from B(ω) known only up to the grid's last
+    frequency ω_N, the two disagree in the band by what the radiation above ω_N adds to
+    A(ω) − A∞ (Kramers–Kronig: ``(2/π) ∫ B(ν) / (ν² − ω²) dν``, nearly constant for
+    ω ≪ ω_N): the spread bay's 5 cm deep decks still radiate at 5 rad/s, and there the gap
+    is 4 % of the base's sway and the decks' roll added mass. The shift is, entry by entry,
+    the median over the grid of ``A(ω) − (A∞ − Im K̂_fit(ω)/ω)`` (a median: a lightly damped
+    resonance that the kernel's window cuts, the gap bay's piston mode, does not pull it).
+
+    omega (n,), A (n, d, d) the database's symmetrised added mass, A_inf (d, d) its
+    symmetrised A∞. Returns (d, d), symmetric."""
+    w = np.asarray(omega, dtype=float)
+    A_fit = np.asarray(A_inf, dtype=float)[None] - fit.frequency_response(w).imag / w[:, None, None]
+    S = np.median(np.asarray(A, dtype=float) - A_fit, axis=0)
+    return 0.5 * (S + S.T)
 
 
 def convolution(t, K, u) -> np.ndarray:
