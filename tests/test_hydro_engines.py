@@ -467,3 +467,25 @@ def test_the_shipped_database_belongs_to_the_shipped_hull():
     db = cummins.database(DATABASE)
     cummins.check_hull(db, sysm.model, solve_equilibrium(sysm.model))
     assert abs(db.length - 13.0) < 1e-9
+
+
+def test_the_a_inf_shift_is_used_only_when_it_keeps_the_added_mass_positive(bem_model,
+                                                                            monkeypatch, capsys):
+    """docs/hydro.md, "A∞ of the time domain": the engines' A∞ is the database's plus the fit's
+    shift; a shift that would leave it not positive definite is not used, and the run says so."""
+    import copy
+
+    from hmm_core.hydrodynamics import cummins
+
+    s = System(bem_model, scenario(bem_model))
+    fit = s.hydro.fit
+    np.testing.assert_allclose(s.hydro.A_inf, s.hydro.A_inf_database + fit.A_shift, rtol=1e-15)
+    assert np.any(fit.A_shift)
+    bad = copy.copy(fit)
+    bad.A_shift = -2.0 * s.hydro.A_inf_database
+    monkeypatch.setattr(cummins, "radiation_model", lambda *a, **k: bad)
+    capsys.readouterr()
+    s2 = System(bem_model, scenario(bem_model))
+    assert not np.any(s2.hydro.A_shift)
+    np.testing.assert_array_equal(s2.hydro.A_inf, s2.hydro.A_inf_database)
+    assert "is not positive definite" in capsys.readouterr().err

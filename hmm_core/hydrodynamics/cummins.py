@@ -431,7 +431,13 @@ class BaseHydro:
             self.A_r, self.B_r, self.C_r = fit.A, fit.B, fit.C
             self.fit = fit
             if spec.added_mass and fit.A_shift is not None:
-                self.A_shift = np.array(fit.A_shift, dtype=float)
+                shifted = self.A_inf_database + fit.A_shift
+                if np.linalg.eigvalsh(shifted).min() > 0.0:
+                    self.A_shift = np.array(fit.A_shift, dtype=float)
+                else:          # an added mass that is not positive: the database's alone
+                    _note(f"note: {db.source}: A∞ shifted to the database's A(ω) is not "
+                          "positive definite; the time domain uses the database's A∞ as it "
+                          "is (docs/hydro.md, \"A∞ of the time domain\")")
         else:
             self.A_r, self.B_r, self.C_r = np.zeros((0, 0)), np.zeros((0, dd)), np.zeros((dd, 0))
             self.fit = None
