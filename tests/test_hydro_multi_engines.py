@@ -346,14 +346,18 @@ def test_the_spread_bay_time_domain_against_the_coupled_frequency_domain(spread_
     """docs/hydro/report-paper_4body_spread_bem-td.md at 4 and 10 s, and the free decays: the
     time domain equals its own frequency-domain model (the fit's radiation) to 0.1 % in every
     motion and torque, and the database's frequency domain within 2 % in every motion and in
-    M2–M4 (0.3 % at 4 s and 10 s with A∞ shifted to the database's band; 2.3 % and 3.2 %
-    without: docs/hydro.md, "A∞ of the time domain"). The report's shift is the engines'."""
+    M2–M4 and in every hull's sway, heave and roll (0.3 % at 4 s and 10 s with A∞ shifted to
+    the database's band; 2.3 % and 3.2 % without: docs/hydro.md, "A∞ of the time domain"). The
+    report's shift is the engines'."""
     from validation.hydro_multi_timedomain import run_check
 
     check = run_check(spread_model, periods=(4.0, 10.0))
     for r in check["rows"]:
         assert max(r["rest_part"].values()) <= 1e-3, (r["period"], r["rest_part"])
         assert max(r["error"].values()) <= 0.02, (r["period"], r["error"])
+        # every hull's sway, heave and roll (the decks' heave carries the roll's lever arm)
+        assert np.max(r["hulls_error"]) <= 0.02, (r["period"], r["hulls_error"])
+        np.testing.assert_allclose(r["hulls_td"][:, 2], r["td"]["roll"], rtol=1e-12)
     np.testing.assert_array_equal(check["A_shift"], System(spread_model, held(
         spread_model)).hydro.A_shift)
     # free decays: the damped periods of the coupled frequency domain's own decay within 2 %

@@ -76,6 +76,9 @@ class FrequencyModel:
         T = transform_matrix
         self.T_hull = [T(p, self.O) for p in self.db.references]
         self.T_com = T(s0.com[0], self.O)
+        #: each hull's reference point relative to the base COM at rest (world, m): the
+        #: time domain's hull motions from the base's (the bay is rigid)
+        self.hull_arms = np.asarray(self.db.references, dtype=float) - s0.com[0]
         self.hull_body = np.asarray(rest.hydro.hulls)
         M = np.zeros((3, 3))
         for b in model.bodies:
@@ -265,9 +268,11 @@ def _interp(db, w):
 
 
 def td_case(model, period: float, height: float, periods_run: int = 40, fit_periods: int = 10,
-            dt: float = 0.005) -> dict:
-    """The time domain's first harmonics (complex, ``exp(−iωt)``): base sway, heave (m), roll
-    (rad) of the base frame origin, and M2 … Mn (N·m)."""
+            dt: float = 0.005, arms=None) -> dict:
+    """The time domain's first harmonics (complex, ``exp(−iωt)``): base sway, heave (m) of the
+    base COM, roll (rad), and M2 … Mn (N·m); with ``arms`` (N, 2), each hull's reference point
+    relative to the base COM at rest, also ``hulls`` (N, 3): each hull's sway, heave, roll (the
+    bay held rigid: the point carried by the base's motion, ``R(θ − θ₀) arm``)."""
     from engines import simulate
     from validation.hydro_timedomain import fit_sinusoid
 
@@ -285,7 +290,18 @@ def td_case(model, period: float, height: float, periods_run: int = 40, fit_peri
     for q, y in series.items():
         fit = fit_sinusoid(t[keep], y[keep], w, trend=2 if q == "sway" else 0)
         out[q], res[q] = fit["Y"], fit["residual"]              # Re(Y e^{−iωt})
-    return {"period": period, "td": out, "residual": res}
+    hulls = None
+    if arms is not None:
+        dth = series["roll"] - series["roll"][0]          # from rest at the equilibrium
+        c, s_ = np.cos(dth), np.sin(dth)
+        hulls = np.zeros((len(arms), 3), dtype=complex)
+        for k, (ax, ay) in enumerate(np.asarray(arms, dtype=float)):
+            xk = series["sway"] + c * ax - s_ * ay
+            yk = series["heave"] + s_ * ax + c * ay
+            for c3, yy in enumerate((xk, yk, series["roll"])):
+                hulls[k, c3] = fit_sinusoid(t[keep], yy[keep], w,
+                                            trend=2 if c3 == 0 else 0)["Y"]
+    return {"period": period, "td": out, "residual": res, "hulls": hulls}
 
 
 def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
@@ -306,10 +322,10 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
     for i, T in enumerate(periods):
         w = 2.0 * math.pi / T
         r = fd.response(w, 0.5 * height)
-        td = td_case(model, T, height)
+        td = td_case(model, T, height, arms=fd.hull_arms[:, :2])
         rows.append({"period": T, "fd": named(r), "fd_fit": named(fd.response(
             w, 0.5 * height, fit)), "td": td["td"], "residual": td["residual"],
-            "hulls": r["hulls"]})
+            "hulls": r["hulls"], "hulls_td": td["hulls"]})
         if progress is not None:
             progress(i + 1, len(periods), T)
     natural = natural_periods(fd)
@@ -328,6 +344,11 @@ def run_check(model, periods=DEFAULT_PERIODS, height: float = DEFAULT_HEIGHT,
         # rest (time stepping, nonlinear hydrostatics and kinematics: TD against that FD)
         r["fit_part"] = {q: abs(r["fd_fit"][q] - r["fd"][q]) / scale[q] for q in qs}
         r["rest_part"] = {q: abs(r["td"][q] - r["fd_fit"][q]) / scale[q] for q in qs}
+    # every hull's sway, heave, roll: the same error, floor 1 % of its largest FD amplitude
+    hpeak = np.max([np.abs(r["hulls"]) for r in rows], axis=0)
+    for r in rows:
+        r["hulls_error"] = (np.abs(r["hulls_td"] - r["hulls"])
+                            / np.maximum(np.abs(r["hulls"]), 0.01 * hpeak))
     return {"rows": rows, "quantities": qs, "height": height, "fd": fd, "natural": natural,
             "decays": decays, "title": f"The held spread bay of {Path(str(model.source)).name}",
             "A_inf": 0.5 * (fd.db.A_inf + fd.db.A_inf.T),
@@ -366,6 +387,27 @@ def section_markdown(check: dict) -> str:
     lines += ["", f"Worst error over every period and quantity: {100 * worst:.2f} % "
               f"(motions {100 * motion:.2f} %); of the time domain against its own "
               f"frequency-domain model: {100 * rest:.3f} %.", ""]
+    if check["rows"] and check["rows"][0].get("hulls_error") is not None:
+        names = check["hulls"]
+        lines += ["## Every hull's motion", "",
+                  "Each hull's sway and heave (mm) of its reference point (the database's) and "
+                  "roll (deg): TD / FD (error, floor 1 % of the largest FD amplitude). The bay is "
+                  "held rigid, so every hull rolls with the base; the time domain's hull motions "
+                  "are the base's carried to each point (`td_case`), the frequency domain's "
+                  "`T_k X`.", ""]
+        head = ["T (s)"] + [f"{nm} {q}" for nm in names for q in ("sway", "heave", "roll")]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        sc = (1e3, 1e3, 180 / math.pi)
+        for r in check["rows"]:
+            cells = [f"{r['period']:g}"]
+            for k in range(len(names)):
+                for c in range(3):
+                    cells.append(f"{abs(r['hulls_td'][k, c]) * sc[c]:.4g} / "
+                                 f"{abs(r['hulls'][k, c]) * sc[c]:.4g} "
+                                 f"({100 * r['hulls_error'][k, c]:.2f} %)")
+            lines.append("| " + " | ".join(cells) + " |")
+        worst_h = max(float(np.max(r["hulls_error"])) for r in check["rows"])
+        lines += ["", f"Worst error of a hull's motion: {100 * worst_h:.2f} %.", ""]
     if check.get("A_shift") is not None:
         A0, S = check["A_inf"], check["A_shift"]
         lines += ["## A∞ of the time domain", "",
