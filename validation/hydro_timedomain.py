@@ -152,8 +152,7 @@ class LinearModel:
         h = self.hydro
         if h.aux_size == 0:
             return np.zeros((len(w), 3, 3), dtype=complex)
-        eye = np.eye(h.aux_size)
-        return np.array([-(h.C_r @ np.linalg.solve(h.A_r + 1j * wk * eye, h.B_r)) for wk in w])
+        return h.fit.frequency_response(w)
 
     def rao_time_domain_model(self, omega) -> np.ndarray:
         """The RAO of the time-domain model itself, linearised: A∞ (symmetrised) and the
@@ -676,8 +675,7 @@ def rao_rows(lin: LinearModel, runs, tight_tolerance: float = 0.003) -> list[dic
     Xl = lin.rao_time_domain_model(w)
     try:
         tight = radiation_model(lin.db, tight_tolerance)
-        H = np.array([-(tight.C @ np.linalg.solve(tight.A + 1j * wk * np.eye(tight.order),
-                                                  tight.B)) for wk in w])
+        H = tight.frequency_response(w)
         A_t = lin.hydro.A_inf - lin.hydro.A_shift + (0.0 if tight.A_shift is None
                                                       else tight.A_shift)
         Xt = lin._solve(w, np.broadcast_to(A_t, (len(w), 3, 3)), H, lin.db.interp(w)[2])

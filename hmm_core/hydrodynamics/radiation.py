@@ -289,12 +289,12 @@ class RadiationStateSpace:
         Its real part is the fit's B(ω), its imaginary part ``ω (A∞ − A(ω))``. Computed
         entry by entry (the model is block-diagonal, one block per fitted entry)."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
-        d = self.C.shape[0]
-        out = np.zeros((len(w), d, d), dtype=complex)
         if not self.entries and self.order:            # a bare (A, B, C): the full solve
             eye = np.eye(self.order)
             return np.array([-(self.C @ linalg.solve(self.A + 1j * wk * eye, self.B))
                              for wk in w])
+        d = self.C.shape[0]
+        out = np.zeros((len(w), d, d), dtype=complex)
         for e in self.entries:
             eye = np.eye(e.order)
             out[:, e.i, e.j] = [-(e.c @ linalg.solve(e.A + 1j * wk * eye, e.b)) for wk in w]
