@@ -105,6 +105,40 @@ def test_accelerations_match_reference(system):
     assert np.abs(TA - TB).max() <= REL * np.abs(TB).max()
 
 
+def test_kept_answers_are_never_rewritten(system):
+    """Each answer is a row of a pool of answers (engines.hmm.POOL_ROWS): over more than two
+    pools, through the fast path (a float ``t``, a float64 array) and the checked one (an
+    int ``t``, a list, a refused state in between), every kept answer still holds what its
+    own call computed, has its shapes, and no two answers share memory."""
+    from engines.hmm import POOL_ROWS
+    fast = engines.get_engine("hmm", system)
+    n = system.model.n
+    inputs = list(random_inputs(system, 2 * POOL_ROWS + 7, seed=11))
+    kept = []
+    for k, (t, y) in enumerate(inputs):
+        if k % 37 == 5:
+            with pytest.raises(ValueError, match="base_state"):
+                fast.accelerations(t, y[:5])
+        if k % 3 == 1:
+            answer = fast.accelerations(float(t), list(y))
+        elif k % 3 == 2:
+            answer = fast.accelerations(int(t), y)
+            inputs[k] = (float(int(t)), y)
+        else:
+            answer = fast.accelerations(float(t), np.array(y))
+        kept.append(answer)
+    ref = engines.get_engine("hmm-reference", system)
+    for (t, y), (acc, tau) in zip(inputs, kept):
+        assert acc.shape == (3,) and tau.shape == (n - 1,)
+        a2, t2 = ref.accelerations(t, y)
+        assert np.abs(acc - a2).max() <= REL * max(np.abs(a2).max(), 1.0)
+        if n > 1:
+            assert np.abs(tau - t2).max() <= REL * max(np.abs(t2).max(), 1.0)
+    for (a1, t1), (a2, t2) in zip(kept, kept[1:]):
+        assert not np.shares_memory(a1, a2) and not np.shares_memory(t1, t2)
+        assert not np.shares_memory(a1, t1)
+
+
 def test_custom_loads_are_honoured(system):
     """A loads object that is not the built-in one is called (split mode), not bypassed."""
     class Extra:

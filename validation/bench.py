@@ -448,16 +448,19 @@ def hmm_parts(eng, pts, target_s: float) -> dict:
     called from Python (``direct``: the compiled call's entry and the solve), the same
     solves in one compiled loop (``solve``: the solve alone), and a compiled call that does
     nothing with the same three arguments (``entry``). The two
-    helpers compile here, before any timing, and are not cached (the benchmark's own)."""
+    helpers compile here, before any timing, and are not cached (the benchmark's own). They
+    run on a copy of the engine's table with an answers' pool of their own, one row per
+    point, used again by every pass (the engine's own pool is left alone)."""
     from numba import njit
 
-    from engines.hmm import _solve
+    from engines.hmm import HmSlot, _solve
 
     @njit
     def solve_loop(ts, Y, rows):
+        rows[HmSlot.ROW, 0] = 0
         k = 0
         for i in range(ts.shape[0]):
-            k += _solve(ts[i], Y[i], rows)
+            k += _solve(ts[i], Y[i], rows) >= 0
         return k
 
     @njit
@@ -466,12 +469,16 @@ def hmm_parts(eng, pts, target_s: float) -> dict:
 
     ts = np.array([float(t) for t, _ in pts])
     Y = np.ascontiguousarray([np.asarray(y, dtype=float)[:6] for _, y in pts])
-    rows = eng._rows
-    solve_loop(ts, Y, rows)
+    rows = eng._rows.copy()
+    pool = np.zeros((len(pts), eng._nout))
+    rows[HmSlot.OUT] = (pool.ctypes.data, *pool.shape)
+    if solve_loop(ts, Y, rows) != len(pts):
+        raise RuntimeError("engine hmm's solve refused a point of the benchmark")
     entry(0.0, Y[0], rows)
     ys = list(Y)
 
     def direct():
+        rows[HmSlot.ROW, 0] = 0
         for t, y in zip(ts.tolist(), ys):
             _solve(t, y, rows)
         return len(ys)

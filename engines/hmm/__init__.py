@@ -35,8 +35,18 @@ from engines.common import Table, checked_state, prepare_fill_state, f1, f2, i1,
 #: The table of the compiled per-call solve (engines.common): the shared slots (BODY, TOPO,
 #: HULL and the one-case arrays LN … CASES used), then the rest of the batch kernel's
 #: one-case arrays (``batchkernel.OneCase``), Y, the full state's buffer (its length is
-#: the one :func:`_solve` accepts), and OUT, where the solve writes ``[base_acc, τ]``.
-HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y", "OUT"))
+#: the one :func:`_solve` accepts), OUT, the answers' pool ``(POOL_ROWS, 3 + n − 1)``:
+#: the solve writes ``[base_acc, τ]`` into its next unused row, and ROW, whose first
+#: entry is that row's index (a count, not an address).
+HmSlot = slots("HmSlot", ("ZS", "AI1", "HT1", "AR1", "BR1", "CR1", "HP2", "Y", "OUT", "ROW"))
+
+#: Rows of one answers' pool (:meth:`HMMEngine.accelerations`): a new pool every this many
+#: calls. An answer the caller keeps keeps its pool alive: ``POOL_ROWS · (n + 2) · 8`` bytes,
+#: 12 KiB for four bodies.
+POOL_ROWS = 256
+
+#: :func:`_solve`'s answers besides a row index: the state or ``t`` refused, the pool used up
+_REFUSED, _FULL = -1, -2
 
 
 class HMMEngine:
@@ -107,14 +117,13 @@ class HMMEngine:
             self._rows = t.rows
             self._y = np.zeros(6 + self._m)
             t.put(S.Y, self._y)
-            # the answer's buffer and its two views, made once: each call returns copies
-            out = t.new(S.OUT, (self._nout,))
-            self._acc_v, self._tau_v = out[:3], out[3:]
+            self._new_pool()
             #: no radiation states: the public call can hand the caller's state straight to
             #: the compiled call (:func:`_solve`, which checks its length there)
             self._lean = self._m == 0
             if not _solve.signatures:
                 _solve(0.0, self._y, self._rows)
+                self._rows[S.ROW, 0] = 0           # that answer is nobody's
                 # one signature (a float, writable C arrays): any other type raises TypeError
                 # at the call instead of compiling a new kernel, and is checked in Python
                 _solve.disable_compile()
@@ -131,18 +140,35 @@ class HMMEngine:
         finiteness checked there, in compiled code); anything else, and the radiation
         states, are checked here first (:func:`engines.common.checked_state`,
         :func:`hmm_core.problem.checks.time`: the same conversions and the same one-line errors).
-        The answer is written into the table's OUT slot and handed back as copies of its two
-        views (fresh arrays: two copies cost less than a new array, its two views and a fourth
-        argument to the compiled call)."""
+
+        The answer is the next unused row of a pool of :data:`POOL_ROWS` answers: the compiled
+        call writes it and returns the row's index, and the two arrays handed back are views
+        of that row, made with the pool. A row is written once: a used-up pool is replaced by
+        a new one and lives on as long as an answer of it is kept. (Copying the answer out of
+        one buffer on every call, as before, cost more than the compiled call's entry: two
+        array copies against two views made in bulk, docs/solver.md.)"""
         if aux is None and self._lean and type(t) is float:
             try:
-                if _solve(t, base_state, self._rows):
-                    return self._acc_v.copy(), self._tau_v.copy()
+                i = _solve(t, base_state, self._rows)
+                if i >= 0:
+                    return self._pairs[i]
             except TypeError:         # not a writable float64 C array: checked below
                 pass
         y = checked_state(self._y, base_state, aux)
-        _solve(checks.time(t), y, self._rows)
-        return self._acc_v.copy(), self._tau_v.copy()
+        t = checks.time(t)
+        i = _solve(t, y, self._rows)
+        if i == _FULL:
+            self._new_pool()
+            i = _solve(t, y, self._rows)
+        return self._pairs[i]
+
+    def _new_pool(self) -> None:
+        """A new answers' pool in the OUT slot, its row index (ROW) at 0, and its rows' pairs
+        of views ``(base_acc, τ)``, all made once per :data:`POOL_ROWS` calls."""
+        pool = np.zeros((POOL_ROWS, self._nout))
+        self._tab.put_native(HmSlot.OUT, pool.ctypes.data, pool.shape, pool)
+        self._rows[HmSlot.ROW, 0] = 0
+        self._pairs = list(zip(pool[:, :3], pool[:, 3:]))
 
     def _states(self, t: float, base_state) -> BodyStates:
         n = self.model.n
@@ -226,20 +252,25 @@ class HMMReferenceEngine:
 def _solve(t, y, tab):
     """One solve of the plane homogeneous-matrix method from the table (:data:`HmSlot`):
     ``hmm_core.compiled.batchkernel.solve_case`` (``y`` the full state ``[base, radiation
-    states]``; without the hydrodynamics there are none) into the OUT slot. False, and
-    nothing computed, unless ``y`` has the full state's length and ``t`` is finite (the
-    public call's check, made here). One
+    states]``; without the hydrodynamics there are none) into the next unused row of the
+    answers' pool (OUT); returns that row's index and counts it used (ROW). Nothing is
+    computed and ``_REFUSED`` returned unless ``y`` has the full state's length and ``t``
+    is finite (the public call's check, made here); ``_FULL`` when every row is used. One
     signature only (compiling is disabled after the first call, see
     ``HMMEngine.__init__``): a read-only or non-contiguous array raises ``TypeError`` at
     the call instead of compiling anew."""
     S = HmSlot
     if y.shape[0] != tab[S.Y, 1] or not math.isfinite(t):
-        return False
+        return _REFUSED
+    i = tab[S.ROW, 0]
+    if i >= tab[S.OUT, 1]:
+        return _FULL
     md = bk.ModelArrays(f2(tab, S.BODY), i1(tab, S.TOPO), f2(tab, S.HULL))
     cs = bk.CaseArrays(i1(tab, S.MJ), f2(tab, S.VAL2))
     ln = bk.Lanes(f1(tab, S.LN), f1(tab, S.BW), f1(tab, S.TS), f1(tab, S.VT), f1(tab, S.SP),
                   f1(tab, S.ZS), i1(tab, S.CASES))
     hy = bk.HydroArrays(f2(tab, S.AI1), f2(tab, S.HT1), f2(tab, S.AR1), f2(tab, S.BR1),
                         f2(tab, S.CR1), f2(tab, S.HP2))
-    bk.solve_case(t, y, md, cs, ln, hy, f1(tab, S.OUT))
-    return True
+    bk.solve_case(t, y, md, cs, ln, hy, f2(tab, S.OUT)[i])
+    tab[S.ROW, 0] = i + 1
+    return i
