@@ -469,6 +469,8 @@ def hmm_parts(eng, pts, target_s: float) -> dict:
 
     ts = np.array([float(t) for t, _ in pts])
     Y = np.ascontiguousarray([np.asarray(y, dtype=float)[:6] for _, y in pts])
+    # the copy's pool lives as long as the two closures that write it (they run later, in
+    # the interleaved rounds): it is one of their free variables
     rows = eng._rows.copy()
     pool = np.zeros((len(pts), eng._nout))
     rows[HmSlot.OUT] = (pool.ctypes.data, *pool.shape)
@@ -481,10 +483,11 @@ def hmm_parts(eng, pts, target_s: float) -> dict:
         rows[HmSlot.ROW, 0] = 0
         for t, y in zip(ts.tolist(), ys):
             _solve(t, y, rows)
-        return len(ys)
+        return pool.shape[0]
 
     def loop():
-        return solve_loop(ts, Y, rows)
+        solve_loop(ts, Y, rows)
+        return pool.shape[0]
 
     def noop():
         y = ys[0]
@@ -775,7 +778,7 @@ PART_DETAILS = {"native": "; the engine's raw native calls of one call (engine.n
                 "remainder": "; accelerations() − native (from compiled code where the "
                              "adapter calls the C entry points) − loads (medians)",
                 "direct": "; engines.hmm._solve(t, y, table) called from Python (no "
-                          "checks, no copies of the answer)",
+                          "checks, no answer handed back; a table of its own)",
                 "solve": "; the same solves in one compiled loop over the points (no call "
                          "entry)",
                 "entry": "; a compiled call with _solve's three arguments that does nothing "
@@ -835,6 +838,7 @@ def breakdown_markdown(rows, names) -> str:
 def hmm_markdown(rows) -> str:
     """Where engine hmm's call goes (medians): the solve, the compiled call's entry, the
     Python side; empty when the parts were not measured."""
+    from engines.hmm import POOL_ROWS
     by = {r["measure"]: r for r in rows if r["engine"] == "hmm" and r["status"] == "ok"}
     if not all(k in by for k in ("accelerations", "direct", "solve", "entry")):
         return ""
@@ -845,7 +849,8 @@ def hmm_markdown(rows) -> str:
              f"{(d - s) / a:.0%}"],
             ["(measured alone: a compiled call with the same three arguments that does "
              "nothing, numba's dispatch)", fmt_time(e), f"{e / a:.0%}"],
-            ["the Python side: the two copies of the answer, the method (call − direct)",
+            ["the Python side: the method, the answer's two views, a new pool of them every "
+             f"{POOL_ROWS} calls (call − direct)",
              fmt_time(a - d), f"{(a - d) / a:.0%}"],
             ["accelerations(), the whole call", fmt_time(a), "100%"]]
     return _md_table(["engine hmm, one call", "median", "share"], body)
