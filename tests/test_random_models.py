@@ -46,8 +46,17 @@ TRAJECTORY_ENGINES = ["hmm", "hmm-reference", "pinocchio", "mujoco", "mujoco-nat
 #: per-call agreement, relative to the largest entry of each vector
 PER_CALL = 1e-12
 #: floor of the scale of a vector (m/s², rad/s² for accelerations; N·m for torques), so that an
-#: exactly zero answer is compared absolutely
-ACC_FLOOR, TORQUE_FLOOR = 1e-9, 1e-6
+#: exactly zero answer is compared absolutely. For the accelerations 1e-3 g (the generated
+#: models' g, 9.81 m/s²): near equilibrium the base accelerations are small residuals of weight
+#: and buoyancy per mass, terms of about g each, and carry their round-off, about 1e-16 g per
+#: term (found by the property tests: a chain of massless links and point masses with a
+#: massless hull, 1.2e-3 m/s² out of terms of about 10 m/s², 1.9e-15 m/s² apart in hmm and
+#: hmm-reference); against this floor the per-call limit is 1e-14 m/s², a few ulps of g,
+#: while an acceleration of 0.01 m/s² or more is still compared to 1e-12 of itself. (A
+#: constant, not a function of the model, so that the test functions' source, from which
+#: hypothesis derives the derandomized draws, stays as it is; the torques' floor is
+#: :func:`torque_floor`.)
+ACC_FLOOR, TORQUE_FLOOR = 1e-3 * 9.81, 1e-6
 
 
 def torque_floor(system) -> float:
