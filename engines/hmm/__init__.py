@@ -144,9 +144,8 @@ class HMMEngine:
         The answer is the next unused row of a pool of :data:`POOL_ROWS` answers: the compiled
         call writes it and returns the row's index, and the two arrays handed back are views
         of that row, made with the pool. A row is written once: a used-up pool is replaced by
-        a new one and lives on as long as an answer of it is kept. (Copying the answer out of
-        one buffer on every call, as before, cost more than the compiled call's entry: two
-        array copies against two views made in bulk, docs/solver.md.)"""
+        a new one and lives on as long as an answer of it is kept (why a pool: docs/solver.md,
+        "Where the time of one call goes")."""
         if aux is None and self._lean and type(t) is float:
             try:
                 i = _solve(t, base_state, self._rows)
